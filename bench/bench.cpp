@@ -1,0 +1,411 @@
+// bench: times every P2G/G2P variant on the paper's setup (DESIGN 3) with Google Benchmark.
+//
+// For each selected variant: verify it against the double-precision reference of its
+// scheme on a small problem (a failing variant is not timed: FAIL, exit 1), set it up on the
+// benchmark scene, run one untimed warm-up step, then time the phases. Each phase is its own
+// benchmark (`VARIANT/p2g`, `/grid`, `/g2p`, `/step`, and `/sort` for variants that sort),
+// manual-timed around that phase alone while the other phases of the step run untimed, so
+// every timed phase sees the state a real simulation gives it. The particle state is reset
+// (untimed) every kResetSteps steps so that the scene never drifts out of the domain.
+#include <benchmark/benchmark.h>
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mpm/errors.hpp"
+#include "mpm/particle_io.hpp"
+#include "mpm/scene.hpp"
+#include "mpm/sysinfo.hpp"
+#include "mpm/transfer.hpp"
+#include "mpm/verify.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr int kResetSteps = 10;  // 10 steps of dt 1e-2 under gravity move a particle < 6 cells
+constexpr const char* kPreferredDefaults[] = {"avx2-mls", "scalar-mls"};
+
+enum class Phase { sort, p2g, grid, g2p, step };
+const char* phase_name(Phase p) {
+  switch (p) {
+    case Phase::sort: return "sort";
+    case Phase::p2g: return "p2g";
+    case Phase::grid: return "grid";
+    case Phase::g2p: return "g2p";
+    case Phase::step: return "step";
+  }
+  return "?";
+}
+
+struct Options {
+  std::string variant;
+  bool list = false;
+  int cells = 100;
+  std::string arrangement = "lattice";
+  int threads = 0;
+  std::string csv;
+};
+
+// One variant, set up on the benchmark scene, shared by its phase benchmarks.
+struct VariantRun {
+  const mpm::VariantInfo* info = nullptr;
+  std::unique_ptr<mpm::Transfer> transfer;
+  const mpm::SimParams* params = nullptr;
+  const mpm::Particles<double>* scene = nullptr;
+  int steps_since_reset = 0;
+  double verify_error = 0;
+  std::size_t state_bytes = 0;
+
+  void maybe_reset() {
+    if (steps_since_reset >= kResetSteps) {
+      transfer->set_up(*params, *scene);
+      steps_since_reset = 0;
+    }
+  }
+};
+
+double seconds_of(auto&& f) {
+  const auto t0 = Clock::now();
+  f();
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
+  mpm::Transfer& t = *run->transfer;
+  const double n = double(run->scene->size());
+  double total = 0;
+  for (auto _ : st) {
+    run->maybe_reset();
+    double s = 0;
+    switch (phase) {
+      case Phase::sort:
+        s = seconds_of([&] { t.sort(); });
+        break;
+      case Phase::p2g:  // p2g reads the particles only: repeatable without the rest of the step
+        t.sort();
+        s = seconds_of([&] { t.p2g(); });
+        break;
+      case Phase::grid:
+        t.sort();
+        t.p2g();
+        s = seconds_of([&] { t.grid_update(); });
+        break;
+      case Phase::g2p:
+        t.sort();
+        t.p2g();
+        t.grid_update();
+        s = seconds_of([&] { t.g2p(); });
+        ++run->steps_since_reset;
+        break;
+      case Phase::step:
+        s = seconds_of([&] { t.step(); });
+        ++run->steps_since_reset;
+        break;
+    }
+    st.SetIterationTime(s);
+    total += s;
+  }
+  const double it = double(st.iterations());
+  st.counters["ns_per_particle"] = benchmark::Counter(total * 1e9 / (n * it));
+  st.counters["particles_per_s"] = benchmark::Counter(n * it / total);
+}
+
+// What the CSV needs of each repetition.
+struct Sample {
+  std::string variant;
+  Phase phase;
+  double ns_per_particle;
+};
+struct PhaseKey {
+  std::string variant;
+  Phase phase;
+  bool operator<(const PhaseKey& o) const { return std::tie(variant, phase) < std::tie(o.variant, o.phase); }
+};
+
+// Console output as Google Benchmark prints it, but with repetitions collected for the CSV
+// and only the median, min, max and cv aggregates shown.
+class Reporter : public benchmark::ConsoleReporter {
+ public:
+  explicit Reporter(std::map<PhaseKey, std::vector<double>>* samples) : samples_(samples) {}
+  bool ReportContext(const Context& c) override {
+    if (context_printed_) return true;
+    context_printed_ = true;
+    return ConsoleReporter::ReportContext(c);
+  }
+  void ReportRuns(const std::vector<Run>& runs) override {
+    std::vector<Run> shown;
+    for (const Run& r : runs) {
+      if (r.run_type == Run::RT_Iteration && !r.error_occurred) {
+        const std::string name = r.run_name.function_name;  // VARIANT/PHASE
+        const auto slash = name.rfind('/');
+        const auto it = r.counters.find("ns_per_particle");
+        if (slash != std::string::npos && it != r.counters.end())
+          (*samples_)[PhaseKey{name.substr(0, slash), parse_phase(name.substr(slash + 1))}].push_back(it->second.value);
+      }
+      const bool aggregate = r.run_type == Run::RT_Aggregate;
+      if (r.repetitions <= 1 ? !aggregate
+                             : (aggregate && (r.aggregate_name == "median" || r.aggregate_name == "min" ||
+                                              r.aggregate_name == "max" || r.aggregate_name == "cv")))
+        shown.push_back(r);
+      if (r.error_occurred) shown.push_back(r);
+    }
+    if (!shown.empty()) ConsoleReporter::ReportRuns(shown);
+  }
+
+ private:
+  static Phase parse_phase(const std::string& s) {
+    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
+      if (s == phase_name(p)) return p;
+    return Phase::step;
+  }
+  std::map<PhaseKey, std::vector<double>>* samples_;
+  bool context_printed_ = false;
+};
+
+void print_list() {
+  fmt::print("{:<20} {:<6} {:<9} {:<8} {:<5} {:<9} {:<7} {:<10} {}\n", "name", "scheme", "impl", "layout", "prec",
+             "isa", "threads", "available", "summary");
+  for (const mpm::VariantInfo* v : mpm::variants())
+    fmt::print("{:<20} {:<6} {:<9} {:<8} {:<5} {:<9} {:<7} {:<10} {}\n", v->name, mpm::to_string(v->scheme), v->impl,
+               mpm::to_string(v->layout), mpm::to_string(v->precision), mpm::to_string(v->isa),
+               mpm::to_string(v->threading), mpm::available(*v) ? "yes" : "no (cpu)", v->summary);
+}
+
+std::string default_variant() {
+  for (const char* name : kPreferredDefaults)
+    if (const mpm::VariantInfo* v = mpm::find_variant(name); v && mpm::available(*v)) return name;
+  return "ref-mls";
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+std::string csv_field(std::string_view s) {
+  if (s.find_first_of(",\"\n") == std::string_view::npos) return std::string(s);
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+struct RunFacts {
+  std::string arrangement;
+  int cells = 0;
+  std::size_t particles = 0;
+  std::size_t grid_nodes = 0;
+  int threads = 1;
+  std::string date;
+};
+
+void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<double>>& samples,
+               const std::map<std::string, VariantRun>& runs, const std::map<std::string, std::size_t>& peak_rss,
+               const RunFacts& f) {
+  mpm::write_file_atomically(file, [&](std::FILE* out) {
+    fmt::print(out,
+               "variant,scheme,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
+               "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
+               "verify_max_rel_error,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date\n");
+    for (const auto& [key, values] : samples) {
+      const VariantRun& r = runs.at(key.variant);
+      const mpm::VariantInfo& v = *r.info;
+      const double med = median(values);
+      const int threads = v.threading == mpm::Threading::serial ? 1 : f.threads;
+      const std::string flags = fmt::format("{} {}", mpm::build_flags(), mpm::variant_flags(v));
+      fmt::print(out, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{},{},{},{},{},{},{}\n",
+                 v.name, mpm::to_string(v.scheme), v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
+                 mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
+                 f.particles, f.grid_nodes, threads, values.size(), med,
+                 *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()),
+                 1e9 / med, r.verify_error, r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
+                 csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date);
+    }
+  });
+}
+
+bool is_benchmark_flag(const char* a) { return std::strncmp(a, "--benchmark_", 12) == 0 || std::strncmp(a, "--v=", 4) == 0; }
+
+int run(int argc, char** argv) {
+  // Google Benchmark's flags go to it, with this tool's defaults placed first so that the
+  // user's own flags override them; the rest is parsed here.
+  std::vector<std::string> gb_args = {argv[0], "--benchmark_repetitions=5", "--benchmark_counters_tabular=true"};
+  std::vector<std::string> own_args = {argv[0]};
+  for (int i = 1; i < argc; ++i) (is_benchmark_flag(argv[i]) ? gb_args : own_args).push_back(argv[i]);
+
+  CLI::App app{
+      "Times MPM P2G/G2P transfer variants on the MLS-MPM paper's benchmark setup\n"
+      "(8 particles per cell, 100^3 cells, 8,000,000 particles, float, quadratic B-splines)."};
+  app.footer(
+      "Phases: p2g (stress, scatter; grid cleared first), grid (normalize, gravity, boundary), g2p (gather, F update,\n"
+      "advection), step (all of them, and sort where a variant sorts). Counters: ns_per_particle and particles_per_s;\n"
+      "the console shows the median, min, max and cv over repetitions (default 5).\n"
+      "Every variant is checked against the double reference of its scheme first; a FAIL is not timed (exit 1).\n"
+      "Google Benchmark flags pass through, e.g. --benchmark_repetitions=9 --benchmark_filter=/p2g\n"
+      "--benchmark_min_time=2 --benchmark_format=json --benchmark_out=FILE.\n"
+      "Exit status: 0 ok, 1 a variant failed verification, 2 bad input.");
+  Options o;
+  o.variant = default_variant();
+  app.add_option("--variant", o.variant, "one name, a comma list, or all")->capture_default_str();
+  app.add_flag("--list", o.list, "print the variants (name, scheme, layout, ISA, available) and exit");
+  app.add_option("--cells", o.cells, "cube of N^3 cells at 8 particles per cell (100: the paper's 8M particles)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100));
+  app.add_option("--arrangement", o.arrangement, "particle arrangement: lattice, jittered, shuffled")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"lattice", "jittered", "shuffled"}));
+  app.add_option("--threads", o.threads, "TBB thread limit (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--csv", o.csv, "write a tidy CSV, one row per variant and phase");
+  std::vector<char*> own_argv;
+  for (auto& a : own_args) own_argv.push_back(a.data());
+  try {
+    app.parse(int(own_argv.size()), own_argv.data());
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  }
+
+  if (o.list) {
+    print_list();
+    return 0;
+  }
+
+  std::vector<const mpm::VariantInfo*> selected = mpm::select_variants(o.variant);
+  if (o.variant != "all") {
+    for (const mpm::VariantInfo* v : selected) mpm::make_variant(*v);  // refuses an unavailable one, clearly
+  } else {
+    std::erase_if(selected, [](const mpm::VariantInfo* v) {
+      if (!mpm::available(*v)) fmt::print(stderr, "bench: skipping {}: this processor lacks {}\n", v->name, mpm::to_string(v->isa));
+      return !mpm::available(*v);
+    });
+  }
+  if (!o.csv.empty()) {
+    const auto parent = std::filesystem::absolute(o.csv).parent_path();
+    if (!std::filesystem::is_directory(parent)) throw mpm::UsageError("--csv: folder '" + parent.string() + "' does not exist");
+  }
+
+  std::vector<char*> gb_argv;
+  for (auto& a : gb_args) gb_argv.push_back(a.data());
+  int gb_argc = int(gb_argv.size());
+  benchmark::Initialize(&gb_argc, gb_argv.data());
+  if (benchmark::ReportUnrecognizedArguments(gb_argc, gb_argv.data())) return 2;
+
+  std::unique_ptr<tbb::global_control> limit;
+  if (o.threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
+  RunFacts facts;
+  facts.threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
+  facts.arrangement = o.arrangement;
+  facts.cells = o.cells;
+  facts.date = mpm::utc_now();
+
+  benchmark::AddCustomContext("cpu_model", mpm::cpu_model());
+  benchmark::AddCustomContext("compiler", mpm::compiler_id());
+  benchmark::AddCustomContext("flags", mpm::build_flags());
+  benchmark::AddCustomContext("git_revision", mpm::git_revision());
+  benchmark::AddCustomContext("threads", std::to_string(facts.threads));
+  benchmark::AddCustomContext("scene", fmt::format("{}^3 cells, 8 per cell, {}", o.cells, o.arrangement));
+
+  // Verification first: a variant that fails is never timed.
+  std::map<std::string, VariantRun> runs;
+  std::vector<const mpm::VariantInfo*> timed;
+  bool any_failed = false;
+  for (const mpm::VariantInfo* v : selected) {
+    const mpm::VerifyResult r = mpm::verify_against_reference(*v);
+    const bool is_ref = v == &mpm::reference_for(v->scheme);
+    fmt::print(stderr, "bench: verify {:<20} vs {:<9} max rel. error {:.2e} (tolerance {:.0e}) {}\n", v->name,
+               mpm::reference_for(v->scheme).name, r.deviation.max(), r.tolerance,
+               is_ref ? "(is the reference)" : r.ok ? "ok" : "FAIL");
+    if (!r.ok) {
+      fmt::print(stderr, "bench: {} FAILED verification (x {:.2e}, v {:.2e}, C {:.2e}, F {:.2e}); not timed\n", v->name,
+                 r.deviation.x, r.deviation.v, r.deviation.C, r.deviation.F);
+      any_failed = true;
+      continue;
+    }
+    runs[v->name].info = v;
+    runs[v->name].verify_error = r.deviation.max();
+    timed.push_back(v);
+  }
+
+  const mpm::SimParams params = mpm::benchmark_params();
+  const mpm::LatticeSpec spec = mpm::benchmark_lattice(o.cells, mpm::parse_arrangement(o.arrangement));
+  fmt::print(stderr, "bench: generating the scene: {}^3 cells x 8 = {} particles ({}) ...", o.cells,
+             std::size_t(o.cells) * o.cells * o.cells * 8, o.arrangement);
+  std::fflush(stderr);
+  mpm::Particles<double> scene;
+  const double gen_s = seconds_of([&] { scene = mpm::make_lattice(spec, params.dx); });
+  fmt::print(stderr, " {:.1f} s\n", gen_s);
+  facts.particles = scene.size();
+  {
+    mpm::DenseGrid<float> g;
+    g.allocate(params.domain, params.dx);
+    facts.grid_nodes = g.nodes();
+  }
+
+  std::map<PhaseKey, std::vector<double>> samples;
+  std::map<std::string, std::size_t> peak_rss;
+  Reporter reporter(&samples);
+  for (const mpm::VariantInfo* v : timed) {
+    VariantRun& run = runs[v->name];
+    run.params = &params;
+    run.scene = &scene;
+    mpm::reset_peak_rss();
+    fmt::print(stderr, "bench: {}: set-up ...", v->name);
+    std::fflush(stderr);
+    const double setup_s = seconds_of([&] {
+      run.transfer = mpm::make_variant(*v);
+      run.transfer->set_up(params, scene);
+    });
+    const double warm_s = seconds_of([&] { run.transfer->step(); });
+    run.steps_since_reset = 1;
+    run.state_bytes = run.transfer->state_bytes();
+    fmt::print(stderr, " {:.1f} s, warm-up step {:.2f} s{}\n", setup_s, warm_s,
+               v->threading == mpm::Threading::serial && facts.threads > 1 ? " (single-threaded variant)" : "");
+
+    std::vector<Phase> phases = {Phase::p2g, Phase::grid, Phase::g2p, Phase::step};
+    if (run.transfer->has_sort()) phases.insert(phases.begin(), Phase::sort);
+    for (Phase p : phases)
+      benchmark::RegisterBenchmark(fmt::format("{}/{}", v->name, phase_name(p)).c_str(),
+                                   [&run, p](benchmark::State& st) { run_phase(st, &run, p); })
+          ->UseManualTime()
+          ->Unit(benchmark::kMillisecond)
+          ->ComputeStatistics("min", [](const std::vector<double>& x) { return *std::min_element(x.begin(), x.end()); })
+          ->ComputeStatistics("max", [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); });
+    benchmark::RunSpecifiedBenchmarks(&reporter);
+    benchmark::ClearRegisteredBenchmarks();
+    run.transfer.reset();
+    peak_rss[v->name] = mpm::peak_rss_bytes();
+  }
+  benchmark::Shutdown();
+
+  if (!o.csv.empty() && !samples.empty()) {
+    write_csv(o.csv, samples, runs, peak_rss, facts);
+    fmt::print(stderr, "bench: wrote {}\n", o.csv);
+  }
+  return any_failed ? 1 : 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const mpm::UsageError& e) {
+    fmt::print(stderr, "bench: error: {}\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "bench: error: {}\n", e.what());
+    return 2;
+  }
+}

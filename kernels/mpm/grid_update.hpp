@@ -1,0 +1,103 @@
+// The grid update (DESIGN 2): for a node with m_i > 0,
+//   v_i = (mv)_i / m_i + dt g,   then the boundary condition;
+// nodes with m_i = 0 get v_i = 0. In both schemes the node's momentum channel already holds
+// the impulse of the forces: MLS folds dt f_i into Q_p, APIC + gradN scatters dt f_i
+// into it (dense_transfer.hpp), so (mv)_i here is (mv)_i + dt f_i of DESIGN 2.
+//
+// Effects are compile-time: Effects<false, Boundary::none> compiles to the bare
+// normalization, with no gravity add and no boundary test.
+#pragma once
+
+#include <utility>
+
+#include "mpm/grid.hpp"
+#include "mpm/target.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+template <bool Gravity, Boundary B>
+struct Effects {
+  static constexpr bool gravity = Gravity;
+  static constexpr Boundary boundary = B;
+};
+
+// Calls f.template operator()<Effects<...>>() for the runtime effect set: the one place
+// where a runtime choice turns into a compile-time one.
+template <class Fn>
+void with_effects(const EffectSet& e, Fn&& f) {
+  auto pick = [&]<bool G>() {
+    switch (e.boundary) {
+      case Boundary::none: f.template operator()<Effects<G, Boundary::none>>(); break;
+      case Boundary::slip: f.template operator()<Effects<G, Boundary::slip>>(); break;
+      case Boundary::sticky: f.template operator()<Effects<G, Boundary::sticky>>(); break;
+    }
+  };
+  if (e.gravity)
+    pick.template operator()<true>();
+  else
+    pick.template operator()<false>();
+}
+
+// The boundary condition on one node velocity. `lo_face[a]` / `hi_face[a]` say whether the
+// node lies within kBoundaryCells of the lower / upper face of axis a.
+template <Boundary B, class T>
+inline void apply_boundary(T v[3], const bool lo_face[3], const bool hi_face[3]) {
+  if constexpr (B == Boundary::sticky) {
+    if (lo_face[0] || lo_face[1] || lo_face[2] || hi_face[0] || hi_face[1] || hi_face[2])
+      v[0] = v[1] = v[2] = T(0);
+  } else if constexpr (B == Boundary::slip) {
+    for (int a = 0; a < 3; ++a) {
+      if (lo_face[a] && v[a] < T(0)) v[a] = T(0);
+      if (hi_face[a] && v[a] > T(0)) v[a] = T(0);
+    }
+  }
+}
+
+// Normalizes one node in place: (mv, m) -> (v, m).
+template <class Fx, class T>
+inline void normalize_node(T* node, T dt, const T g[3]) {
+  const T m = node[3];
+  if (m > T(0)) {
+    const T inv_m = T(1) / m;
+    for (int a = 0; a < 3; ++a) {
+      node[a] = node[a] * inv_m;
+      if constexpr (Fx::gravity) node[a] = node[a] + dt * g[a];
+    }
+  } else {
+    node[0] = node[1] = node[2] = T(0);
+  }
+}
+
+template <class Fx, class T>
+void grid_update_dense(DenseGrid<T>& grid, const SimParams& p) {
+  const T dt = T(p.dt);
+  const T g[3] = {T(p.gravity[0]), T(p.gravity[1]), T(p.gravity[2])};
+  if constexpr (Fx::boundary == Boundary::none) {
+    const std::size_t n = grid.nodes();
+    for (std::size_t id = 0; id < n; ++id) normalize_node<Fx>(grid.node(id), dt, g);
+  } else {
+    const NodeRange dom = domain_nodes(p.domain, p.dx);
+    const auto lo = grid.lo();
+    const auto n = grid.n();
+    for (int i = lo[0]; i < lo[0] + n[0]; ++i) {
+      for (int j = lo[1]; j < lo[1] + n[1]; ++j) {
+        T* node = grid.node(grid.id(i, j, lo[2]));
+        for (int k = lo[2]; k < lo[2] + n[2]; ++k, node += 4) {
+          normalize_node<Fx>(node, dt, g);
+          const int idx[3] = {i, j, k};
+          bool lo_face[3], hi_face[3];
+          for (int a = 0; a < 3; ++a) {
+            lo_face[a] = idx[a] - dom.lo[a] < kBoundaryCells;
+            hi_face[a] = dom.hi[a] - idx[a] < kBoundaryCells;
+          }
+          apply_boundary<Fx::boundary>(node, lo_face, hi_face);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm

@@ -1,0 +1,35 @@
+// The particle CSV of DESIGN 6, and writing files so that a failed run leaves nothing
+// half-written.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <iosfwd>
+#include <optional>
+#include <string>
+
+#include "mpm/particles.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+
+// Reads a particle CSV; throws UsageError "FILE:LINE: what is wrong" on a missing or unknown
+// column, a short or long row, or a value that is not a finite number.
+Particles<double> read_particle_csv(const std::filesystem::path& file);
+
+// Writes the particles as CSV, numbers in shortest round-trip form, rows in input order.
+void write_particle_csv(const std::filesystem::path& file, const Particles<double>& ps);
+
+// Writes through a temporary file in the same directory and renames it into place, so the
+// target is either complete or untouched. Throws UsageError when the file cannot be written.
+void write_file_atomically(const std::filesystem::path& file,
+                           const std::function<void(std::FILE*)>& write);
+
+// A particle that is not finite or not inside the domain, if any: the first one found.
+struct BadParticle {
+  std::size_t index;
+  std::string what;  // "x = nan", "position (0.1, -0.02, 0.5) is outside the domain ..."
+};
+std::optional<BadParticle> find_bad_particle(const Particles<double>& ps, const Domain& d);
+
+}  // namespace mpm

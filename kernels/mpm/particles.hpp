@@ -1,0 +1,79 @@
+// Particle state as an aligned structure of arrays (DESIGN 2 notation):
+// x (3), v (3), C (3x3, row-major), F (3x3, row-major), mass, volume: 26 arrays of n values,
+// 104 bytes per particle in float. The field order is the column order of the particle CSV
+// (DESIGN 6).
+//
+// All 26 arrays live in one 64-byte aligned allocation, and array k starts k * 128 bytes
+// past a 4 KiB boundary: same-sized arrays that all start on a page boundary alias in the
+// L1 cache's 4 KiB set index, which was seen to make a G2P loop three times slower.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <string_view>
+
+namespace mpm {
+
+enum Field : int {
+  kX = 0,    // x, y, z
+  kV = 3,    // vx, vy, vz
+  kC = 6,    // c00 .. c22
+  kF = 15,   // f00 .. f22
+  kMass = 24,
+  kVolume = 25,
+  kNumFields = 26
+};
+
+// CSV column names, in field order (DESIGN 6).
+extern const std::array<std::string_view, kNumFields> kFieldNames;
+
+template <class T>
+class Particles {
+ public:
+  Particles() = default;
+  explicit Particles(std::size_t n) { resize(n); }
+  ~Particles();
+  Particles(const Particles&);
+  Particles& operator=(const Particles&);
+  Particles(Particles&&) noexcept;
+  Particles& operator=(Particles&&) noexcept;
+
+  void resize(std::size_t n);  // contents are zeroed
+  std::size_t size() const { return n_; }
+  std::size_t bytes() const { return bytes_; }
+
+  T* field(int f) { return fields_[f]; }
+  const T* field(int f) const { return fields_[f]; }
+  T* x(int d) { return fields_[kX + d]; }
+  const T* x(int d) const { return fields_[kX + d]; }
+  T* v(int d) { return fields_[kV + d]; }
+  const T* v(int d) const { return fields_[kV + d]; }
+  T* C(int r, int c) { return fields_[kC + 3 * r + c]; }
+  const T* C(int r, int c) const { return fields_[kC + 3 * r + c]; }
+  T* F(int r, int c) { return fields_[kF + 3 * r + c]; }
+  const T* F(int r, int c) const { return fields_[kF + 3 * r + c]; }
+  T* mass() { return fields_[kMass]; }
+  const T* mass() const { return fields_[kMass]; }
+  T* volume() { return fields_[kVolume]; }
+  const T* volume() const { return fields_[kVolume]; }
+
+  // Copies (converting) from a particle set of another precision, resizing this one.
+  template <class U>
+  void assign_from(const Particles<U>& o);
+
+ private:
+  void release();
+  std::size_t n_ = 0;
+  std::size_t bytes_ = 0;
+  void* block_ = nullptr;
+  T* fields_[kNumFields] = {};
+};
+
+extern template class Particles<float>;
+extern template class Particles<double>;
+extern template void Particles<float>::assign_from(const Particles<double>&);
+extern template void Particles<double>::assign_from(const Particles<float>&);
+extern template void Particles<double>::assign_from(const Particles<double>&);
+extern template void Particles<float>::assign_from(const Particles<float>&);
+
+}  // namespace mpm

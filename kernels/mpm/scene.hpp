@@ -1,0 +1,42 @@
+// Particle sets: the paper's benchmark scene (DESIGN 3) and general lattices.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string_view>
+
+#include "mpm/particles.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+
+// lattice: particles at regular sub-cell centres, generated in x-y-z order (z fastest);
+// jittered: each one moved uniformly within its sub-cell; shuffled: jittered, in random order.
+enum class Arrangement : std::uint8_t { lattice, jittered, shuffled };
+std::string_view to_string(Arrangement);
+Arrangement parse_arrangement(std::string_view);  // throws UsageError
+
+struct LatticeSpec {
+  std::array<int, 3> cell_lo{};  // first cell index, per axis
+  std::array<int, 3> cell_hi{};  // one past the last cell index, per axis
+  int per_axis = 2;              // per_axis^3 particles per cell
+  double density = 400.0;        // mass = density * volume, volume = dx^3 / per_cell
+  Arrangement arrangement = Arrangement::lattice;
+  std::uint64_t seed = 1;
+};
+
+// Particles with v = 0, C = 0, F = I.
+Particles<double> make_lattice(const LatticeSpec& spec, double dx);
+
+// DESIGN 3: domain [0,1]^3, dx = 1/125, cells 13 .. 13+cells-1 per axis (100 for the paper:
+// 8,000,000 particles), 8 per cell, density 400, E 100, nu 0.3, dt 1e-2, gravity
+// (0, -9.8, 0), no boundary (the particles never reach it).
+SimParams benchmark_params();
+
+// Gives every particle a random velocity (|v_a| <= v_amp), affine matrix (|C_ab| <= c_amp)
+// and deformation gradient I + G (|G_ab| <= f_amp): a state that exercises every term.
+void randomize_state(Particles<double>& ps, std::uint64_t seed, double v_amp = 0.5, double c_amp = 2.0,
+                     double f_amp = 0.05);
+LatticeSpec benchmark_lattice(int cells, Arrangement arrangement, std::uint64_t seed = 1);
+
+}  // namespace mpm

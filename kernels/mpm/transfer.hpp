@@ -1,0 +1,100 @@
+// The one interface every variant implements, and the registry that names them.
+//
+// A variant owns its particle and grid storage in its own layout and precision. The driver
+// hands it the problem once (set_up), then calls the phases; everything crosses the
+// interface in double precision so that any two variants can be compared.
+//
+//   sort()         bin particles (blocked variants; a no-op elsewhere), timed on its own
+//   p2g()          clear the grid, stress from F, scatter mass, momentum and forces
+//   grid_update()  normalize, gravity, boundary (the scene's effects only)
+//   g2p()          gather v, C (and grad v for APIC), update F, advect
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "mpm/grid.hpp"
+#include "mpm/particles.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+
+class Transfer {
+ public:
+  virtual ~Transfer() = default;
+
+  virtual void set_up(const SimParams& params, const Particles<double>& initial) = 0;
+  virtual void sort() {}
+  virtual bool has_sort() const { return false; }  // whether sort() does work worth timing
+  virtual void p2g() = 0;
+  virtual void grid_update() = 0;
+  virtual void g2p() = 0;
+  void step() {
+    sort();
+    p2g();
+    grid_update();
+    g2p();
+  }
+
+  // Copies of the state, in double and in input order, for checks and output.
+  virtual void read_particles(Particles<double>& out) const = 0;
+  // The grid as (momentum, mass) after p2g, or (velocity, mass) after grid_update.
+  virtual void read_grid(DenseGrid<double>& out) const = 0;
+  // Replaces the grid (velocity, mass) before a g2p, for tests of G2P alone.
+  virtual void write_grid(const DenseGrid<double>& in) = 0;
+  // Bytes the variant holds for particles, grid and buffers.
+  virtual std::size_t state_bytes() const = 0;
+};
+
+// A variant's registry entry. Constant-initialized (no constructor runs), so that a file
+// compiled for AVX2 registers itself without executing any AVX2 instruction.
+struct VariantInfo {
+  const char* name;
+  Scheme scheme;
+  const char* impl;  // ref, scalar, baseline, autovec, avx2, ...
+  Layout layout;
+  Precision precision;
+  Isa isa;  // the instruction set its file is compiled for
+  Threading threading;
+  const char* summary;  // one line: what it computes and how
+  std::unique_ptr<Transfer> (*make)();
+};
+
+// `flags`: the compiler flags the variant's file was built with beyond the project's own
+// (MPM_VARIANT_FLAGS, set by variants/CMakeLists.txt).
+bool register_variant(const VariantInfo& info, const char* flags);
+std::string_view variant_flags(const VariantInfo& info);
+
+// All registered variants, sorted by name.
+std::span<const VariantInfo* const> variants();
+const VariantInfo* find_variant(std::string_view name);
+// The double-precision reference of a scheme.
+const VariantInfo& reference_for(Scheme s);
+// Whether this processor can run code compiled for the instruction set.
+bool isa_available(Isa isa);
+bool available(const VariantInfo& v);
+// Comma-separated names of all variants, for error messages.
+std::string variant_names();
+
+// Resolves "all", one name or a comma list; throws UsageError naming the unknown name and
+// listing the valid ones.
+std::vector<const VariantInfo*> select_variants(std::string_view spec);
+
+// Creates a variant; throws UsageError when the processor lacks its instruction set.
+std::unique_ptr<Transfer> make_variant(const VariantInfo& v);
+
+}  // namespace mpm
+
+#define MPM_CONCAT_INNER(a, b) a##b
+#define MPM_CONCAT(a, b) MPM_CONCAT_INNER(a, b)
+// Registers a constexpr VariantInfo at static-initialization time.
+#ifndef MPM_VARIANT_FLAGS
+#define MPM_VARIANT_FLAGS ""
+#endif
+#define MPM_REGISTER_VARIANT(info)                                    \
+  [[maybe_unused]] static const bool MPM_CONCAT(mpm_registered_, __LINE__) = \
+      ::mpm::register_variant(info, MPM_VARIANT_FLAGS)

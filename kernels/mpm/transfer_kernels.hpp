@@ -1,0 +1,158 @@
+// The per-particle physics of both schemes, written once (DESIGN 2). Every scalar variant,
+// the references and the FLOP counter run these functions; SIMD variants restate them
+// with intrinsics and are checked against the references.
+//
+// Node offsets: for node base + (a, b, c), x_i - x_p = ((a, b, c) - fx) dx, N_i = w_a w_b w_c.
+//
+// MLS-MPM P2G (seed 3.1):   Q_p = -dt V_p M_p^-1 tau_p + m_p C_p
+//                           m_i += N_i m_p,  (mv)_i += N_i (m_p v_p + Q_p (x_i - x_p))
+// APIC + gradN P2G:         m_i += N_i m_p,  (mv)_i += N_i m_p (v_p + C_p (x_i - x_p))
+//                                            (mv)_i += dt f_i,  f_i = -V_p tau_p gradN_i
+//   (the force enters the momentum channel as an impulse, so a node is 4 values in both
+//    schemes; the grid update divides (mv)_i + dt f_i by m_i exactly as DESIGN 2 writes.)
+// G2P, both:                v_p = sum N_i v_i,  C_p = M_p^-1 sum N_i v_i (x_i - x_p)^T,
+//                           x_p += dt v_p
+//   MLS:                    F_p = (I + dt C_p) F_p
+//   APIC + gradN:           F_p = (I + dt sum v_i gradN_i^T) F_p
+#pragma once
+
+#include "mpm/bspline.hpp"
+#include "mpm/elasticity.hpp"
+#include "mpm/math.hpp"
+#include "mpm/target.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+// The step's constants in the kernel's scalar type.
+template <class T, int Order = 2>
+struct StepConstants {
+  T dx, inv_dx, dt, mu, lambda;
+  T m_inv;  // M_p^-1 = D_p^-1 as a scalar: 4 inv_dx^2 (quadratic), 3 inv_dx^2 (cubic)
+  explicit StepConstants(const SimParams& p)
+      : dx(T(p.dx)),
+        inv_dx(T(p.inv_dx())),
+        dt(T(p.dt)),
+        mu(T(p.mu())),
+        lambda(T(p.lambda())),
+        m_inv(T(BSpline<Order>::kMInvFactor * p.inv_dx() * p.inv_dx())) {}
+};
+
+// One particle's state, as the kernels see it.
+template <class T>
+struct ParticleState {
+  T x[3], v[3];
+  Mat3<T> C, F;
+  T mass, volume;
+};
+
+// P2G of one particle. scatter(i, j, k, const T dmv[3], T dm) adds to node (i, j, k).
+template <Scheme S, int Order, class T, class Scatter>
+inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order>& k,
+                         Scatter&& scatter) {
+  constexpr int W = BSpline<Order>::width;
+  T X[3];
+  for (int d = 0; d < 3; ++d) X[d] = p.x[d] * k.inv_dx;
+  Stencil<T, Order> s;
+  s.compute(X);
+
+  const Mat3<T> tau = linear_kirchhoff(p.F, k.mu, k.lambda);
+  T mv[3];
+  for (int d = 0; d < 3; ++d) mv[d] = p.mass * p.v[d];
+
+  // A: the affine matrix that multiplies (x_i - x_p) in the momentum scatter.
+  // MLS: A = Q_p (stress fused in); APIC: A = m_p C_p, and S = -dt V_p tau_p for the force.
+  Mat3<T> A, Sf;
+  if constexpr (S == Scheme::mls) {
+    const T stress_scale = -k.dt * p.volume * k.m_inv;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) A(r, c) = stress_scale * tau(r, c) + p.mass * p.C(r, c);
+  } else {
+    const T force_scale = -k.dt * p.volume;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        A(r, c) = p.mass * p.C(r, c);
+        Sf(r, c) = force_scale * tau(r, c);
+      }
+  }
+
+  for (int a = 0; a < W; ++a) {
+    const T dxa = (T(a) - s.fx[0]) * k.dx;
+    for (int b = 0; b < W; ++b) {
+      const T dyb = (T(b) - s.fx[1]) * k.dx;
+      const T wab = s.w[0][a] * s.w[1][b];
+      for (int c = 0; c < W; ++c) {
+        const T dzc = (T(c) - s.fx[2]) * k.dx;
+        const T N = wab * s.w[2][c];
+        const T dpos[3] = {dxa, dyb, dzc};
+        T dmv[3];
+        for (int r = 0; r < 3; ++r)
+          dmv[r] = N * (mv[r] + A(r, 0) * dpos[0] + A(r, 1) * dpos[1] + A(r, 2) * dpos[2]);
+        if constexpr (S == Scheme::apic) {
+          const T gN[3] = {k.inv_dx * s.dw[0][a] * s.w[1][b] * s.w[2][c],
+                           k.inv_dx * s.w[0][a] * s.dw[1][b] * s.w[2][c],
+                           k.inv_dx * wab * s.dw[2][c]};
+          for (int r = 0; r < 3; ++r)
+            dmv[r] = dmv[r] + Sf(r, 0) * gN[0] + Sf(r, 1) * gN[1] + Sf(r, 2) * gN[2];
+        }
+        scatter(s.base[0] + a, s.base[1] + b, s.base[2] + c, dmv, N * p.mass);
+      }
+    }
+  }
+}
+
+// G2P of one particle, in place. gather(i, j, k) returns the node velocity (3 values).
+template <Scheme S, int Order, class T, class Gather>
+inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order>& k, Gather&& gather) {
+  constexpr int W = BSpline<Order>::width;
+  T X[3];
+  for (int d = 0; d < 3; ++d) X[d] = p.x[d] * k.inv_dx;
+  Stencil<T, Order> s;
+  s.compute(X);
+
+  T v[3] = {T(0), T(0), T(0)};
+  Mat3<T> B = Mat3<T>::zero();   // sum N_i v_i (x_i - x_p)^T
+  Mat3<T> G = Mat3<T>::zero();   // sum v_i gradN_i^T (APIC + gradN only)
+  for (int a = 0; a < W; ++a) {
+    const T dxa = (T(a) - s.fx[0]) * k.dx;
+    for (int b = 0; b < W; ++b) {
+      const T dyb = (T(b) - s.fx[1]) * k.dx;
+      const T wab = s.w[0][a] * s.w[1][b];
+      for (int c = 0; c < W; ++c) {
+        const T dzc = (T(c) - s.fx[2]) * k.dx;
+        const T N = wab * s.w[2][c];
+        const auto* vi = gather(s.base[0] + a, s.base[1] + b, s.base[2] + c);
+        const T dpos[3] = {dxa, dyb, dzc};
+        for (int r = 0; r < 3; ++r) {
+          const T Nv = N * T(vi[r]);
+          v[r] = v[r] + Nv;
+          for (int c2 = 0; c2 < 3; ++c2) B(r, c2) = B(r, c2) + Nv * dpos[c2];
+        }
+        if constexpr (S == Scheme::apic) {
+          const T gN[3] = {k.inv_dx * s.dw[0][a] * s.w[1][b] * s.w[2][c],
+                           k.inv_dx * s.w[0][a] * s.dw[1][b] * s.w[2][c],
+                           k.inv_dx * wab * s.dw[2][c]};
+          for (int r = 0; r < 3; ++r)
+            for (int c2 = 0; c2 < 3; ++c2) G(r, c2) = G(r, c2) + T(vi[r]) * gN[c2];
+        }
+      }
+    }
+  }
+
+  for (int d = 0; d < 3; ++d) p.v[d] = v[d];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.C(r, c) = k.m_inv * B(r, c);
+  // F <- (I + dt L) F, with L = C_p (MLS) or sum v_i gradN_i^T (APIC + gradN).
+  const Mat3<T>& L = (S == Scheme::mls) ? p.C : G;
+  Mat3<T> dF;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * L(r, c);
+  const Mat3<T> dFF = matmul(dF, p.F);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
+  for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
+}
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm

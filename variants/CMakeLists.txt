@@ -1,0 +1,37 @@
+# Every variant is one file here. To add one: write the file (it registers itself, see
+# README "Adding a variant") and add one mpm_variant() line below naming its instruction
+# set. Only that file is compiled for the instruction set; the rest of the program stays
+# baseline x86-64, and the registry refuses the variant on a processor that lacks it.
+#
+#   x86-64   baseline code generation (SSE2), the compiler's own vectorization
+#   novec    baseline, auto-vectorization off (the scalar rung of the ladder)
+#   avx2     -mavx2 -mfma
+#   avx512   -mavx512f -mavx512vl -mavx512dq -mavx512bw -mavx2 -mfma
+add_library(mpm_variants OBJECT)
+target_link_libraries(mpm_variants PUBLIC mpm_core TBB::tbb Eigen3::Eigen)
+
+set(MPM_ISA_FLAGS_x86-64 "")
+set(MPM_ISA_FLAGS_novec -fno-tree-vectorize -fno-tree-slp-vectorize)
+set(MPM_ISA_FLAGS_avx2 -mavx2 -mfma)
+set(MPM_ISA_FLAGS_avx512 -mavx512f -mavx512vl -mavx512dq -mavx512bw -mavx2 -mfma)
+set(MPM_ISA_NS_x86-64 generic)
+set(MPM_ISA_NS_novec novec)
+set(MPM_ISA_NS_avx2 avx2)
+set(MPM_ISA_NS_avx512 avx512)
+
+function(mpm_variant file isa)
+  if(NOT DEFINED MPM_ISA_NS_${isa})
+    message(FATAL_ERROR "mpm_variant(${file}): unknown instruction set '${isa}'; valid: x86-64 novec avx2 avx512")
+  endif()
+  target_sources(mpm_variants PRIVATE ${file})
+  list(JOIN MPM_ISA_FLAGS_${isa} " " _flags)
+  set_source_files_properties(${file} PROPERTIES
+    COMPILE_OPTIONS "${MPM_ISA_FLAGS_${isa}}"
+    COMPILE_DEFINITIONS "MPM_TARGET_NS=${MPM_ISA_NS_${isa}};MPM_VARIANT_FLAGS=\"${_flags}\"")
+endfunction()
+
+mpm_variant(ref_mls.cpp       x86-64)
+mpm_variant(ref_apic.cpp      x86-64)
+mpm_variant(scalar_mls.cpp    novec)
+mpm_variant(scalar_apic.cpp   novec)
+mpm_variant(baseline_apic.cpp avx2)

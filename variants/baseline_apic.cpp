@@ -1,0 +1,145 @@
+// baseline-apic: the conventional MPM code that stands in for Tampubolon et al. 2017 in
+// the paper's Table 2 (DESIGN 4).
+//
+// APIC + gradN (DESIGN 2): the momentum transfer m_i v_i += N_i m_p (v_p + C_p (x_i - x_p)),
+// the force f_i = -V_p tau_p gradN_i, and F_p = (I + dt sum_i v_i gradN_i^T) F_p. Written
+// the way such codes usually are: particles as an array of structs of Eigen fixed-size
+// types, Eigen matrix-vector products in the 27-node loop, a dense grid of 4-float nodes,
+// and no hand SIMD: the compiler's own optimization with AVX2 + FMA enabled, the same
+// instruction set as the optimized variants it is compared with.
+#include <Eigen/Dense>
+#include <vector>
+
+#include "mpm/bspline.hpp"
+#include "mpm/elasticity.hpp"
+#include "mpm/grid.hpp"
+#include "mpm/grid_update.hpp"
+#include "mpm/transfer.hpp"
+
+namespace {
+
+using Vec3 = Eigen::Vector3f;
+using Mat3 = Eigen::Matrix3f;
+
+struct Particle {
+  Vec3 x, v;
+  Mat3 C, F;
+  float mass, volume;
+};
+
+class BaselineApic final : public mpm::Transfer {
+ public:
+  void set_up(const mpm::SimParams& params, const mpm::Particles<double>& in) override {
+    params_ = params;
+    particles_.resize(in.size());
+    for (std::size_t i = 0; i < in.size(); ++i) {
+      Particle& p = particles_[i];
+      for (int d = 0; d < 3; ++d) {
+        p.x(d) = float(in.x(d)[i]);
+        p.v(d) = float(in.v(d)[i]);
+      }
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+          p.C(r, c) = float(in.C(r, c)[i]);
+          p.F(r, c) = float(in.F(r, c)[i]);
+        }
+      p.mass = float(in.mass()[i]);
+      p.volume = float(in.volume()[i]);
+    }
+    grid_.allocate(params.domain, params.dx);
+  }
+
+  void p2g() override {
+    grid_.clear();
+    const float dx = float(params_.dx), inv_dx = float(params_.inv_dx()), dt = float(params_.dt);
+    const float mu = float(params_.mu()), lambda = float(params_.lambda());
+    for (const Particle& p : particles_) {
+      const Vec3 X = p.x * inv_dx;
+      mpm::Stencil<float, 2> s;
+      s.compute(X.data());
+      const Mat3 tau = mpm::linear_kirchhoff(p.F, mu, lambda);
+      const Mat3 affine = p.mass * p.C;
+      const Mat3 stress = -dt * p.volume * tau;
+      const Vec3 mv = p.mass * p.v;
+      const Vec3 fx(s.fx[0], s.fx[1], s.fx[2]);
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+          for (int c = 0; c < 3; ++c) {
+            const float N = s.w[0][a] * s.w[1][b] * s.w[2][c];
+            const Vec3 dpos = (Vec3(float(a), float(b), float(c)) - fx) * dx;
+            const Vec3 gradN = inv_dx * Vec3(s.dw[0][a] * s.w[1][b] * s.w[2][c], s.w[0][a] * s.dw[1][b] * s.w[2][c],
+                                             s.w[0][a] * s.w[1][b] * s.dw[2][c]);
+            const Vec3 dmv = N * (mv + affine * dpos) + stress * gradN;
+            Eigen::Map<Eigen::Vector4f> node(grid_.node(grid_.id(s.base[0] + a, s.base[1] + b, s.base[2] + c)));
+            node += Eigen::Vector4f(dmv(0), dmv(1), dmv(2), N * p.mass);
+          }
+    }
+  }
+
+  void grid_update() override {
+    mpm::with_effects(params_.effects, [&]<class Fx>() { mpm::grid_update_dense<Fx>(grid_, params_); });
+  }
+
+  void g2p() override {
+    const float dx = float(params_.dx), inv_dx = float(params_.inv_dx()), dt = float(params_.dt);
+    const float m_inv = 4.0f * inv_dx * inv_dx;
+    for (Particle& p : particles_) {
+      const Vec3 X = p.x * inv_dx;
+      mpm::Stencil<float, 2> s;
+      s.compute(X.data());
+      const Vec3 fx(s.fx[0], s.fx[1], s.fx[2]);
+      Vec3 v = Vec3::Zero();
+      Mat3 B = Mat3::Zero(), G = Mat3::Zero();
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+          for (int c = 0; c < 3; ++c) {
+            const float N = s.w[0][a] * s.w[1][b] * s.w[2][c];
+            const Vec3 dpos = (Vec3(float(a), float(b), float(c)) - fx) * dx;
+            const Vec3 gradN = inv_dx * Vec3(s.dw[0][a] * s.w[1][b] * s.w[2][c], s.w[0][a] * s.dw[1][b] * s.w[2][c],
+                                             s.w[0][a] * s.w[1][b] * s.dw[2][c]);
+            const Eigen::Map<const Vec3> vi(grid_.node(grid_.id(s.base[0] + a, s.base[1] + b, s.base[2] + c)));
+            v += N * vi;
+            B += N * vi * dpos.transpose();
+            G += vi * gradN.transpose();
+          }
+      p.v = v;
+      p.C = m_inv * B;
+      p.F = (Mat3::Identity() + dt * G) * p.F;
+      p.x += dt * v;
+    }
+  }
+
+  void read_particles(mpm::Particles<double>& out) const override {
+    if (out.size() != particles_.size()) out.resize(particles_.size());
+    for (std::size_t i = 0; i < particles_.size(); ++i) {
+      const Particle& p = particles_[i];
+      for (int d = 0; d < 3; ++d) {
+        out.x(d)[i] = p.x(d);
+        out.v(d)[i] = p.v(d);
+      }
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+          out.C(r, c)[i] = p.C(r, c);
+          out.F(r, c)[i] = p.F(r, c);
+        }
+      out.mass()[i] = p.mass;
+      out.volume()[i] = p.volume;
+    }
+  }
+  void read_grid(mpm::DenseGrid<double>& out) const override { out.assign_from(grid_); }
+  void write_grid(const mpm::DenseGrid<double>& in) override { grid_.assign_from(in); }
+  std::size_t state_bytes() const override { return particles_.capacity() * sizeof(Particle) + grid_.bytes(); }
+
+ private:
+  mpm::SimParams params_;
+  std::vector<Particle> particles_;
+  mpm::DenseGrid<float> grid_;
+};
+
+constexpr mpm::VariantInfo kInfo{
+    "baseline-apic", mpm::Scheme::apic, "baseline", mpm::Layout::dense, mpm::Precision::f32, mpm::Isa::avx2,
+    mpm::Threading::serial, "conventional APIC + gradN: AoS of Eigen types, dense grid, compiler SIMD only",
+    []() -> std::unique_ptr<mpm::Transfer> { return std::make_unique<BaselineApic>(); }};
+MPM_REGISTER_VARIANT(kInfo);
+
+}  // namespace
