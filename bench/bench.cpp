@@ -338,7 +338,7 @@ int run(int argc, char** argv) {
     timed.push_back(v);
   }
 
-  const mpm::SimParams params = mpm::benchmark_params();
+  const mpm::SimParams params = mpm::benchmark_params(o.cells);
   const mpm::LatticeSpec spec = mpm::benchmark_lattice(o.cells, mpm::parse_arrangement(o.arrangement));
   fmt::print(stderr, "bench: generating the scene: {}^3 cells x 8 = {} particles ({}) ...", o.cells,
              std::size_t(o.cells) * o.cells * o.cells * 8, o.arrangement);

@@ -96,7 +96,7 @@ void randomize_state(Particles<double>& ps, std::uint64_t seed, double v_amp, do
   }
 }
 
-SimParams benchmark_params() {
+SimParams benchmark_params(int cells) {
   SimParams p;
   p.dx = 1.0 / 125.0;
   p.dt = 1e-2;
@@ -104,7 +104,9 @@ SimParams benchmark_params() {
   p.nu = 0.3;
   p.gravity = {0.0, -9.8, 0.0};
   p.effects = {true, Boundary::none};
-  p.domain = Domain{};
+  const double extent = (cells + 25) * p.dx;
+  p.domain.origin = {0.0, 0.0, 0.0};
+  p.domain.size = {extent, extent, extent};
   return p;
 }
 

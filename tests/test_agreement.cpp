@@ -1,0 +1,109 @@
+// Every registered variant agrees with the double-precision reference of its scheme, on
+// jittered, shuffled particles with random v, C and F, after one step and after several,
+// within mpm::tolerance_for(precision) (1e-4 relative for float, 1e-12 for double; see
+// kernels/mpm/verify.hpp). This is the check that lets a variant's time count; a new
+// variant is covered by registering it.
+#include <gtest/gtest.h>
+
+#include "mpm/compare.hpp"
+#include "mpm/verify.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+class Agreement : public testing::TestWithParam<std::string> {};
+
+struct Problem {
+  const char* name;
+  mpm::SimParams params;
+  mpm::Particles<double> particles;
+};
+
+std::vector<Problem> problems() {
+  std::vector<Problem> out;
+  {
+    mpm::VerifyProblem vp = mpm::verification_problem(21);  // benchmark physics, slip boundary
+    out.push_back({"benchmark-physics-slip", vp.params, std::move(vp.particles)});
+  }
+  {
+    mpm::SimParams p = mpm_test::small_params();  // stiffer, sticky walls right next to the particles
+    p.E = 5e3;
+    p.dt = 2e-4;
+    p.gravity = {0.0, -9.8, 2.0};
+    p.effects = {true, mpm::Boundary::sticky};
+    p.domain.origin = {0.125, 0.125, 0.125};
+    p.domain.size = {0.5, 0.5, 0.5};
+    mpm::Particles<double> ps = mpm::make_lattice(mpm_test::small_lattice(mpm::Arrangement::shuffled, 8), p.dx);
+    mpm::randomize_state(ps, 9, 0.5, 2.0, 0.1);
+    out.push_back({"stiff-sticky-no-gravity-x", p, std::move(ps)});
+  }
+  return out;
+}
+
+TEST_P(Agreement, MatchesReferenceAfterOneAndFiveSteps) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  const mpm::VariantInfo& ref_info = mpm::reference_for(t_info->scheme);
+  const double tol = mpm::tolerance_for(t_info->precision);
+  for (const Problem& pb : problems()) {
+    auto ref = mpm::make_variant(ref_info);
+    t->set_up(pb.params, pb.particles);
+    ref->set_up(pb.params, pb.particles);
+    mpm::Particles<double> a, r;
+    for (int s = 1; s <= 5; ++s) {
+      t->step();
+      ref->step();
+      if (s == 1 || s == 5) {
+        t->read_particles(a);
+        ref->read_particles(r);
+        const mpm::Deviation d = mpm::compare_particles(a, r);
+        EXPECT_LE(d.max(), tol) << pb.name << ", after " << s << " step(s): x " << d.x << ", v " << d.v << ", C " << d.C
+                                << ", F " << d.F;
+      }
+    }
+  }
+}
+
+// The bench's own verification gives the same verdict.
+TEST_P(Agreement, BenchVerificationPasses) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  const mpm::VerifyResult r = mpm::verify_against_reference(*t_info);
+  EXPECT_TRUE(r.ok) << "max rel. error " << r.deviation.max() << " > " << r.tolerance;
+}
+
+INSTANTIATE_TEST_SUITE_P(AllVariants, Agreement, testing::ValuesIn(mpm_test::all_variant_names()),
+                         mpm_test::param_name);
+
+// The references are deterministic: two runs agree bit for bit.
+TEST(Reference, Deterministic) {
+  for (mpm::Scheme s : {mpm::Scheme::mls, mpm::Scheme::apic}) {
+    mpm::VerifyProblem vp = mpm::verification_problem(4);
+    auto a = mpm::make_variant(mpm::reference_for(s));
+    auto b = mpm::make_variant(mpm::reference_for(s));
+    a->set_up(vp.params, vp.particles);
+    b->set_up(vp.params, vp.particles);
+    a->step();
+    b->step();
+    mpm::Particles<double> pa, pb;
+    a->read_particles(pa);
+    b->read_particles(pb);
+    EXPECT_EQ(mpm::compare_particles(pa, pb).max(), 0.0);
+  }
+}
+
+// The two schemes differ (the F updates and the force transfer are different algorithms):
+// a test that compared MLS with itself by mistake would not notice; this one would.
+TEST(Reference, SchemesDiffer) {
+  mpm::VerifyProblem vp = mpm::verification_problem(4);
+  auto a = mpm::make_variant(mpm::reference_for(mpm::Scheme::mls));
+  auto b = mpm::make_variant(mpm::reference_for(mpm::Scheme::apic));
+  a->set_up(vp.params, vp.particles);
+  b->set_up(vp.params, vp.particles);
+  a->step();
+  b->step();
+  mpm::Particles<double> pa, pb;
+  a->read_particles(pa);
+  b->read_particles(pb);
+  EXPECT_GT(mpm::compare_particles(pa, pb).max(), 1e-6);
+}
+
+}  // namespace

@@ -1,0 +1,188 @@
+#!/usr/bin/env python3
+"""Command-line behaviour of bench and simulate: exit codes, messages that name the
+problem, and nothing written to --out or --csv when a run fails."""
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mpm_reference as ref  # noqa: E402
+
+BENCH = SIMULATE = None
+HEADER = ",".join(ref.COLUMNS)
+ROW = "0.5,0.5,0.5,0,0,0,0,0,0,0,0,0,0,0,0,1,0,0,0,1,0,0,0,1,5e-5,1.25e-7"
+SCENE = """[grid]
+dx = 0.05
+[time]
+dt = 1e-4
+steps = 2
+[material]
+model = "linear"
+E = 1e4
+nu = 0.3
+[effects]
+gravity = [0.0, -9.8, 0.0]
+boundary = "slip"
+[particles]
+{particles}
+"""
+
+
+def run(*args):
+    return subprocess.run([str(a) for a in args], capture_output=True, text=True, timeout=600)
+
+
+class Cli(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.dir = self.tmp.name
+        self.out = os.path.join(self.dir, "out.csv")
+
+    def tearDown(self):
+        self.tmp.cleanup()
+
+    def write(self, name, text):
+        path = os.path.join(self.dir, name)
+        with open(path, "w") as f:
+            f.write(text)
+        return path
+
+    def scene(self, particles='file = "p.csv"', **replace):
+        text = SCENE.format(particles=particles)
+        for old, new in replace.items():
+            text = text.replace(old.replace("_", " "), new)
+        return self.write("scene.toml", text)
+
+    def assert_fails(self, r, code, *fragments):
+        self.assertEqual(r.returncode, code, r.stderr)
+        for f in fragments:
+            self.assertIn(f, r.stderr)
+        self.assertFalse(os.path.exists(self.out), "a failed run left --out behind")
+        self.assertEqual([f for f in os.listdir(self.dir) if ".tmp-" in f], [], "temporary file left behind")
+
+    # --- bench ---
+    def test_bench_list(self):
+        r = run(BENCH, "--list")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        for word in ("name", "scheme", "layout", "isa", "available", "ref-mls", "ref-apic", "scalar-mls", "baseline-apic"):
+            self.assertIn(word, r.stdout)
+
+    def test_bench_unknown_variant(self):
+        r = run(BENCH, "--variant=avx9-mls", f"--csv={self.out}")
+        self.assert_fails(r, 2, "unknown variant 'avx9-mls'", "valid names", "ref-mls", "scalar-apic")
+
+    def test_bench_bad_flags(self):
+        self.assert_fails(run(BENCH, "--cells=0", f"--csv={self.out}"), 2)
+        self.assert_fails(run(BENCH, "--arrangement=spiral", f"--csv={self.out}"), 2, "spiral")
+        self.assert_fails(run(BENCH, "--benchmark_nonsense=1", f"--csv={self.out}"), 2)
+        self.assert_fails(run(BENCH, "--variant=ref-mls", "--csv=/no/such/dir/x.csv"), 2, "does not exist")
+
+    def test_bench_help(self):
+        r = run(BENCH, "--help")
+        self.assertEqual(r.returncode, 0)
+        for word in ("--variant", "--cells", "--threads", "--csv", "--list", "benchmark_repetitions"):
+            self.assertIn(word, r.stdout)
+
+    def test_bench_small_run_writes_tidy_csv(self):
+        r = run(BENCH, "--variant=scalar-mls,ref-apic", "--cells=2", "--benchmark_repetitions=3",
+                "--benchmark_min_time=0.005", f"--csv={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("verify scalar-mls", r.stderr)
+        with open(self.out) as f:
+            rows = list(csv.DictReader(f))
+        self.assertEqual(sorted((x["variant"], x["phase"]) for x in rows),
+                         sorted((v, p) for v in ("scalar-mls", "ref-apic") for p in ("p2g", "grid", "g2p", "step")))
+        for x in rows:
+            self.assertEqual(x["particles"], "64")
+            self.assertEqual(x["repetitions"], "3")
+            self.assertGreater(float(x["ns_per_particle_median"]), 0)
+            self.assertLessEqual(float(x["ns_per_particle_min"]), float(x["ns_per_particle_median"]))
+            self.assertLessEqual(float(x["ns_per_particle_median"]), float(x["ns_per_particle_max"]))
+            for key in ("cpu", "compiler", "flags", "git_revision", "date", "peak_rss_bytes", "threads"):
+                self.assertNotEqual(x[key], "", key)
+        flags = {x["variant"]: x["flags"] for x in rows}
+        self.assertIn("-fno-tree-vectorize", flags["scalar-mls"])
+        self.assertNotIn("-fno-tree-vectorize", flags["ref-apic"])
+
+    # --- simulate: bad input ---
+    def test_simulate_unknown_variant(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n")
+        r = run(SIMULATE, self.scene(), "--variant=fast-mls", f"--out={self.out}")
+        self.assert_fails(r, 2, "unknown variant 'fast-mls'", "ref-mls", "baseline-apic")
+
+    def test_simulate_missing_column(self):
+        self.write("p.csv", HEADER.replace(",volume", "") + "\n" + ROW.rsplit(",", 1)[0] + "\n")
+        self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "p.csv:1:", "missing column 'volume'")
+
+    def test_simulate_not_a_number(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n{ROW.replace('5e-5', 'abc')}\n")
+        self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "p.csv:3:", "'mass'", "'abc'")
+
+    def test_simulate_short_row(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n0.5,0.5,0.5\n")
+        self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "p.csv:3:", "short row")
+
+    def test_simulate_scene_unknown_key(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n")
+        scene = self.scene(**{"nu = 0.3": "nu = 0.3\nyoungs = 1"})
+        self.assert_fails(run(SIMULATE, scene, f"--out={self.out}"), 2, "unknown key 'youngs' in [material]")
+
+    def test_simulate_scene_wrong_type(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n")
+        scene = self.scene(**{"dt = 1e-4": 'dt = "small"'})
+        self.assert_fails(run(SIMULATE, scene, f"--out={self.out}"), 2, "[time] dt: expected a number, got a string")
+
+    def test_simulate_particle_outside_domain(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n{ROW.replace('0.5,0.5,0.5', '0.5,1.25,0.5', 1)}\n")
+        self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "particle 1", "outside the domain")
+
+    def test_simulate_missing_files(self):
+        self.assert_fails(run(SIMULATE, os.path.join(self.dir, "none.toml"), f"--out={self.out}"), 2, "no such scene file")
+        self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "cannot open particle file")
+        self.assert_fails(run(SIMULATE, f"--out={self.out}"), 2)
+
+    # --- simulate: runs ---
+    def test_simulate_zero_steps_round_trips(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n{ROW.replace('0.5,0.5,0.5', '0.25,0.5,0.75', 1)}\n")
+        r = run(SIMULATE, self.scene(), "--steps=0", f"--out={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            lines = f.read().splitlines()
+        self.assertEqual(lines[0], HEADER)
+        self.assertEqual([[float(v) for v in l.split(",")] for l in lines[1:]],
+                         [[float(v) for v in l.split(",")] for l in (ROW, ROW.replace("0.5,0.5,0.5", "0.25,0.5,0.75", 1))])
+
+    def test_simulate_lattice_and_frames(self):
+        frames = os.path.join(self.dir, "frames")
+        os.mkdir(frames)
+        scene = self.scene(particles="lattice = { lower = [0.4, 0.4, 0.4], upper = [0.6, 0.6, 0.6], per_cell = 8 }")
+        r = run(SIMULATE, scene, "--variant=scalar-apic", "--steps=4", "--every=2", f"--frames={frames}", f"--out={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(sorted(os.listdir(frames)), ["frame_000002.csv", "frame_000004.csv"])
+        with open(self.out) as f:
+            self.assertEqual(len(f.read().splitlines()), 1 + 4 * 4 * 4 * 8)
+
+    def test_simulate_blow_up_is_caught(self):
+        # dt far above the CFL limit (dx / c = 0.05 / 5.8 m/s): the elastic response explodes.
+        scene = self.scene(particles="lattice = { lower = [0.3, 0.3, 0.3], upper = [0.7, 0.7, 0.7], per_cell = 8 }",
+                           **{"dt = 1e-4": "dt = 0.05", "steps = 2": "steps = 200", "E = 1e4": "E = 1e6"})
+        r = run(SIMULATE, scene, "--variant=ref-mls", f"--out={self.out}")
+        self.assert_fails(r, 1, "exceeds the CFL estimate", "simulation failed: step ", ": particle ")
+
+
+def main():
+    global BENCH, SIMULATE
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bench", required=True)
+    ap.add_argument("--simulate", required=True)
+    args, rest = ap.parse_known_args()
+    BENCH, SIMULATE = args.bench, args.simulate
+    unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
+
+
+if __name__ == "__main__":
+    main()

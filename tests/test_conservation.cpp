@@ -1,0 +1,155 @@
+// What P2G must conserve, for every registered variant, read back through the interface:
+// mass (exactly, where the weights are exact in binary), linear momentum, and angular
+// momentum for both schemes; and what G2P must reproduce: an affine grid velocity field,
+// exactly (v_p and C_p). A variant that drops a term, misplaces a node or mixes up a
+// transpose fails one of these.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "mpm/grid.hpp"
+#include "mpm/verify.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+using mpm_test::small_lattice;
+using mpm_test::small_params;
+
+class Conservation : public testing::TestWithParam<std::string> {};
+
+double tolerance(const mpm::VariantInfo& v) { return v.precision == mpm::Precision::f64 ? 1e-11 : 2e-5; }
+
+struct Totals {
+  double mass = 0, p[3] = {0, 0, 0}, L[3] = {0, 0, 0}, scale_p = 0, scale_L = 0;
+};
+
+// Grid totals: sum m_i, sum (mv)_i, sum x_i x (mv)_i.
+Totals grid_totals(const mpm::DenseGrid<double>& g, double dx) {
+  Totals t;
+  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
+    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
+      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
+        const double* n = g.node(g.id(i, j, k));
+        const double x[3] = {i * dx, j * dx, k * dx};
+        t.mass += n[3];
+        for (int a = 0; a < 3; ++a) t.p[a] += n[a];
+        t.L[0] += x[1] * n[2] - x[2] * n[1];
+        t.L[1] += x[2] * n[0] - x[0] * n[2];
+        t.L[2] += x[0] * n[1] - x[1] * n[0];
+      }
+  return t;
+}
+
+// Particle totals: sum m_p, sum m_p v_p, and the APIC angular momentum
+// sum x_p x m_p v_p + m_p D eps : C_p^T, with D = dx^2/4 (DESIGN 2 identity).
+Totals particle_totals(const mpm::Particles<double>& ps, double dx) {
+  Totals t;
+  const double D = dx * dx / 4;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const double m = ps.mass()[i];
+    const double x[3] = {ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]};
+    const double v[3] = {ps.v(0)[i], ps.v(1)[i], ps.v(2)[i]};
+    auto C = [&](int r, int c) { return ps.C(r, c)[i]; };
+    t.mass += m;
+    for (int a = 0; a < 3; ++a) t.p[a] += m * v[a];
+    t.L[0] += m * (x[1] * v[2] - x[2] * v[1]) + m * D * (C(2, 1) - C(1, 2));
+    t.L[1] += m * (x[2] * v[0] - x[0] * v[2]) + m * D * (C(0, 2) - C(2, 0));
+    t.L[2] += m * (x[0] * v[1] - x[1] * v[0]) + m * D * (C(1, 0) - C(0, 1));
+    t.scale_p += m * std::hypot(v[0], v[1], v[2]);
+    t.scale_L += m * std::hypot(x[0], x[1], x[2]) * std::hypot(v[0], v[1], v[2]) + m * D * 3 * 2.0;
+  }
+  return t;
+}
+
+// Mass is conserved exactly when weights and masses are exact in binary: lattice particles
+// at (cell + 1/4 or 3/4) dx with dx = 1/16 give weights 9/32, 11/16, 1/32 per axis.
+TEST_P(Conservation, MassExactOnLattice) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  const mpm::SimParams p = small_params();
+  mpm::Particles<double> ps = mpm::make_lattice(small_lattice(mpm::Arrangement::lattice), p.dx);
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.mass()[i] = 0.5;
+  t->set_up(p, ps);
+  t->p2g();
+  mpm::DenseGrid<double> g;
+  t->read_grid(g);
+  EXPECT_EQ(grid_totals(g, p.dx).mass, 0.5 * double(ps.size()));
+}
+
+// Random particles with random v, C and a symmetric F (so that the linear-elastic
+// Kirchhoff stress is symmetric and exerts no net torque): P2G must carry mass, linear
+// and angular momentum to the grid unchanged, the stress contributions summing to zero.
+TEST_P(Conservation, MomentumLinearAndAngular) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  const mpm::SimParams p = small_params();
+  mpm::Particles<double> ps = mpm::make_lattice(small_lattice(mpm::Arrangement::shuffled), p.dx);
+  mpm::randomize_state(ps, 11, 1.0, 3.0, 0.0);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-0.05, 0.05);
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    for (int r = 0; r < 3; ++r)
+      for (int c = r; c < 3; ++c) {
+        const double g = u(rng);
+        ps.F(r, c)[i] += g;
+        if (c != r) ps.F(c, r)[i] += g;
+      }
+  t->set_up(p, ps);
+  t->p2g();
+  mpm::DenseGrid<double> g;
+  t->read_grid(g);
+  const Totals tg = grid_totals(g, p.dx), tp = particle_totals(ps, p.dx);
+  const double tol = tolerance(*t_info);
+  EXPECT_NEAR(tg.mass, tp.mass, tol * tp.mass);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(tg.p[a], tp.p[a], tol * tp.scale_p) << "linear momentum, axis " << a;
+    EXPECT_NEAR(tg.L[a], tp.L[a], tol * tp.scale_L) << "angular momentum, axis " << a;
+  }
+}
+
+// Grid velocity v_i = b + A x_i: G2P must return v_p = b + A x_p and C_p = A exactly (to
+// rounding), since quadratic B-splines reproduce linear fields and D_p is exact; and the F
+// update must use that A: F_p <- (I + dt A) F_p in both schemes (sum v_i gradN_i^T = A).
+TEST_P(Conservation, AffineFieldReproducedByG2P) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  const mpm::SimParams p = small_params();
+  mpm::Particles<double> ps = mpm::make_lattice(small_lattice(mpm::Arrangement::shuffled), p.dx);
+  mpm::randomize_state(ps, 12, 0.0, 0.0, 0.05);
+  t->set_up(p, ps);
+  mpm::DenseGrid<double> g;
+  t->read_grid(g);
+  const double b[3] = {0.3, -0.2, 0.1};
+  const double A[3][3] = {{0.5, -1.0, 0.25}, {2.0, 0.1, -0.3}, {-0.7, 0.4, 1.5}};
+  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
+    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
+      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
+        double* n = g.node(g.id(i, j, k));
+        const double x[3] = {i * p.dx, j * p.dx, k * p.dx};
+        for (int r = 0; r < 3; ++r) n[r] = b[r] + A[r][0] * x[0] + A[r][1] * x[1] + A[r][2] * x[2];
+        n[3] = 1.0;
+      }
+  t->write_grid(g);
+  t->g2p();
+  mpm::Particles<double> out;
+  t->read_particles(out);
+  const double tol = tolerance(*t_info) * 10;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    double vp[3];
+    for (int r = 0; r < 3; ++r) {
+      vp[r] = b[r] + A[r][0] * ps.x(0)[i] + A[r][1] * ps.x(1)[i] + A[r][2] * ps.x(2)[i];
+      ASSERT_NEAR(out.v(r)[i], vp[r], tol) << "v_p, particle " << i;
+      ASSERT_NEAR(out.x(r)[i], ps.x(r)[i] + p.dt * vp[r], tol) << "advection, particle " << i;
+      for (int c = 0; c < 3; ++c) {
+        ASSERT_NEAR(out.C(r, c)[i], A[r][c], tol * 10) << "C_p(" << r << "," << c << "), particle " << i;
+        double Fn = ps.F(r, c)[i];
+        for (int k = 0; k < 3; ++k) Fn += p.dt * A[r][k] * ps.F(k, c)[i];
+        ASSERT_NEAR(out.F(r, c)[i], Fn, tol) << "F_p(" << r << "," << c << "), particle " << i;
+      }
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(AllVariants, Conservation, testing::ValuesIn(mpm_test::all_variant_names()),
+                         mpm_test::param_name);
+
+}  // namespace

@@ -1,0 +1,59 @@
+// Shared by the tests: the registry as test parameters, so that a new variant is covered by
+// every parameterized test without editing any of them.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "mpm/scene.hpp"
+#include "mpm/transfer.hpp"
+
+namespace mpm_test {
+
+inline std::vector<std::string> all_variant_names() {
+  std::vector<std::string> names;
+  for (const mpm::VariantInfo* v : mpm::variants()) names.push_back(v->name);
+  return names;
+}
+
+inline std::string param_name(const testing::TestParamInfo<std::string>& info) {
+  std::string s = info.param;
+  for (char& c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return s;
+}
+
+// Creates the variant, or skips the test on a processor without its instruction set.
+#define MPM_MAKE_OR_SKIP(var, name)                                                    \
+  const mpm::VariantInfo* var##_info = mpm::find_variant(name);                        \
+  ASSERT_NE(var##_info, nullptr);                                                      \
+  if (!mpm::available(*var##_info)) GTEST_SKIP() << name << ": processor lacks its ISA"; \
+  auto var = mpm::make_variant(*var##_info)
+
+// A small problem on a power-of-two grid spacing, so that lattice positions are exact in
+// binary: dx = 1/16, domain [0, 1]^3, particles in cells 4..7 (per axis).
+inline mpm::SimParams small_params() {
+  mpm::SimParams p = mpm::benchmark_params();
+  p.dx = 1.0 / 16.0;
+  p.dt = 1e-3;
+  p.E = 1e3;
+  p.nu = 0.3;
+  p.effects = {false, mpm::Boundary::none};
+  p.gravity = {0, 0, 0};
+  return p;
+}
+
+inline mpm::LatticeSpec small_lattice(mpm::Arrangement a, std::uint64_t seed = 3) {
+  mpm::LatticeSpec s;
+  s.cell_lo = {4, 4, 4};
+  s.cell_hi = {8, 8, 8};
+  s.per_axis = 2;
+  s.density = 1.0;
+  s.arrangement = a;
+  s.seed = seed;
+  return s;
+}
+
+}  // namespace mpm_test
