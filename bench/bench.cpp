@@ -3,9 +3,10 @@
 // For each selected variant: verify it against the double-precision reference of its
 // scheme on a small problem (a failing variant is not timed: FAIL, exit 1), set it up on the
 // benchmark scene, run one untimed warm-up step, then time the phases. Each phase is its own
-// benchmark (`VARIANT/p2g`, `/grid`, `/g2p`, `/step`, and `/sort` for variants that sort),
-// manual-timed around that phase alone while the other phases of the step run untimed, so
-// every timed phase sees the state a real simulation gives it. The particle state is reset
+// benchmark (`VARIANT/p2g`, `/grid`, `/g2p`, `/step`, and `/sort` for variants that sort);
+// each iteration runs a full step and times that phase alone, so every timed phase sees the
+// state a real simulation gives it. Iterations per repetition are fixed from the warm-up
+// step: enough timed work for --benchmark_min_time, at most ~3 s of steps. The particle state is reset
 // (untimed) every kResetSteps steps so that the scene never drifts out of the domain.
 #include <benchmark/benchmark.h>
 #include <CLI/CLI.hpp>
@@ -15,6 +16,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -80,44 +83,46 @@ double seconds_of(auto&& f) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
+// Every iteration is one full step (sort, p2g, grid, g2p) in simulation order; only the
+// benchmark's own phase is timed (all of them for `step`), so each phase sees the state a
+// real simulation gives it.
+struct StepTimes {
+  double phase[5] = {0, 0, 0, 0, 0};  // indexed by Phase
+};
+
+StepTimes timed_step(mpm::Transfer& t) {
+  StepTimes st;
+  st.phase[int(Phase::sort)] = seconds_of([&] { t.sort(); });
+  st.phase[int(Phase::p2g)] = seconds_of([&] { t.p2g(); });
+  st.phase[int(Phase::grid)] = seconds_of([&] { t.grid_update(); });
+  st.phase[int(Phase::g2p)] = seconds_of([&] { t.g2p(); });
+  st.phase[int(Phase::step)] = st.phase[0] + st.phase[1] + st.phase[2] + st.phase[3];
+  return st;
+}
+
 void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
   mpm::Transfer& t = *run->transfer;
   const double n = double(run->scene->size());
   double total = 0;
   for (auto _ : st) {
     run->maybe_reset();
-    double s = 0;
-    switch (phase) {
-      case Phase::sort:
-        s = seconds_of([&] { t.sort(); });
-        break;
-      case Phase::p2g:  // p2g reads the particles only: repeatable without the rest of the step
-        t.sort();
-        s = seconds_of([&] { t.p2g(); });
-        break;
-      case Phase::grid:
-        t.sort();
-        t.p2g();
-        s = seconds_of([&] { t.grid_update(); });
-        break;
-      case Phase::g2p:
-        t.sort();
-        t.p2g();
-        t.grid_update();
-        s = seconds_of([&] { t.g2p(); });
-        ++run->steps_since_reset;
-        break;
-      case Phase::step:
-        s = seconds_of([&] { t.step(); });
-        ++run->steps_since_reset;
-        break;
-    }
+    const double s = timed_step(t).phase[int(phase)];
+    ++run->steps_since_reset;
     st.SetIterationTime(s);
     total += s;
   }
   const double it = double(st.iterations());
   st.counters["ns_per_particle"] = benchmark::Counter(total * 1e9 / (n * it));
   st.counters["particles_per_s"] = benchmark::Counter(n * it / total);
+}
+
+// Iterations per repetition: enough for the phase to reach min_time of timed work, but no
+// more full steps than fit in max_wall seconds (a cheap phase, such as the grid update of
+// a large scene, would otherwise need hundreds of untimed steps).
+benchmark::IterationCount iterations_for(double phase_s, double step_s, double min_time, double max_wall) {
+  const double want = std::ceil(min_time / std::max(phase_s, 1e-9));
+  const double cap = std::floor(max_wall / std::max(step_s, 1e-9));
+  return benchmark::IterationCount(std::max(1.0, std::min(want, cap)));
 }
 
 // What the CSV needs of each repetition.
@@ -241,7 +246,16 @@ int run(int argc, char** argv) {
   // user's own flags override them; the rest is parsed here.
   std::vector<std::string> gb_args = {argv[0], "--benchmark_repetitions=5", "--benchmark_counters_tabular=true"};
   std::vector<std::string> own_args = {argv[0]};
-  for (int i = 1; i < argc; ++i) (is_benchmark_flag(argv[i]) ? gb_args : own_args).push_back(argv[i]);
+  double min_time = 0.5;  // Google Benchmark's default; bench turns it into iteration counts
+  for (int i = 1; i < argc; ++i) {
+    (is_benchmark_flag(argv[i]) ? gb_args : own_args).push_back(argv[i]);
+    if (std::strncmp(argv[i], "--benchmark_min_time=", 21) == 0) {
+      char* end = nullptr;
+      min_time = std::strtod(argv[i] + 21, &end);
+      if (end == argv[i] + 21 || !(min_time > 0))
+        throw mpm::UsageError(std::string("bad value in ") + argv[i] + " (seconds, > 0)");
+    }
+  }
 
   CLI::App app{
       "Times MPM P2G/G2P transfer variants on the MLS-MPM paper's benchmark setup\n"
@@ -367,7 +381,8 @@ int run(int argc, char** argv) {
       run.transfer = mpm::make_variant(*v);
       run.transfer->set_up(params, scene);
     });
-    const double warm_s = seconds_of([&] { run.transfer->step(); });
+    const StepTimes warm = timed_step(*run.transfer);
+    const double warm_s = warm.phase[int(Phase::step)];
     run.steps_since_reset = 1;
     run.state_bytes = run.transfer->state_bytes();
     fmt::print(stderr, " {:.1f} s, warm-up step {:.2f} s{}\n", setup_s, warm_s,
@@ -379,6 +394,7 @@ int run(int argc, char** argv) {
       benchmark::RegisterBenchmark(fmt::format("{}/{}", v->name, phase_name(p)).c_str(),
                                    [&run, p](benchmark::State& st) { run_phase(st, &run, p); })
           ->UseManualTime()
+          ->Iterations(iterations_for(warm.phase[int(p)], warm_s, min_time, std::max(3.0, 6 * min_time)))
           ->Unit(benchmark::kMillisecond)
           ->ComputeStatistics("min", [](const std::vector<double>& x) { return *std::min_element(x.begin(), x.end()); })
           ->ComputeStatistics("max", [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); });

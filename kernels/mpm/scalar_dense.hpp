@@ -48,15 +48,38 @@ inline void store_particle(Particles<T>& ps, std::size_t i, const ParticleState<
     }
 }
 
-template <class T, Scheme S, int Order = 2>
-class ScalarDense final : public Transfer {
+// State and plumbing shared by the variants that keep particles as SoA in precision T and
+// one dense grid: set-up, the grid update, and the hooks that tests use. A variant adds
+// its p2g() and g2p().
+template <class T>
+class SoaDenseBase : public Transfer {
  public:
   void set_up(const SimParams& params, const Particles<double>& initial) override {
     params_ = params;
     particles_.assign_from(initial);
     grid_.allocate(params.domain, params.dx);
   }
+  void grid_update() override {
+    with_effects(params_.effects, [&]<class Fx>() { grid_update_dense<Fx>(grid_, params_); });
+  }
+  void read_particles(Particles<double>& out) const override { out.assign_from(particles_); }
+  void read_grid(DenseGrid<double>& out) const override { out.assign_from(grid_); }
+  void write_grid(const DenseGrid<double>& in) override { grid_.assign_from(in); }
+  std::size_t state_bytes() const override { return particles_.bytes() + grid_.bytes(); }
 
+ protected:
+  SimParams params_;
+  Particles<T> particles_;
+  DenseGrid<T> grid_;
+};
+
+template <class T, Scheme S, int Order = 2>
+class ScalarDense final : public SoaDenseBase<T> {
+  using SoaDenseBase<T>::params_;
+  using SoaDenseBase<T>::particles_;
+  using SoaDenseBase<T>::grid_;
+
+ public:
   void p2g() override {
     grid_.clear();
     const StepConstants<T, Order> k(params_);
@@ -73,31 +96,15 @@ class ScalarDense final : public Transfer {
     }
   }
 
-  void grid_update() override {
-    with_effects(params_.effects, [&]<class Fx>() { grid_update_dense<Fx>(grid_, params_); });
-  }
-
   void g2p() override {
     const StepConstants<T, Order> k(params_);
     const std::size_t n = particles_.size();
     for (std::size_t i = 0; i < n; ++i) {
       ParticleState<T> p = load_particle(particles_, i);
-      g2p_particle<S, Order>(p, k, [&](int gi, int gj, int gk) {
-        return grid_.node(grid_.id(gi, gj, gk));
-      });
+      g2p_particle<S, Order>(p, k, [&](int gi, int gj, int gk) { return grid_.node(grid_.id(gi, gj, gk)); });
       store_particle(particles_, i, p);
     }
   }
-
-  void read_particles(Particles<double>& out) const override { out.assign_from(particles_); }
-  void read_grid(DenseGrid<double>& out) const override { out.assign_from(grid_); }
-  void write_grid(const DenseGrid<double>& in) override { grid_.assign_from(in); }
-  std::size_t state_bytes() const override { return particles_.bytes() + grid_.bytes(); }
-
- private:
-  SimParams params_;
-  Particles<T> particles_;
-  DenseGrid<T> grid_;
 };
 
 }  // namespace MPM_TARGET_NS

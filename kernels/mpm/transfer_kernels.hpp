@@ -47,35 +47,76 @@ struct ParticleState {
   T mass, volume;
 };
 
+// The per-particle factors of P2G, before the node loop:
+//   mv = m_p v_p;
+//   MLS:  A = Q_p = -dt V_p M_p^-1 tau_p + m_p C_p  (stress fused into the affine term)
+//   APIC: A = m_p C_p, and Sf = -dt V_p tau_p, the impulse factor of dt f_i = Sf gradN_i.
+// Node i then receives N_i (mv + A (x_i - x_p)) [+ Sf gradN_i] and N_i m_p.
+template <class T>
+struct P2GTerms {
+  T mv[3];
+  Mat3<T> A, Sf;
+};
+
+template <Scheme S, int Order, class T>
+inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, Order>& k) {
+  P2GTerms<T> t;
+  const Mat3<T> tau = linear_kirchhoff(p.F, k.mu, k.lambda);
+  for (int d = 0; d < 3; ++d) t.mv[d] = p.mass * p.v[d];
+  if constexpr (S == Scheme::mls) {
+    const T stress_scale = -k.dt * p.volume * k.m_inv;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) t.A(r, c) = stress_scale * tau(r, c) + p.mass * p.C(r, c);
+  } else {
+    const T force_scale = -k.dt * p.volume;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        t.A(r, c) = p.mass * p.C(r, c);
+        t.Sf(r, c) = force_scale * tau(r, c);
+      }
+  }
+  return t;
+}
+
+// The stencil of a particle at world position x.
+template <int Order, class T>
+inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
+  T X[3];
+  for (int d = 0; d < 3; ++d) X[d] = x[d] * inv_dx;
+  Stencil<T, Order> s;
+  s.compute(X);
+  return s;
+}
+
+// The end of G2P, shared by every variant: given v_p and B = sum N_i v_i (x_i - x_p)^T
+// (and, for APIC, G = sum v_i gradN_i^T), set C_p = M_p^-1 B, update F and advect.
+template <Scheme S, int Order, class T>
+inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order>& k, const T v[3], const Mat3<T>& B,
+                       const Mat3<T>& G) {
+  for (int d = 0; d < 3; ++d) p.v[d] = v[d];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.C(r, c) = k.m_inv * B(r, c);
+  // F <- (I + dt L) F, with L = C_p (MLS) or sum v_i gradN_i^T (APIC + gradN).
+  const Mat3<T>& L = (S == Scheme::mls) ? p.C : G;
+  Mat3<T> dF;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * L(r, c);
+  const Mat3<T> dFF = matmul(dF, p.F);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
+  for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
+}
+
 // P2G of one particle. scatter(i, j, k, const T dmv[3], T dm) adds to node (i, j, k).
 template <Scheme S, int Order, class T, class Scatter>
 inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order>& k,
                          Scatter&& scatter) {
   constexpr int W = BSpline<Order>::width;
-  T X[3];
-  for (int d = 0; d < 3; ++d) X[d] = p.x[d] * k.inv_dx;
-  Stencil<T, Order> s;
-  s.compute(X);
-
-  const Mat3<T> tau = linear_kirchhoff(p.F, k.mu, k.lambda);
-  T mv[3];
-  for (int d = 0; d < 3; ++d) mv[d] = p.mass * p.v[d];
-
-  // A: the affine matrix that multiplies (x_i - x_p) in the momentum scatter.
-  // MLS: A = Q_p (stress fused in); APIC: A = m_p C_p, and S = -dt V_p tau_p for the force.
-  Mat3<T> A, Sf;
-  if constexpr (S == Scheme::mls) {
-    const T stress_scale = -k.dt * p.volume * k.m_inv;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) A(r, c) = stress_scale * tau(r, c) + p.mass * p.C(r, c);
-  } else {
-    const T force_scale = -k.dt * p.volume;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) {
-        A(r, c) = p.mass * p.C(r, c);
-        Sf(r, c) = force_scale * tau(r, c);
-      }
-  }
+  const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
+  const P2GTerms<T> t = p2g_terms<S>(p, k);
+  const T* mv = t.mv;
+  const Mat3<T>& A = t.A;
+  const Mat3<T>& Sf = t.Sf;
 
   for (int a = 0; a < W; ++a) {
     const T dxa = (T(a) - s.fx[0]) * k.dx;
@@ -106,10 +147,7 @@ inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order
 template <Scheme S, int Order, class T, class Gather>
 inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order>& k, Gather&& gather) {
   constexpr int W = BSpline<Order>::width;
-  T X[3];
-  for (int d = 0; d < 3; ++d) X[d] = p.x[d] * k.inv_dx;
-  Stencil<T, Order> s;
-  s.compute(X);
+  const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
 
   T v[3] = {T(0), T(0), T(0)};
   Mat3<T> B = Mat3<T>::zero();   // sum N_i v_i (x_i - x_p)^T
@@ -139,19 +177,7 @@ inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order>& k, 
       }
     }
   }
-
-  for (int d = 0; d < 3; ++d) p.v[d] = v[d];
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) p.C(r, c) = k.m_inv * B(r, c);
-  // F <- (I + dt L) F, with L = C_p (MLS) or sum v_i gradN_i^T (APIC + gradN).
-  const Mat3<T>& L = (S == Scheme::mls) ? p.C : G;
-  Mat3<T> dF;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * L(r, c);
-  const Mat3<T> dFF = matmul(dF, p.F);
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
-  for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
+  g2p_finish<S>(p, k, v, B, G);
 }
 
 }  // namespace MPM_TARGET_NS
