@@ -10,10 +10,10 @@ add_custom_target(mpm_git_rev
 
 add_library(mpm_core STATIC
   src/particles.cpp src/grid.cpp src/registry.cpp src/scene.cpp src/compare.cpp
-  src/particle_io.cpp src/scene_file.cpp src/sysinfo.cpp src/verify.cpp ${MPM_GIT_REV_CPP})
+  src/particle_io.cpp src/scene_file.cpp src/sysinfo.cpp src/verify.cpp src/blocked.cpp ${MPM_GIT_REV_CPP})
 add_dependencies(mpm_core mpm_git_rev)
 target_include_directories(mpm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _mpm_bt)
 string(STRIP "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_mpm_bt}}" _mpm_flags)
 target_compile_definitions(mpm_core PRIVATE MPM_BUILD_FLAGS="${_mpm_flags}")
-target_link_libraries(mpm_core PUBLIC fmt::fmt PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(mpm_core PUBLIC fmt::fmt TBB::tbb PRIVATE tomlplusplus::tomlplusplus)

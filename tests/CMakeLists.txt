@@ -2,7 +2,7 @@ include(GoogleTest)
 
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp)
-target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main)
+target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main TBB::tbb)
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # Command-line behaviour of bench and simulate (exit codes, messages, nothing half-written)

@@ -5,6 +5,8 @@
 // variant is covered by registering it.
 #include <gtest/gtest.h>
 
+#include <tbb/global_control.h>
+
 #include "mpm/compare.hpp"
 #include "mpm/verify.hpp"
 #include "test_util.hpp"
@@ -105,5 +107,34 @@ TEST(Reference, SchemesDiffer) {
   b->read_particles(pb);
   EXPECT_GT(mpm::compare_particles(pa, pb).max(), 1e-6);
 }
+
+}  // namespace
+
+namespace {
+
+// Threaded variants give the same result with one thread and with several, bit for bit:
+// blocks of one parity colour never share a node, and the colours run in a fixed order,
+// so the order of additions into each node does not depend on the thread count.
+class ThreadCounts : public testing::TestWithParam<std::string> {};
+
+TEST_P(ThreadCounts, OneAndFourThreadsAgreeExactly) {
+  MPM_MAKE_OR_SKIP(t1, GetParam());
+  if (t1_info->threading == mpm::Threading::serial) GTEST_SKIP() << "single-threaded";
+  mpm::VerifyProblem vp = mpm::verification_problem(31);
+  auto run = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    auto t = mpm::make_variant(*t1_info);
+    t->set_up(vp.params, vp.particles);
+    for (int s = 0; s < 3; ++s) t->step();
+    mpm::Particles<double> out;
+    t->read_particles(out);
+    return out;
+  };
+  const mpm::Particles<double> a = run(1), b = run(4);
+  EXPECT_EQ(mpm::compare_particles(a, b).max(), 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllVariants, ThreadCounts, testing::ValuesIn(mpm_test::all_variant_names()),
+                         mpm_test::param_name);
 
 }  // namespace

@@ -19,7 +19,14 @@
 #error "simd_node4.hpp needs AVX2 and FMA: register the including variant as avx2 or avx512"
 #endif
 
+// gcc 12.2 (Debian 12) warns that the undefined pass-through operand inside several AVX-512
+// intrinsics "is used uninitialized" (gcc PR 105593, fixed in 12.3); the warning is located in
+// the intrinsics header, so silencing it around the include silences exactly that.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <immintrin.h>
+#pragma GCC diagnostic pop
 
 #include <cstddef>
 #include <type_traits>

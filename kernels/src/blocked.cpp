@@ -1,0 +1,152 @@
+#include "mpm/blocked.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace mpm {
+
+void BlockedState::set_up(const SimParams& params, const Particles<double>& initial) {
+  params_ = params;
+  // Blocks cover the padded node box of the domain; the array gets 2 more nodes per axis
+  // for the arenas of the last blocks.
+  DenseGrid<float> shape;
+  shape.allocate(params.domain, params.dx);
+  std::array<int, 3> n;
+  for (int a = 0; a < 3; ++a) {
+    nblocks_[a] = (shape.n()[a] + kBlock[a] - 1) / kBlock[a];
+    n[a] = nblocks_[a] * kBlock[a] + 2;
+  }
+  grid_.allocate(shape.lo(), n);
+  cur_ = 0;
+  parts_[0].assign_from(initial);
+  parts_[1].resize(initial.size());
+  for (auto& o : order_) o.resize(initial.size());
+  std::iota(order_[0].begin(), order_[0].end(), 0u);
+  key_.resize(initial.size());
+  dest_.resize(initial.size());
+  start_.assign(std::size_t(nblocks_[0]) * nblocks_[1] * nblocks_[2] + 1, 0);
+  binned_ = false;
+}
+
+std::array<int, 3> BlockedState::block_origin(std::uint32_t b) const {
+  const int bz = int(b % nblocks_[2]);
+  const int by = int((b / nblocks_[2]) % nblocks_[1]);
+  const int bx = int(b / (std::uint32_t(nblocks_[2]) * nblocks_[1]));
+  return {grid_.lo()[0] + bx * kBlock[0], grid_.lo()[1] + by * kBlock[1], grid_.lo()[2] + bz * kBlock[2]};
+}
+
+void BlockedState::sort() {
+  if (binned_) return;
+  const Particles<float>& in = parts_[cur_];
+  const std::size_t n = in.size();
+  const float inv_dx = float(1.0 / params_.dx);
+  const auto lo = grid_.lo();
+  // Block of each particle's base node, floor(x inv_dx - 0.5) as in the kernels. Clamped
+  // into the grid so that binning never writes out of bounds; a particle outside the domain
+  // would be wrong anyway, and simulate stops before one reaches a step.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1 << 14), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      int bc[3];
+      for (int a = 0; a < 3; ++a) {
+        const float X = in.x(a)[i] * inv_dx - 0.5f;
+        const float rel = std::floor(X) - float(lo[a]);
+        const float c = std::clamp(rel, 0.0f, float(nblocks_[a] * kBlock[a] - 1));
+        bc[a] = (c == c ? int(c) : 0) / kBlock[a];
+      }
+      key_[i] = (std::uint32_t(bc[0]) * nblocks_[1] + bc[1]) * nblocks_[2] + bc[2];
+    }
+  });
+  std::fill(start_.begin(), start_.end(), 0u);
+  for (std::size_t i = 0; i < n; ++i) ++start_[key_[i] + 1];
+  std::partial_sum(start_.begin(), start_.end(), start_.begin());
+  const bool in_order = std::is_sorted(key_.begin(), key_.end());
+  if (!in_order) {
+    std::vector<std::uint32_t> next(start_.begin(), start_.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) dest_[i] = next[key_[i]]++;
+    Particles<float>& out = parts_[1 - cur_];
+    // One field at a time (streaming reads, scattered writes), fields in parallel.
+    tbb::parallel_for(0, kNumFields + 1, [&](int f) {
+      if (f == kNumFields) {
+        for (std::size_t i = 0; i < n; ++i) order_[1 - cur_][dest_[i]] = order_[cur_][i];
+        return;
+      }
+      const float* src = in.field(f);
+      float* dst = out.field(f);
+      for (std::size_t i = 0; i < n; ++i) dst[dest_[i]] = src[i];
+    });
+    cur_ = 1 - cur_;
+  }
+  active_.clear();
+  for (auto& c : colour_) c.clear();
+  const std::uint32_t nb = std::uint32_t(start_.size() - 1);
+  for (std::uint32_t b = 0; b < nb; ++b) {
+    if (start_[b + 1] == start_[b]) continue;
+    active_.push_back(b);
+    const auto o = block_origin(b);
+    const int c = (((o[0] - lo[0]) / kBlock[0]) & 1) << 2 | (((o[1] - lo[1]) / kBlock[1]) & 1) << 1 |
+                  (((o[2] - lo[2]) / kBlock[2]) & 1);
+    colour_[c].push_back(b);
+  }
+  binned_ = true;
+}
+
+void BlockedState::load_arena(std::uint32_t b, float* arena) const {
+  const auto o = block_origin(b);
+  for (int i = 0; i < kArena[0]; ++i)
+    for (int j = 0; j < kArena[1]; ++j) {
+      const float* src = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
+      float* dst = arena + (i * kArena[1] + j) * kArena[2] * 4;
+      std::copy(src, src + kArena[2] * 4, dst);
+    }
+}
+
+void BlockedState::add_arena(std::uint32_t b, const float* arena) {
+  const auto o = block_origin(b);
+  for (int i = 0; i < kArena[0]; ++i)
+    for (int j = 0; j < kArena[1]; ++j) {
+      float* dst = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
+      const float* src = arena + (i * kArena[1] + j) * kArena[2] * 4;
+      for (int k = 0; k < kArena[2] * 4; ++k) dst[k] += src[k];
+    }
+}
+
+void BlockedState::for_each_block(std::span<const std::uint32_t> blocks, const std::function<void(std::uint32_t)>& f) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size()), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) f(blocks[i]);
+  });
+}
+
+void BlockedState::read_particles(Particles<double>& out) const {
+  const Particles<float>& in = parts_[cur_];
+  if (out.size() != in.size()) out.resize(in.size());
+  const auto& order = order_[cur_];
+  for (int f = 0; f < kNumFields; ++f)
+    for (std::size_t i = 0; i < in.size(); ++i) out.field(f)[order[i]] = in.field(f)[i];
+}
+
+void BlockedState::read_grid(DenseGrid<double>& out) const {
+  out.allocate(params_.domain, params_.dx);
+  for (int i = out.lo()[0]; i < out.lo()[0] + out.n()[0]; ++i)
+    for (int j = out.lo()[1]; j < out.lo()[1] + out.n()[1]; ++j)
+      for (int k = out.lo()[2]; k < out.lo()[2] + out.n()[2]; ++k)
+        for (int c = 0; c < 4; ++c) out.node(out.id(i, j, k))[c] = grid_.node(grid_.id(i, j, k))[c];
+}
+
+void BlockedState::write_grid(const DenseGrid<double>& in) {
+  grid_.clear();
+  for (int i = in.lo()[0]; i < in.lo()[0] + in.n()[0]; ++i)
+    for (int j = in.lo()[1]; j < in.lo()[1] + in.n()[1]; ++j)
+      for (int k = in.lo()[2]; k < in.lo()[2] + in.n()[2]; ++k)
+        if (grid_.in_range(i, j, k))
+          for (int c = 0; c < 4; ++c) grid_.node(grid_.id(i, j, k))[c] = float(in.node(in.id(i, j, k))[c]);
+}
+
+std::size_t BlockedState::bytes() const {
+  return parts_[0].bytes() + parts_[1].bytes() + grid_.bytes() +
+         sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + dest_.size() + start_.size());
+}
+
+}  // namespace mpm

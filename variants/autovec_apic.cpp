@@ -1,0 +1,14 @@
+// autovec-apic: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// written for the compiler: float SoA, batches of 16 particles in SoA scratch arrays, plain
+// loops over the batch that gcc vectorizes across particles for AVX2 + FMA, no intrinsics;
+// the node scatter kept scalar (kernels/mpm/autovec_dense.hpp). Dense grid.
+#include "mpm/autovec_dense.hpp"
+#include "mpm/variant.hpp"
+
+namespace {
+using namespace mpm;
+constexpr VariantInfo kInfo{"autovec-apic", Scheme::apic, "autovec", Layout::dense, Precision::f32, Isa::avx2, Threading::serial,
+                            "APIC + gradN, float SoA in batches of 16, compiler-vectorized across particles (AVX2), dense grid",
+                            &make_instance<AutovecDense<Scheme::apic>>};
+MPM_REGISTER_VARIANT(kInfo);
+}  // namespace

@@ -1,0 +1,14 @@
+// avx2-apic-loop: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// with AVX2 + FMA intrinsics, a grid node as one __m128, the 27-node loop kept a loop, on
+// the blocked grid: particles binned by 4x4x8-node block each step (the sort phase), each
+// block scattering into / gathering from a 6x6x10-node arena in L1, blocks in 8 parity
+// colours across TBB threads. The rung that isolates blocking (compare avx2-apic-dense-loop).
+#include "mpm/blocked_transfer.hpp"
+#include "mpm/variant.hpp"
+
+namespace {
+using namespace mpm;
+constexpr VariantInfo kInfo{"avx2-apic-loop", Scheme::apic, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
+                            "APIC + gradN, AVX2+FMA node-as-__m128, 27-node loop, 4x4x8 blocks with 6x6x10 arenas, TBB", &make_instance<BlockedTransfer<Scheme::apic, Node4ArenaKernel<false>>>};
+MPM_REGISTER_VARIANT(kInfo);
+}  // namespace
