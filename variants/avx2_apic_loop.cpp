@@ -9,6 +9,6 @@
 namespace {
 using namespace mpm;
 constexpr VariantInfo kInfo{"avx2-apic-loop", Scheme::apic, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
-                            "APIC + gradN, AVX2+FMA node-as-__m128, 27-node loop, 4x4x8 blocks with 6x6x10 arenas, TBB", &make_instance<BlockedTransfer<Scheme::apic, Node4ArenaKernel<false>>>};
+                            "APIC + gradN, AVX2+FMA node-as-__m128, 27-node loop, 4x4x8 blocks with 6x6x10 arenas, TBB", &make_instance<BlockedTransfer<Scheme::apic, Node4ArenaKernel<false>, true>>};
 MPM_REGISTER_VARIANT(kInfo);
 }  // namespace

@@ -9,6 +9,6 @@
 namespace {
 using namespace mpm;
 constexpr VariantInfo kInfo{"avx2-mls-loop", Scheme::mls, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
-                            "MLS-MPM, AVX2+FMA node-as-__m128, 27-node loop, 4x4x8 blocks with 6x6x10 arenas, TBB", &make_instance<BlockedTransfer<Scheme::mls, Node4ArenaKernel<false>>>};
+                            "MLS-MPM, AVX2+FMA node-as-__m128, 27-node loop, 4x4x8 blocks with 6x6x10 arenas, TBB", &make_instance<BlockedTransfer<Scheme::mls, Node4ArenaKernel<false>, true>>};
 MPM_REGISTER_VARIANT(kInfo);
 }  // namespace

@@ -9,6 +9,6 @@
 namespace {
 using namespace mpm;
 constexpr VariantInfo kInfo{"avx512-apic", Scheme::apic, "avx512", Layout::blocked, Precision::f32, Isa::avx512, Threading::tbb,
-                            "APIC + gradN, AVX-512, three z-nodes per register, unrolled, blocked with L1 arenas, TBB", &make_instance<BlockedTransfer<Scheme::apic, Avx512ArenaKernel>>};
+                            "APIC + gradN, AVX-512, three z-nodes per register, unrolled, blocked with L1 arenas, TBB", &make_instance<BlockedTransfer<Scheme::apic, Avx512ArenaKernel, true>>};
 MPM_REGISTER_VARIANT(kInfo);
 }  // namespace

@@ -60,10 +60,12 @@ struct BSpline<3> {
 };
 
 // Per-particle stencil: base node, fractional position, weights and their derivatives.
+// For a SIMD type T (several particles at once), base holds the matching index vector.
 template <class T, int Order = 2>
 struct Stencil {
   static constexpr int W = BSpline<Order>::width;
-  int base[3];
+  using Index = decltype(to_int(T{}));
+  Index base[3];
   T fx[3];
   T w[3][W];
   T dw[3][W];

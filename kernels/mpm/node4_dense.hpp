@@ -22,7 +22,8 @@ class Node4Dense final : public SoaDenseBase<float> {
       const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
       const P2GTerms<float> t = p2g_terms<S>(p, k);
       const AxisTables tab(s, k.dx, k.inv_dx);
-      p2g_node4<S, Unroll>(s, t, p.mass, tab, DenseNodes{grid_.node(grid_.id(s.base[0], s.base[1], s.base[2])), sx, sy});
+      p2g_node4<S, Unroll>(ScalarFactors{s, tab, &t, p.mass},
+                           DenseNodes{grid_.node(grid_.id(s.base[0], s.base[1], s.base[2])), sx, sy});
     }
   }
 
@@ -36,7 +37,9 @@ class Node4Dense final : public SoaDenseBase<float> {
       const AxisTables tab(s, k.dx, k.inv_dx);
       float v[3];
       Mat3<float> B, G;
-      g2p_node4<S, Unroll>(s, tab, DenseNodes{grid_.node(grid_.id(s.base[0], s.base[1], s.base[2])), sx, sy}, v, B, G);
+      unpack(g2p_node4<S, Unroll>(ScalarFactors{s, tab},
+                                  DenseNodes{grid_.node(grid_.id(s.base[0], s.base[1], s.base[2])), sx, sy}),
+             v, B, G);
       g2p_finish<S>(p, k, v, B, G);
       store_particle(particles_, i, p);
     }

@@ -84,35 +84,54 @@ struct AxisTables {
   }
 };
 
-template <Scheme S, bool Unroll, class Nodes>
-[[gnu::always_inline]] inline void p2g_node4(const Stencil<float, 2>& s, const P2GTerms<float>& t, float mass,
-                                             const AxisTables& tab, const Nodes& nodes) {
-  const __m128 A0 = column(t.A, 0), A1 = column(t.A, 1), A2 = column(t.A, 2);
-  const __m128 mv4 = _mm_setr_ps(t.mv[0], t.mv[1], t.mv[2], mass);
-  [[maybe_unused]] __m128 S0, S1, S2;
+// What the node loops read of one particle: weights w(axis, a), offsets d(axis, a) =
+// (a - fx) dx, scaled derivatives gw(axis, a) = dw inv_dx, and for P2G the columns of A
+// and Sf and (m v, m) as registers. ScalarFactors computes them for one particle;
+// simd_f8.hpp's BatchLane reads them from a batch of eight computed together.
+struct ScalarFactors {
+  const Stencil<float, 2>& s;
+  const AxisTables& tab;
+  const P2GTerms<float>* t = nullptr;
+  float mass = 0;
+  float w(int ax, int a) const { return s.w[ax][a]; }
+  float d(int ax, int a) const { return tab.d[ax][a]; }
+  float gw(int ax, int a) const { return tab.gw[ax][a]; }
+  __m128 A(int c) const { return column(t->A, c); }
+  __m128 Sf(int c) const { return column(t->Sf, c); }
+  __m128 mv() const { return _mm_setr_ps(t->mv[0], t->mv[1], t->mv[2], mass); }
+};
+
+template <Scheme S, bool Unroll, class Factors, class Nodes>
+[[gnu::always_inline]] inline void p2g_node4(const Factors& f, const Nodes& nodes) {
+  const __m128 A0 = f.A(0), A1 = f.A(1), A2 = f.A(2);
+  const __m128 mv4 = f.mv();
+  const __m128 Wz[3] = {_mm_set1_ps(f.w(2, 0)), _mm_set1_ps(f.w(2, 1)), _mm_set1_ps(f.w(2, 2))};
+  const __m128 Dz[3] = {_mm_set1_ps(f.d(2, 0)), _mm_set1_ps(f.d(2, 1)), _mm_set1_ps(f.d(2, 2))};
+  [[maybe_unused]] __m128 S0, S1, S2, Gz[3];
   if constexpr (S == Scheme::apic) {
-    S0 = column(t.Sf, 0);
-    S1 = column(t.Sf, 1);
-    S2 = column(t.Sf, 2);
+    S0 = f.Sf(0);
+    S1 = f.Sf(1);
+    S2 = f.Sf(2);
+    for (int c = 0; c < 3; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
   }
   repeat3<Unroll>([&](auto a) {
-    const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(tab.d[0][a]), mv4);
+    const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4);
     repeat3<Unroll>([&](auto b) {
-      const __m128 tab_ab = _mm_fmadd_ps(A1, _mm_set1_ps(tab.d[1][b]), ta);
-      const float wab = s.w[0][a] * s.w[1][b];
+      const __m128 tab = _mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta);
+      const __m128 wab = _mm_set1_ps(f.w(0, a) * f.w(1, b));
       [[maybe_unused]] __m128 fab, S2ab;
       if constexpr (S == Scheme::apic) {
         // dt f_i = Sf gradN_i = (S_0 gw_a w_b + S_1 w_a gw_b) w_c + (S_2 w_a w_b) gw_c
-        fab = _mm_fmadd_ps(S0, _mm_set1_ps(tab.gw[0][a] * s.w[1][b]), _mm_mul_ps(S1, _mm_set1_ps(s.w[0][a] * tab.gw[1][b])));
-        S2ab = _mm_mul_ps(S2, _mm_set1_ps(wab));
+        fab = _mm_fmadd_ps(S0, _mm_set1_ps(f.gw(0, a) * f.w(1, b)), _mm_mul_ps(S1, _mm_set1_ps(f.w(0, a) * f.gw(1, b))));
+        S2ab = _mm_mul_ps(S2, wab);
       }
       repeat3<Unroll>([&](auto c) {
         float* node = nodes.at(a, b, c);
-        const __m128 val = _mm_fmadd_ps(A2, _mm_set1_ps(tab.d[2][c]), tab_ab);
-        __m128 acc = _mm_fmadd_ps(_mm_set1_ps(wab * s.w[2][c]), val, _mm_load_ps(node));
+        const __m128 val = _mm_fmadd_ps(A2, Dz[c], tab);
+        __m128 acc = _mm_fmadd_ps(_mm_mul_ps(wab, Wz[c]), val, _mm_load_ps(node));
         if constexpr (S == Scheme::apic) {
-          acc = _mm_fmadd_ps(fab, _mm_set1_ps(s.w[2][c]), acc);
-          acc = _mm_fmadd_ps(S2ab, _mm_set1_ps(tab.gw[2][c]), acc);
+          acc = _mm_fmadd_ps(fab, Wz[c], acc);
+          acc = _mm_fmadd_ps(S2ab, Gz[c], acc);
         }
         _mm_store_ps(node, acc);
       });
@@ -120,13 +139,22 @@ template <Scheme S, bool Unroll, class Nodes>
   });
 }
 
-// Gathers v_p, B = sum N v_i (x_i - x_p)^T and, for APIC, G = sum v_i gradN_i^T.
-template <Scheme S, bool Unroll, class Nodes>
-[[gnu::always_inline]] inline void g2p_node4(const Stencil<float, 2>& s, const AxisTables& tab, const Nodes& nodes,
-                                             float v[3], Mat3<float>& B, Mat3<float>& G) {
-  __m128 v4 = _mm_setzero_ps(), B0 = v4, B1 = v4, B2 = v4;
-  [[maybe_unused]] __m128 G0 = v4, G1 = v4, G2 = v4;
-  const float wd2[3] = {s.w[2][0] * tab.d[2][0], s.w[2][1] * tab.d[2][1], s.w[2][2] * tab.d[2][2]};
+// Gathers v_p, B = sum N v_i (x_i - x_p)^T and, for APIC, G = sum v_i gradN_i^T, as
+// registers whose lanes 0..2 are the rows (lane 3 carries mass-weighted sums; ignored).
+struct G2PSums {
+  __m128 v, B[3], G[3];  // B[c], G[c]: column c
+};
+
+template <Scheme S, bool Unroll, class Factors, class Nodes>
+[[gnu::always_inline]] inline G2PSums g2p_node4(const Factors& f, const Nodes& nodes) {
+  G2PSums r;
+  r.v = r.B[0] = r.B[1] = r.B[2] = r.G[0] = r.G[1] = r.G[2] = _mm_setzero_ps();
+  const __m128 Wz[3] = {_mm_set1_ps(f.w(2, 0)), _mm_set1_ps(f.w(2, 1)), _mm_set1_ps(f.w(2, 2))};
+  const __m128 WDz[3] = {_mm_set1_ps(f.w(2, 0) * f.d(2, 0)), _mm_set1_ps(f.w(2, 1) * f.d(2, 1)),
+                         _mm_set1_ps(f.w(2, 2) * f.d(2, 2))};
+  [[maybe_unused]] __m128 Gz[3];
+  if constexpr (S == Scheme::apic)
+    for (int c = 0; c < 3; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
   repeat3<Unroll>([&](auto a) {
     __m128 sa = _mm_setzero_ps();
     repeat3<Unroll>([&](auto b) {
@@ -134,43 +162,40 @@ template <Scheme S, bool Unroll, class Nodes>
       [[maybe_unused]] __m128 z = u;
       repeat3<Unroll>([&](auto c) {
         const __m128 vi = _mm_load_ps(nodes.at(a, b, c));
-        u = _mm_fmadd_ps(vi, _mm_set1_ps(s.w[2][c]), u);
-        y = _mm_fmadd_ps(vi, _mm_set1_ps(wd2[c]), y);
-        if constexpr (S == Scheme::apic) z = _mm_fmadd_ps(vi, _mm_set1_ps(tab.gw[2][c]), z);
+        u = _mm_fmadd_ps(vi, Wz[c], u);
+        y = _mm_fmadd_ps(vi, WDz[c], y);
+        if constexpr (S == Scheme::apic) z = _mm_fmadd_ps(vi, Gz[c], z);
       });
-      const float wab = s.w[0][a] * s.w[1][b];
-      const __m128 sab = _mm_mul_ps(_mm_set1_ps(wab), u);
+      const __m128 wab = _mm_set1_ps(f.w(0, a) * f.w(1, b));
+      const __m128 sab = _mm_mul_ps(wab, u);
       sa = _mm_add_ps(sa, sab);
-      B1 = _mm_fmadd_ps(sab, _mm_set1_ps(tab.d[1][b]), B1);
-      B2 = _mm_fmadd_ps(_mm_set1_ps(wab), y, B2);
+      r.B[1] = _mm_fmadd_ps(sab, _mm_set1_ps(f.d(1, b)), r.B[1]);
+      r.B[2] = _mm_fmadd_ps(wab, y, r.B[2]);
       if constexpr (S == Scheme::apic) {
-        G0 = _mm_fmadd_ps(u, _mm_set1_ps(tab.gw[0][a] * s.w[1][b]), G0);
-        G1 = _mm_fmadd_ps(u, _mm_set1_ps(s.w[0][a] * tab.gw[1][b]), G1);
-        G2 = _mm_fmadd_ps(z, _mm_set1_ps(wab), G2);
+        r.G[0] = _mm_fmadd_ps(u, _mm_set1_ps(f.gw(0, a) * f.w(1, b)), r.G[0]);
+        r.G[1] = _mm_fmadd_ps(u, _mm_set1_ps(f.w(0, a) * f.gw(1, b)), r.G[1]);
+        r.G[2] = _mm_fmadd_ps(z, wab, r.G[2]);
       }
     });
-    v4 = _mm_add_ps(v4, sa);
-    B0 = _mm_fmadd_ps(sa, _mm_set1_ps(tab.d[0][a]), B0);
+    r.v = _mm_add_ps(r.v, sa);
+    r.B[0] = _mm_fmadd_ps(sa, _mm_set1_ps(f.d(0, a)), r.B[0]);
   });
-  alignas(16) float tmp[4][4];
-  _mm_store_ps(tmp[0], v4);
-  _mm_store_ps(tmp[1], B0);
-  _mm_store_ps(tmp[2], B1);
-  _mm_store_ps(tmp[3], B2);
-  for (int r = 0; r < 3; ++r) {
-    v[r] = tmp[0][r];
-    B(r, 0) = tmp[1][r];
-    B(r, 1) = tmp[2][r];
-    B(r, 2) = tmp[3][r];
+  return r;
+}
+
+// G2PSums as the scalars g2p_finish takes.
+inline void unpack(const G2PSums& r, float v[3], Mat3<float>& B, Mat3<float>& G) {
+  alignas(16) float tmp[7][4];
+  _mm_store_ps(tmp[0], r.v);
+  for (int c = 0; c < 3; ++c) {
+    _mm_store_ps(tmp[1 + c], r.B[c]);
+    _mm_store_ps(tmp[4 + c], r.G[c]);
   }
-  if constexpr (S == Scheme::apic) {
-    _mm_store_ps(tmp[1], G0);
-    _mm_store_ps(tmp[2], G1);
-    _mm_store_ps(tmp[3], G2);
-    for (int r = 0; r < 3; ++r) {
-      G(r, 0) = tmp[1][r];
-      G(r, 1) = tmp[2][r];
-      G(r, 2) = tmp[3][r];
+  for (int row = 0; row < 3; ++row) {
+    v[row] = tmp[0][row];
+    for (int c = 0; c < 3; ++c) {
+      B(row, c) = tmp[1 + c][row];
+      G(row, c) = tmp[4 + c][row];
     }
   }
 }

@@ -10,7 +10,7 @@
 #endif
 
 #include "mpm/blocked.hpp"
-#include "mpm/simd_node4.hpp"
+#include "mpm/simd_f8.hpp"
 
 namespace mpm {
 inline namespace MPM_TARGET_NS {
@@ -29,32 +29,32 @@ struct Avx512ArenaKernel {
     return _mm_add_ps(_mm_add_ps(_mm512_castps512_ps128(v), _mm512_extractf32x4_ps(v, 1)), _mm512_extractf32x4_ps(v, 2));
   }
 
-  template <Scheme S>
-  static void p2g(const Stencil<float, 2>& s, const P2GTerms<float>& t, float mass, const AxisTables& tab, float* base) {
-    const __m128 A0 = column(t.A, 0), A1 = column(t.A, 1);
-    const __m512 A2 = wide(column(t.A, 2));
-    const __m128 mv4 = _mm_setr_ps(t.mv[0], t.mv[1], t.mv[2], mass);
-    const __m512 Wc = per_node(s.w[2][0], s.w[2][1], s.w[2][2]);
-    const __m512 Dz = per_node(tab.d[2][0], tab.d[2][1], tab.d[2][2]);
+  template <Scheme S, class Factors>
+  static void p2g(const Factors& f, float* base) {
+    const __m128 A0 = f.A(0), A1 = f.A(1);
+    const __m512 A2 = wide(f.A(2));
+    const __m128 mv4 = f.mv();
+    const __m512 Wc = per_node(f.w(2, 0), f.w(2, 1), f.w(2, 2));
+    const __m512 Dz = per_node(f.d(2, 0), f.d(2, 1), f.d(2, 2));
     [[maybe_unused]] __m128 S0, S1;
     [[maybe_unused]] __m512 S2, Gz;
     if constexpr (S == Scheme::apic) {
-      S0 = column(t.Sf, 0);
-      S1 = column(t.Sf, 1);
-      S2 = wide(column(t.Sf, 2));
-      Gz = per_node(tab.gw[2][0], tab.gw[2][1], tab.gw[2][2]);
+      S0 = f.Sf(0);
+      S1 = f.Sf(1);
+      S2 = wide(f.Sf(2));
+      Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
     }
     repeat3<true>([&](auto a) {
-      const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(tab.d[0][a]), mv4);
+      const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4);
       repeat3<true>([&](auto b) {
         float* row = base + a * kPlaneFloats + b * kRowFloats;
-        const float wab = s.w[0][a] * s.w[1][b];
-        const __m512 tab3 = wide(_mm_fmadd_ps(A1, _mm_set1_ps(tab.d[1][b]), ta));
+        const float wab = f.w(0, a) * f.w(1, b);
+        const __m512 tab3 = wide(_mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta));
         const __m512 val = _mm512_fmadd_ps(A2, Dz, tab3);
         __m512 acc = _mm512_fmadd_ps(_mm512_mul_ps(_mm512_set1_ps(wab), Wc), val, _mm512_maskz_loadu_ps(kThreeNodes, row));
         if constexpr (S == Scheme::apic) {
-          const __m512 fab = wide(_mm_fmadd_ps(S0, _mm_set1_ps(tab.gw[0][a] * s.w[1][b]),
-                                               _mm_mul_ps(S1, _mm_set1_ps(s.w[0][a] * tab.gw[1][b]))));
+          const __m512 fab = wide(_mm_fmadd_ps(S0, _mm_set1_ps(f.gw(0, a) * f.w(1, b)),
+                                               _mm_mul_ps(S1, _mm_set1_ps(f.w(0, a) * f.gw(1, b)))));
           acc = _mm512_fmadd_ps(fab, Wc, acc);
           acc = _mm512_fmadd_ps(_mm512_mul_ps(S2, _mm512_set1_ps(wab)), Gz, acc);
         }
@@ -63,52 +63,39 @@ struct Avx512ArenaKernel {
     });
   }
 
-  template <Scheme S>
-  static void g2p(const Stencil<float, 2>& s, const AxisTables& tab, float* base, float v[3], Mat3<float>& B,
-                  Mat3<float>& G) {
-    const __m512 Wc = per_node(s.w[2][0], s.w[2][1], s.w[2][2]);
-    const __m512 WDz = per_node(s.w[2][0] * tab.d[2][0], s.w[2][1] * tab.d[2][1], s.w[2][2] * tab.d[2][2]);
+  template <Scheme S, class Factors>
+  static G2PSums g2p(const Factors& f, const float* base) {
+    const __m512 Wc = per_node(f.w(2, 0), f.w(2, 1), f.w(2, 2));
+    const __m512 WDz = per_node(f.w(2, 0) * f.d(2, 0), f.w(2, 1) * f.d(2, 1), f.w(2, 2) * f.d(2, 2));
     [[maybe_unused]] __m512 Gz;
-    if constexpr (S == Scheme::apic) Gz = per_node(tab.gw[2][0], tab.gw[2][1], tab.gw[2][2]);
+    if constexpr (S == Scheme::apic) Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
     __m512 v3 = _mm512_setzero_ps(), B0 = v3, B1 = v3, B2 = v3;
     [[maybe_unused]] __m512 G0 = v3, G1 = v3, G2 = v3;
     repeat3<true>([&](auto a) {
       repeat3<true>([&](auto b) {
         const __m512 vi = _mm512_maskz_loadu_ps(kThreeNodes, base + a * kPlaneFloats + b * kRowFloats);
-        const float wab = s.w[0][a] * s.w[1][b];
+        const float wab = f.w(0, a) * f.w(1, b);
         const __m512 u = _mm512_mul_ps(vi, Wc);  // w_c v_i, per node
         v3 = _mm512_fmadd_ps(_mm512_set1_ps(wab), u, v3);
-        B0 = _mm512_fmadd_ps(_mm512_set1_ps(wab * tab.d[0][a]), u, B0);
-        B1 = _mm512_fmadd_ps(_mm512_set1_ps(wab * tab.d[1][b]), u, B1);
+        B0 = _mm512_fmadd_ps(_mm512_set1_ps(wab * f.d(0, a)), u, B0);
+        B1 = _mm512_fmadd_ps(_mm512_set1_ps(wab * f.d(1, b)), u, B1);
         B2 = _mm512_fmadd_ps(_mm512_set1_ps(wab), _mm512_mul_ps(vi, WDz), B2);
         if constexpr (S == Scheme::apic) {
-          G0 = _mm512_fmadd_ps(_mm512_set1_ps(tab.gw[0][a] * s.w[1][b]), u, G0);
-          G1 = _mm512_fmadd_ps(_mm512_set1_ps(s.w[0][a] * tab.gw[1][b]), u, G1);
+          G0 = _mm512_fmadd_ps(_mm512_set1_ps(f.gw(0, a) * f.w(1, b)), u, G0);
+          G1 = _mm512_fmadd_ps(_mm512_set1_ps(f.w(0, a) * f.gw(1, b)), u, G1);
           G2 = _mm512_fmadd_ps(_mm512_set1_ps(wab), _mm512_mul_ps(vi, Gz), G2);
         }
       });
     });
-    alignas(16) float tmp[4][4];
-    _mm_store_ps(tmp[0], fold(v3));
-    _mm_store_ps(tmp[1], fold(B0));
-    _mm_store_ps(tmp[2], fold(B1));
-    _mm_store_ps(tmp[3], fold(B2));
-    for (int r = 0; r < 3; ++r) {
-      v[r] = tmp[0][r];
-      B(r, 0) = tmp[1][r];
-      B(r, 1) = tmp[2][r];
-      B(r, 2) = tmp[3][r];
-    }
-    if constexpr (S == Scheme::apic) {
-      _mm_store_ps(tmp[1], fold(G0));
-      _mm_store_ps(tmp[2], fold(G1));
-      _mm_store_ps(tmp[3], fold(G2));
-      for (int r = 0; r < 3; ++r) {
-        G(r, 0) = tmp[1][r];
-        G(r, 1) = tmp[2][r];
-        G(r, 2) = tmp[3][r];
-      }
-    }
+    G2PSums r;
+    r.v = fold(v3);
+    r.B[0] = fold(B0);
+    r.B[1] = fold(B1);
+    r.B[2] = fold(B2);
+    r.G[0] = fold(G0);
+    r.G[1] = fold(G1);
+    r.G[2] = fold(G2);
+    return r;
   }
 };
 
