@@ -69,7 +69,7 @@ class BlockedState {
   Particles<float> parts_[2];
   int cur_ = 0;
   std::vector<std::uint32_t> order_[2];  // input index of each stored particle
-  std::vector<std::uint32_t> key_, dest_;
+  std::vector<std::uint32_t> key_;    // block of each particle, then its destination
   std::vector<std::uint32_t> start_;  // per block: first particle; start_[nblocks] = n
   std::vector<std::uint32_t> active_;
   std::vector<std::uint32_t> colour_[8];

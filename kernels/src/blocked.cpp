@@ -26,7 +26,6 @@ void BlockedState::set_up(const SimParams& params, const Particles<double>& init
   for (auto& o : order_) o.resize(initial.size());
   std::iota(order_[0].begin(), order_[0].end(), 0u);
   key_.resize(initial.size());
-  dest_.resize(initial.size());
   start_.assign(std::size_t(nblocks_[0]) * nblocks_[1] * nblocks_[2] + 1, 0);
   binned_ = false;
 }
@@ -65,17 +64,18 @@ void BlockedState::sort() {
   const bool in_order = std::is_sorted(key_.begin(), key_.end());
   if (!in_order) {
     std::vector<std::uint32_t> next(start_.begin(), start_.end() - 1);
-    for (std::size_t i = 0; i < n; ++i) dest_[i] = next[key_[i]]++;
+    std::vector<std::uint32_t>& dest = key_;  // each key is read once, then replaced by its destination
+    for (std::size_t i = 0; i < n; ++i) dest[i] = next[key_[i]]++;
     Particles<float>& out = parts_[1 - cur_];
     // One field at a time (streaming reads, scattered writes), fields in parallel.
     tbb::parallel_for(0, kNumFields + 1, [&](int f) {
       if (f == kNumFields) {
-        for (std::size_t i = 0; i < n; ++i) order_[1 - cur_][dest_[i]] = order_[cur_][i];
+        for (std::size_t i = 0; i < n; ++i) order_[1 - cur_][dest[i]] = order_[cur_][i];
         return;
       }
       const float* src = in.field(f);
       float* dst = out.field(f);
-      for (std::size_t i = 0; i < n; ++i) dst[dest_[i]] = src[i];
+      for (std::size_t i = 0; i < n; ++i) dst[dest[i]] = src[i];
     });
     cur_ = 1 - cur_;
   }
@@ -146,7 +146,7 @@ void BlockedState::write_grid(const DenseGrid<double>& in) {
 
 std::size_t BlockedState::bytes() const {
   return parts_[0].bytes() + parts_[1].bytes() + grid_.bytes() +
-         sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + dest_.size() + start_.size());
+         sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + start_.size());
 }
 
 }  // namespace mpm
