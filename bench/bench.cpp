@@ -25,7 +25,13 @@
 #include <string>
 #include <vector>
 
+#ifdef MPM_HAVE_LIKWID
+#include <likwid-marker.h>
+#endif
+
 #include "mpm/errors.hpp"
+#include "mpm/flop_count.hpp"
+#include "mpm/peak.hpp"
 #include "mpm/particle_io.hpp"
 #include "mpm/scene.hpp"
 #include "mpm/sysinfo.hpp"
@@ -50,6 +56,36 @@ const char* phase_name(Phase p) {
   return "?";
 }
 
+// likwid marker regions "VARIANT/PHASE" around every phase, active only when bench runs
+// under likwid-perfctr -m (which sets LIKWID_MODE), so a plain run prints nothing extra.
+class Markers {
+ public:
+  Markers() {
+#ifdef MPM_HAVE_LIKWID
+    on_ = mpm::running_under_likwid();
+    if (on_) likwid_markerInit();
+#endif
+  }
+  ~Markers() {
+#ifdef MPM_HAVE_LIKWID
+    if (on_) likwid_markerClose();
+#endif
+  }
+  void start([[maybe_unused]] const std::string& region) const {
+#ifdef MPM_HAVE_LIKWID
+    if (on_) likwid_markerStartRegion(region.c_str());
+#endif
+  }
+  void stop([[maybe_unused]] const std::string& region) const {
+#ifdef MPM_HAVE_LIKWID
+    if (on_) likwid_markerStopRegion(region.c_str());
+#endif
+  }
+
+ private:
+  bool on_ = false;
+};
+
 struct Options {
   std::string variant;
   bool list = false;
@@ -68,6 +104,10 @@ struct VariantRun {
   int steps_since_reset = 0;
   double verify_error = 0;
   std::size_t state_bytes = 0;
+  double flops[5] = {0, 0, 0, 0, 0};  // useful FLOPs per particle, per Phase
+  mpm::Peak peak;
+  const Markers* markers = nullptr;
+  std::string region[5];  // "VARIANT/PHASE"
 
   void maybe_reset() {
     if (steps_since_reset >= kResetSteps) {
@@ -90,23 +130,28 @@ struct StepTimes {
   double phase[5] = {0, 0, 0, 0, 0};  // indexed by Phase
 };
 
-StepTimes timed_step(mpm::Transfer& t) {
+StepTimes timed_step(VariantRun& run) {
+  mpm::Transfer& t = *run.transfer;
   StepTimes st;
-  st.phase[int(Phase::sort)] = seconds_of([&] { t.sort(); });
-  st.phase[int(Phase::p2g)] = seconds_of([&] { t.p2g(); });
-  st.phase[int(Phase::grid)] = seconds_of([&] { t.grid_update(); });
-  st.phase[int(Phase::g2p)] = seconds_of([&] { t.g2p(); });
+  auto timed = [&](Phase p, auto&& f) {
+    run.markers->start(run.region[int(p)]);
+    st.phase[int(p)] = seconds_of(f);
+    run.markers->stop(run.region[int(p)]);
+  };
+  timed(Phase::sort, [&] { t.sort(); });
+  timed(Phase::p2g, [&] { t.p2g(); });
+  timed(Phase::grid, [&] { t.grid_update(); });
+  timed(Phase::g2p, [&] { t.g2p(); });
   st.phase[int(Phase::step)] = st.phase[0] + st.phase[1] + st.phase[2] + st.phase[3];
   return st;
 }
 
 void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
-  mpm::Transfer& t = *run->transfer;
   const double n = double(run->scene->size());
   double total = 0;
   for (auto _ : st) {
     run->maybe_reset();
-    const double s = timed_step(t).phase[int(phase)];
+    const double s = timed_step(*run).phase[int(phase)];
     ++run->steps_since_reset;
     st.SetIterationTime(s);
     total += s;
@@ -114,6 +159,9 @@ void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
   const double it = double(st.iterations());
   st.counters["ns_per_particle"] = benchmark::Counter(total * 1e9 / (n * it));
   st.counters["particles_per_s"] = benchmark::Counter(n * it / total);
+  const double gflops = run->flops[int(phase)] * n * it / total * 1e-9;
+  st.counters["GFLOPS"] = benchmark::Counter(gflops);
+  st.counters["FPU_util"] = benchmark::Counter(gflops / run->peak.gflops);
 }
 
 // Iterations per repetition: enough for the phase to reach min_time of timed work, but no
@@ -206,6 +254,8 @@ std::string csv_field(std::string_view s) {
 }
 
 struct RunFacts {
+  std::string hw_note;
+  std::map<int, double> bandwidth;  // GB/s by thread count
   std::string arrangement;
   int cells = 0;
   std::size_t particles = 0;
@@ -221,19 +271,26 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
     fmt::print(out,
                "variant,scheme,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
                "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
-               "verify_max_rel_error,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date\n");
+               "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
+               "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date\n");
     for (const auto& [key, values] : samples) {
       const VariantRun& r = runs.at(key.variant);
       const mpm::VariantInfo& v = *r.info;
       const double med = median(values);
       const int threads = v.threading == mpm::Threading::serial ? 1 : f.threads;
       const std::string flags = fmt::format("{} {}", mpm::build_flags(), mpm::variant_flags(v));
-      fmt::print(out, "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{},{},{},{},{},{},{}\n",
+      const double flops = r.flops[int(key.phase)];
+      const double gflops = flops / med;  // FLOPs per particle / ns per particle
+      fmt::print(out,
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{:.6g},{},{:.4g},{:.4g},,{},{},{},"
+                 "{},{},{},{},{}\n",
                  v.name, mpm::to_string(v.scheme), v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
                  f.particles, f.grid_nodes, threads, values.size(), med,
                  *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()),
-                 1e9 / med, r.verify_error, r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
+                 1e9 / med, r.verify_error, flops, gflops, r.peak.gflops, csv_field(r.peak.source), gflops / r.peak.gflops,
+                 f.bandwidth.at(threads),
+                 csv_field(f.hw_note), r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
                  csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date);
     }
   });
@@ -352,6 +409,35 @@ int run(int argc, char** argv) {
     timed.push_back(v);
   }
 
+  // Useful FLOPs (counted) and the peak of each instruction set and thread count in use.
+  const mpm::FlopCounts counts[2] = {mpm::count_flops(mpm::Scheme::mls), mpm::count_flops(mpm::Scheme::apic)};
+  fmt::print(stderr, "bench: useful FLOPs ({}):\n", mpm::flop_convention());
+  for (mpm::Scheme sc : {mpm::Scheme::mls, mpm::Scheme::apic}) {
+    const mpm::FlopCounts& c = counts[int(sc)];
+    fmt::print(stderr, "bench:   {:<4} p2g {:g} and g2p {:g} per particle, grid update {:g} per node with mass\n",
+               mpm::to_string(sc), c.p2g, c.g2p, c.grid_node);
+  }
+  std::map<std::pair<mpm::Isa, int>, mpm::Peak> peaks;
+  for (const mpm::VariantInfo* v : timed) {
+    const int threads = v->threading == mpm::Threading::serial ? 1 : facts.threads;
+    auto key = std::make_pair(v->isa, threads);
+    if (peaks.count(key)) continue;
+    const mpm::Peak pk = mpm::measure_peak(v->isa, threads);
+    peaks[key] = pk;
+    fmt::print(stderr, "bench: peak {} x {} thread(s): {:.1f} GFLOP/s from {} (built-in FMA chain {:.1f}{})\n", pk.kernel,
+               threads, pk.gflops, pk.source, pk.builtin_gflops,
+               pk.likwid_gflops ? fmt::format(", likwid-bench {:.1f}", *pk.likwid_gflops) : std::string(", no likwid-bench"));
+  }
+  for (const auto& [key, pk] : peaks)
+    if (!facts.bandwidth.count(key.second)) {
+      const mpm::Bandwidth bw = mpm::measure_bandwidth(key.second);
+      facts.bandwidth[key.second] = bw.gbytes_per_s;
+      fmt::print(stderr, "bench: memory bandwidth x {} thread(s): {:.1f} GB/s from {}\n", key.second, bw.gbytes_per_s, bw.source);
+    }
+  facts.hw_note = mpm::hardware_counter_status();
+  fmt::print(stderr, "bench: hardware FLOPs: {}\n", facts.hw_note);
+  const Markers markers;
+
   const mpm::SimParams params = mpm::benchmark_params(o.cells);
   const mpm::LatticeSpec spec = mpm::benchmark_lattice(o.cells, mpm::parse_arrangement(o.arrangement));
   fmt::print(stderr, "bench: generating the scene: {}^3 cells x 8 = {} particles ({}) ...", o.cells,
@@ -374,6 +460,10 @@ int run(int argc, char** argv) {
     VariantRun& run = runs[v->name];
     run.params = &params;
     run.scene = &scene;
+    run.markers = &markers;
+    run.peak = peaks.at({v->isa, v->threading == mpm::Threading::serial ? 1 : facts.threads});
+    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
+      run.region[int(p)] = fmt::format("{}/{}", v->name, phase_name(p));
     mpm::reset_peak_rss();
     fmt::print(stderr, "bench: {}: set-up ...", v->name);
     std::fflush(stderr);
@@ -381,9 +471,21 @@ int run(int argc, char** argv) {
       run.transfer = mpm::make_variant(*v);
       run.transfer->set_up(params, scene);
     });
-    const StepTimes warm = timed_step(*run.transfer);
+    const StepTimes warm = timed_step(run);
     const double warm_s = warm.phase[int(Phase::step)];
     run.steps_since_reset = 1;
+    {
+      // Useful FLOPs per particle of each phase; the grid update's are per node with mass.
+      mpm::DenseGrid<double> g;
+      run.transfer->read_grid(g);
+      std::size_t with_mass = 0;
+      for (std::size_t i = 0; i < g.nodes(); ++i) with_mass += g.node(std::ptrdiff_t(i))[3] > 0;
+      const mpm::FlopCounts& c = counts[int(v->scheme)];
+      run.flops[int(Phase::p2g)] = c.p2g;
+      run.flops[int(Phase::g2p)] = c.g2p;
+      run.flops[int(Phase::grid)] = c.grid_node * double(with_mass) / double(scene.size());
+      run.flops[int(Phase::step)] = run.flops[1] + run.flops[2] + run.flops[3];
+    }
     run.state_bytes = run.transfer->state_bytes();
     fmt::print(stderr, " {:.1f} s, warm-up step {:.2f} s{}\n", setup_s, warm_s,
                v->threading == mpm::Threading::serial && facts.threads > 1 ? " (single-threaded variant)" : "");

@@ -1,15 +1,21 @@
 include(GoogleTest)
 
 add_executable(mpm_tests
-  test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp)
+  test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp)
 target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main TBB::tbb)
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # Command-line behaviour of bench and simulate (exit codes, messages, nothing half-written)
 # and a comparison of simulate's output with an independent Python implementation of DESIGN 2.
-find_package(Python3 REQUIRED COMPONENTS Interpreter)
-add_test(NAME cli COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.py
+# Debian's python3 first: the plotting test needs its python3-matplotlib (install-deps.sh).
+find_program(MPM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT MPM_PYTHON)
+  find_package(Python3 REQUIRED COMPONENTS Interpreter)
+  set(MPM_PYTHON ${Python3_EXECUTABLE})
+endif()
+add_test(NAME cli COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.py
          --bench $<TARGET_FILE:bench> --simulate $<TARGET_FILE:simulate>)
-add_test(NAME independent_physics COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/test_independent.py
+add_test(NAME independent_physics COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_independent.py
          --simulate $<TARGET_FILE:simulate>)
-set_tests_properties(cli independent_physics PROPERTIES TIMEOUT 900)
+add_test(NAME result_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scripts.py --bench $<TARGET_FILE:bench>)
+set_tests_properties(cli independent_physics result_scripts PROPERTIES TIMEOUT 900)

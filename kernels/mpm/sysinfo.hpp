@@ -13,6 +13,11 @@ std::string build_flags();   // the flags of the baseline files; variants add th
 std::string git_revision();  // of the source tree the binary was built from
 std::string utc_now();       // ISO 8601
 
+// Whether hardware FLOP counts can be had here, in words for the CSV: "no hardware
+// performance counters (perf_event_open: ...)", or how to measure them with likwid-perfctr.
+std::string hardware_counter_status();
+bool running_under_likwid();  // started by likwid-perfctr -m (LIKWID_MODE is set)
+
 std::size_t peak_rss_bytes();  // VmHWM of this process
 void reset_peak_rss();         // so that the next peak_rss_bytes() covers what follows
 

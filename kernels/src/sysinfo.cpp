@@ -4,6 +4,13 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <linux/perf_event.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <string>
 #include <thread>
@@ -44,6 +51,22 @@ std::string git_revision() { return detail::kGitRevision; }
 std::string utc_now() {
   const auto now = std::chrono::system_clock::now();
   return fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(std::chrono::system_clock::to_time_t(now)));
+}
+
+bool running_under_likwid() { return std::getenv("LIKWID_MODE") != nullptr; }
+
+std::string hardware_counter_status() {
+  perf_event_attr attr{};
+  attr.type = PERF_TYPE_HARDWARE;
+  attr.size = sizeof(attr);
+  attr.config = PERF_COUNT_HW_INSTRUCTIONS;
+  attr.disabled = 1;
+  attr.exclude_kernel = 1;
+  const long fd = syscall(SYS_perf_event_open, &attr, 0, -1, -1, 0);
+  if (fd < 0) return fmt::format("no hardware performance counters (perf_event_open: {})", std::strerror(errno));
+  close(int(fd));
+  if (running_under_likwid()) return "measured by likwid-perfctr: see its report for regions VARIANT/PHASE";
+  return "counters present: run under likwid-perfctr -g FLOPS_SP -m to measure regions VARIANT/PHASE";
 }
 
 std::size_t peak_rss_bytes() {

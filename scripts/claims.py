@@ -1,0 +1,134 @@
+#!/usr/bin/env python3
+"""Reproduces the MLS-MPM paper's performance claims side by side with this machine.
+
+    scripts/claims.py [--bench build/release/bench/bench] [--threads N] [--cells 100]
+                      [--out results/claims.csv] [--from-csv A.csv B.csv]
+
+Runs bench on the paper's setup for the baseline (baseline-apic, standing in for the
+Tampubolon et al. code), the optimized traditional MPM (avx2-apic) and the optimized
+MLS-MPM (avx2-mls), at one thread and at N threads (default: all cores), then writes
+results/claims.csv and prints each claim of the paper's Table 2 and supplement 3.2 next to
+the figure measured here. --from-csv skips the runs and reads two bench CSVs (one thread,
+N threads). Ratios are taken within one run of bench, as the paper's are.
+"""
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+
+VARIANTS = ["baseline-apic", "avx2-apic", "avx2-mls"]
+# Table 2 (ms per transfer, 8M particles, i7-7700K 4.2 GHz): baseline, traditional optimized, MLS optimized.
+PAPER = {("p2g", 1): (4760, 2685, 1283), ("p2g", 4): (1220, 688, 328),
+         ("g2p", 1): (8255, 1144, 589), ("g2p", 4): (2070, 313, 163)}
+PAPER_UTIL = {"p2g": 1.93, "g2p": 7.38}
+PAPER_GHZ = 4.2
+
+
+def run_bench(bench, threads, cells, path):
+    cmd = [bench, "--variant=" + ",".join(VARIANTS), f"--threads={threads}", f"--cells={cells}", f"--csv={path}",
+           "--benchmark_filter=/(p2g|g2p)$"]
+    print("claims: " + " ".join(cmd), file=sys.stderr)
+    r = subprocess.run(cmd, stdout=subprocess.DEVNULL)
+    if r.returncode != 0:
+        sys.exit(f"claims: bench failed with exit status {r.returncode}")
+
+
+def load(path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    need = {"variant", "phase", "ns_per_particle_median", "useful_flops_per_particle", "fpu_utilization", "threads", "particles"}
+    if not rows or not need <= set(rows[0]):
+        sys.exit(f"claims: {path}: not a bench CSV with columns {', '.join(sorted(need))}")
+    out = {(r["variant"], r["phase"]): r for r in rows}
+    for v in VARIANTS:
+        for p in ("p2g", "g2p"):
+            if (v, p) not in out:
+                sys.exit(f"claims: {path}: no row for {v} {p}")
+    return out
+
+
+def cpu_ghz():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("cpu MHz"):
+                    return float(line.split(":")[1]) / 1000.0
+    except OSError:
+        pass
+    return None
+
+
+def claims(one, many, nthreads):
+    rows = []
+    ghz = cpu_ghz()
+
+    def ns(t, v, p):
+        return float(t[(v, p)]["ns_per_particle_median"])
+
+    def add(claim, paper, here, unit, note=""):
+        rows.append({"claim": claim, "paper": paper, "this_machine": here, "unit": unit, "note": note})
+
+    for p in ("p2g", "g2p"):
+        P = p.upper()
+        for t, label, pt in ((one, "1 thread", 1), (many, f"{nthreads} threads", 4)):
+            base, trad, mls = PAPER[(p, pt)]
+            add(f"{P} speedup of MLS-MPM over the baseline, {label}", f"{base / mls:.2f}",
+                f"{ns(t, 'baseline-apic', p) / ns(t, 'avx2-mls', p):.2f}", "x",
+                "paper at 4 threads; baseline-apic is single-threaded here" if pt == 4 else "")
+            add(f"{P} speedup of MLS-MPM over optimized traditional MPM, {label}", f"{trad / mls:.2f}",
+                f"{ns(t, 'avx2-apic', p) / ns(t, 'avx2-mls', p):.2f}", "x", "avx2-apic vs avx2-mls")
+        flop_ratio = float(one[("avx2-mls", p)]["useful_flops_per_particle"]) / float(one[("baseline-apic", p)]["useful_flops_per_particle"])
+        speed = ns(one, "baseline-apic", p) / ns(one, "avx2-mls", p)
+        add(f"{P} FPU utilization of MLS-MPM over the baseline, 1 thread", f"{PAPER_UTIL[p]:.2f}", f"{speed * flop_ratio:.2f}",
+            "x", f"= speedup x useful-FLOP ratio {flop_ratio:.3f} (paper: about 0.52)")
+        add(f"{P} useful FLOPs per particle, MLS-MPM / APIC + gradN", "0.52" if p == "p2g" else "0.53", f"{flop_ratio:.3f}",
+            "ratio", "counted on the reference kernels")
+        add(f"{P} time per particle, MLS-MPM, 1 thread", f"{PAPER[(p, 1)][2] * 1e6 / 8e6:.0f}", f"{ns(one, 'avx2-mls', p):.1f}", "ns")
+        add(f"{P} cycles per particle, MLS-MPM, 1 thread", f"{PAPER[(p, 1)][2] * 1e6 / 8e6 * PAPER_GHZ:.0f}",
+            f"{ns(one, 'avx2-mls', p) * ghz:.0f}" if ghz else "", "cycles",
+            f"at the {ghz:.2f} GHz /proc/cpuinfo reports (a VM's nominal clock; turbo may be higher)" if ghz else "clock unknown")
+        add(f"{P} FPU utilization of MLS-MPM, fraction of measured peak, 1 thread", "",
+            f"{float(one[('avx2-mls', p)]['fpu_utilization']):.3f}", "fraction", one[("avx2-mls", p)].get("peak_source", ""))
+        add(f"{P} FPU utilization of the baseline, fraction of measured peak, 1 thread", "",
+            f"{float(one[('baseline-apic', p)]['fpu_utilization']):.3f}", "fraction", one[("baseline-apic", p)].get("peak_source", ""))
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bench", default="build/release/bench/bench")
+    ap.add_argument("--threads", type=int, default=os.cpu_count())
+    ap.add_argument("--cells", type=int, default=100)
+    ap.add_argument("--out", default="results/claims.csv")
+    ap.add_argument("--from-csv", nargs=2, metavar=("ONE_THREAD", "N_THREADS"))
+    args = ap.parse_args()
+    if args.from_csv:
+        one, many = load(args.from_csv[0]), load(args.from_csv[1])
+        nthreads = int(next(iter(many.values()))["threads"]) if many else args.threads
+        nthreads = max(int(r["threads"]) for r in many.values())
+    else:
+        if not os.access(args.bench, os.X_OK):
+            sys.exit(f"claims: {args.bench}: not found; build first (scripts/bench.sh --list)")
+        with tempfile.TemporaryDirectory() as tmp:
+            run_bench(args.bench, 1, args.cells, os.path.join(tmp, "one.csv"))
+            run_bench(args.bench, args.threads, args.cells, os.path.join(tmp, "many.csv"))
+            one, many = load(os.path.join(tmp, "one.csv")), load(os.path.join(tmp, "many.csv"))
+        nthreads = args.threads
+    rows = claims(one, many, nthreads)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(args.out)))
+    with os.fdopen(fd, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=["claim", "paper", "this_machine", "unit", "note"])
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, args.out)
+    print("| claim | paper | this machine | unit | note |\n|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['claim']} | {r['paper']} | {r['this_machine']} | {r['unit']} | {r['note']} |")
+    print(f"\nwritten to {args.out}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

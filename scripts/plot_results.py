@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""Plots from bench CSVs: the optimization ladder, a roofline and thread scaling.
+
+    scripts/plot_results.py results/bench-1thread.csv [results/bench-2threads.csv ...] [--outdir results]
+
+Writes ladder.png (ns per particle of P2G and G2P for every variant, best first, with FPU
+utilization), roofline.png (useful FLOPs per byte of compulsory particle traffic against
+GFLOP/s, under the measured peak and bandwidth) and, given runs at several thread counts,
+scaling.png. Exits 2 with the file, line and column on a malformed CSV.
+"""
+import argparse
+import csv
+import os
+import sys
+
+NEEDED = ["variant", "phase", "threads", "ns_per_particle_median", "useful_flops_per_particle", "gflops_median",
+          "peak_gflops", "fpu_utilization", "bandwidth_gbs"]
+# Compulsory particle traffic per particle (float SoA): P2G reads the 26 fields (104 bytes);
+# G2P reads them and writes x, v, C, F (24 fields, 96 bytes). Grid traffic is left out: it
+# stays in cache for the blocked variants.
+BYTES = {"p2g": 104.0, "g2p": 200.0}
+
+
+class BadInput(Exception):
+    pass
+
+
+def read(path):
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in NEEDED if c not in (reader.fieldnames or [])]
+            if missing:
+                raise BadInput(f"{path}:1: missing column(s): {', '.join(missing)}")
+            rows = []
+            for line, row in enumerate(reader, start=2):
+                if None in row.values() or None in row:
+                    raise BadInput(f"{path}:{line}: wrong number of values")
+                for c in NEEDED[2:]:
+                    try:
+                        row[c] = float(row[c])
+                    except ValueError:
+                        raise BadInput(f"{path}:{line}: column {c}: '{row[c]}' is not a number")
+                rows.append(row)
+    except OSError as e:
+        raise BadInput(f"{path}: {e.strerror}")
+    if not rows:
+        raise BadInput(f"{path}: no rows")
+    return rows
+
+
+def ladder(rows, out, plt):
+    one = [r for r in rows if r["threads"] == min(x["threads"] for x in rows)]
+    by = {}
+    for r in one:
+        by.setdefault(r["variant"], {})[r["phase"]] = r
+    names = sorted((v for v in by if "p2g" in by[v] and "g2p" in by[v]),
+                   key=lambda v: -(by[v]["p2g"]["ns_per_particle_median"] + by[v]["g2p"]["ns_per_particle_median"]))
+    fig, ax = plt.subplots(1, 2, figsize=(13, 0.38 * len(names) + 1.8), sharey=True)
+    for k, phase in enumerate(("p2g", "g2p")):
+        vals = [by[v][phase]["ns_per_particle_median"] for v in names]
+        bars = ax[k].barh(names, vals, color=["#c44" if "mls" in v else "#46a" for v in names])
+        for b, v in zip(bars, names):
+            u = by[v][phase]["fpu_utilization"]
+            ax[k].text(b.get_width(), b.get_y() + b.get_height() / 2, f" {b.get_width():.0f} ns, {100 * u:.1f}% of peak",
+                       va="center", fontsize=8)
+        ax[k].set_xscale("log")
+        ax[k].set_xlabel(f"{phase.upper()} ns per particle (log scale; red: MLS-MPM, blue: APIC + gradN)")
+        ax[k].set_xlim(right=max(vals) * 6)
+    fig.suptitle("The optimization ladder: time per particle and FPU utilization (fraction of the measured "
+                 "single-precision peak of each variant's instruction set), one thread", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def roofline(rows, out, plt):
+    one = [r for r in rows if r["threads"] == min(x["threads"] for x in rows) and r["phase"] in BYTES]
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    peaks = sorted({r["peak_gflops"] for r in one})
+    bw = max(r["bandwidth_gbs"] for r in one)
+    xs = [0.5, 60]
+    for pk in peaks:
+        ax.plot(xs, [min(pk, bw * x) for x in xs], color="0.6", lw=0.8)
+        ax.axhline(pk, color="0.8", lw=0.6, ls="--")
+        ax.text(xs[1], pk, f"peak {pk:.0f}", ha="right", va="bottom", fontsize=7)
+    ax.plot([0.5, max(peaks) / bw], [0.5 * bw, max(peaks)], color="k", lw=1)
+    ax.text(0.6, 0.6 * bw, f"copy bandwidth {bw:.0f} GB/s", fontsize=7, rotation=30)
+    for r in one:
+        ai = r["useful_flops_per_particle"] / BYTES[r["phase"]]
+        ax.plot(ai, r["gflops_median"], "o" if r["phase"] == "p2g" else "s", ms=5,
+                color="#c44" if "mls" in r["variant"] else "#46a")
+        if r["variant"] in ("avx2-mls", "avx2-apic", "baseline-apic", "scalar-mls", "avx512-mls"):
+            ax.annotate(f"{r['variant']} {r['phase']}", (ai, r["gflops_median"]), fontsize=7, xytext=(4, 2),
+                        textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("useful FLOPs per byte of compulsory particle traffic (circles P2G, squares G2P)")
+    ax.set_ylabel("useful GFLOP/s, one thread")
+    ax.set_title("Roofline: every variant is far below its compute peak and off the bandwidth roof", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def scaling(rows, out, plt):
+    by = {}
+    for r in rows:
+        if r["phase"] == "step":
+            by.setdefault(r["variant"], {})[int(r["threads"])] = r["ns_per_particle_median"]
+    multi = {v: t for v, t in by.items() if len(t) > 1}
+    if not multi:
+        return False
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for v, t in sorted(multi.items()):
+        ts = sorted(t)
+        ax.plot(ts, [t[ts[0]] / t[x] for x in ts], marker="o", label=v)
+    top = max(max(t) for t in multi.values())
+    ax.plot([1, top], [1, top], color="0.7", ls="--", label="linear")
+    ax.set_xlabel("threads")
+    ax.set_ylabel("speedup of a whole step (sort + P2G + grid + G2P)")
+    ax.set_title("Thread scaling of the threaded variants", fontsize=10)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    return True
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("csv", nargs="+")
+    ap.add_argument("--outdir", default="results")
+    args = ap.parse_args()
+    try:
+        rows = [r for p in args.csv for r in read(p)]
+    except BadInput as e:
+        print(f"plot_results.py: error: {e}", file=sys.stderr)
+        return 2
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    os.makedirs(args.outdir, exist_ok=True)
+    ladder(rows, os.path.join(args.outdir, "ladder.png"), plt)
+    roofline(rows, os.path.join(args.outdir, "roofline.png"), plt)
+    made = ["ladder.png", "roofline.png"]
+    if scaling(rows, os.path.join(args.outdir, "scaling.png"), plt):
+        made.append("scaling.png")
+    print("plot_results.py: wrote " + ", ".join(os.path.join(args.outdir, m) for m in made), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
