@@ -52,8 +52,8 @@ def read(path):
 
 def table(rows):
     by_key = {}
-    for r in rows:
-        by_key.setdefault((r["variant"], int(r["threads"])), {})[r["phase"]] = r
+    for r in rows:  # the first file that has a (variant, threads, phase) wins
+        by_key.setdefault((r["variant"], int(r["threads"])), {}).setdefault(r["phase"], r)
     phases = [p for p in PHASES if any(p in v for v in by_key.values())]
     base = {t: v for (n, t), v in by_key.items() if n == "baseline-apic"}
 
