@@ -103,6 +103,7 @@ def main():
     ap.add_argument("--cells", type=int, default=100)
     ap.add_argument("--out", default="results/claims.csv")
     ap.add_argument("--from-csv", nargs=2, metavar=("ONE_THREAD", "N_THREADS"))
+    ap.add_argument("--readme", help="also replace the text between <!-- claims:begin --> and <!-- claims:end --> here")
     args = ap.parse_args()
     if args.from_csv:
         one, many = load(args.from_csv[0]), load(args.from_csv[1])
@@ -124,9 +125,20 @@ def main():
         w.writeheader()
         w.writerows(rows)
     os.replace(tmp, args.out)
-    print("| claim | paper | this machine | unit | note |\n|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['claim']} | {r['paper']} | {r['this_machine']} | {r['unit']} | {r['note']} |")
+    table = "| claim | paper | this machine | unit | note |\n|---|---|---|---|---|\n" + "".join(
+        f"| {r['claim']} | {r['paper']} | {r['this_machine']} | {r['unit']} | {r['note']} |\n" for r in rows)
+    print(table, end="")
+    if args.readme:
+        with open(args.readme) as f:
+            content = f.read()
+        begin, end = "<!-- claims:begin -->", "<!-- claims:end -->"
+        if begin not in content or end not in content:
+            sys.exit(f"claims: {args.readme}: markers {begin} and {end} not found")
+        head, rest = content.split(begin, 1)
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(args.readme)))
+        with os.fdopen(fd, "w") as f:
+            f.write(head + begin + "\n" + table + end + rest.split(end, 1)[1])
+        os.replace(tmp, args.readme)
     print(f"\nwritten to {args.out}", file=sys.stderr)
 
 

@@ -1,7 +1,8 @@
 include(GoogleTest)
 
 add_executable(mpm_tests
-  test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp)
+  test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
+  test_stability.cpp)
 target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main TBB::tbb)
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
@@ -18,4 +19,6 @@ add_test(NAME cli COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.py
 add_test(NAME independent_physics COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_independent.py
          --simulate $<TARGET_FILE:simulate>)
 add_test(NAME result_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scripts.py --bench $<TARGET_FILE:bench>)
-set_tests_properties(cli independent_physics result_scripts PROPERTIES TIMEOUT 900)
+add_test(NAME scenes COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scenes.py
+         --simulate $<TARGET_FILE:simulate> --bench $<TARGET_FILE:bench>)
+set_tests_properties(cli independent_physics result_scripts scenes PROPERTIES TIMEOUT 900)

@@ -6,15 +6,16 @@
 // the way such codes usually are: particles as an array of structs of Eigen fixed-size
 // types, Eigen matrix-vector products in the 27-node loop, a dense grid of 4-float nodes,
 // and no hand SIMD: the compiler's own optimization with AVX2 + FMA enabled, the same
-// instruction set as the optimized variants it is compared with.
+// instruction set as the optimized variants it is compared with. The weights, the stress
+// formula and the walk over the 27 nodes come from kernels/mpm; the algebra per node is
+// Eigen's.
 #include <Eigen/Dense>
 #include <vector>
 
-#include "mpm/bspline.hpp"
-#include "mpm/elasticity.hpp"
 #include "mpm/grid.hpp"
 #include "mpm/grid_update.hpp"
 #include "mpm/transfer.hpp"
+#include "mpm/transfer_kernels.hpp"
 
 namespace {
 
@@ -51,28 +52,18 @@ class BaselineApic final : public mpm::Transfer {
 
   void p2g() override {
     grid_.clear();
-    const float dx = float(params_.dx), inv_dx = float(params_.inv_dx()), dt = float(params_.dt);
-    const float mu = float(params_.mu()), lambda = float(params_.lambda());
+    const mpm::StepConstants<float> k(params_);
     for (const Particle& p : particles_) {
-      const Vec3 X = p.x * inv_dx;
-      mpm::Stencil<float, 2> s;
-      s.compute(X.data());
-      const Mat3 tau = mpm::linear_kirchhoff(p.F, mu, lambda);
+      const mpm::Stencil<float, 2> s = mpm::stencil_at<2>(p.x.data(), k.inv_dx);
+      const Mat3 tau = mpm::linear_kirchhoff(p.F, k.mu, k.lambda);
       const Mat3 affine = p.mass * p.C;
-      const Mat3 stress = -dt * p.volume * tau;
+      const Mat3 stress = -k.dt * p.volume * tau;
       const Vec3 mv = p.mass * p.v;
-      const Vec3 fx(s.fx[0], s.fx[1], s.fx[2]);
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b)
-          for (int c = 0; c < 3; ++c) {
-            const float N = s.w[0][a] * s.w[1][b] * s.w[2][c];
-            const Vec3 dpos = (Vec3(float(a), float(b), float(c)) - fx) * dx;
-            const Vec3 gradN = inv_dx * Vec3(s.dw[0][a] * s.w[1][b] * s.w[2][c], s.w[0][a] * s.dw[1][b] * s.w[2][c],
-                                             s.w[0][a] * s.w[1][b] * s.dw[2][c]);
-            const Vec3 dmv = N * (mv + affine * dpos) + stress * gradN;
-            Eigen::Map<Eigen::Vector4f> node(grid_.node(grid_.id(s.base[0] + a, s.base[1] + b, s.base[2] + c)));
-            node += Eigen::Vector4f(dmv(0), dmv(1), dmv(2), N * p.mass);
-          }
+      mpm::for_each_node<true>(s, k, [&](const mpm::StencilNode<float>& n) {
+        const Vec3 dmv = n.N * (mv + affine * Eigen::Map<const Vec3>(n.dpos)) + stress * Eigen::Map<const Vec3>(n.gN);
+        Eigen::Map<Eigen::Vector4f> node(grid_.node(grid_.id(n.i, n.j, n.k)));
+        node += Eigen::Vector4f(dmv(0), dmv(1), dmv(2), n.N * p.mass);
+      });
     }
   }
 
@@ -81,31 +72,21 @@ class BaselineApic final : public mpm::Transfer {
   }
 
   void g2p() override {
-    const float dx = float(params_.dx), inv_dx = float(params_.inv_dx()), dt = float(params_.dt);
-    const float m_inv = 4.0f * inv_dx * inv_dx;
+    const mpm::StepConstants<float> k(params_);
     for (Particle& p : particles_) {
-      const Vec3 X = p.x * inv_dx;
-      mpm::Stencil<float, 2> s;
-      s.compute(X.data());
-      const Vec3 fx(s.fx[0], s.fx[1], s.fx[2]);
+      const mpm::Stencil<float, 2> s = mpm::stencil_at<2>(p.x.data(), k.inv_dx);
       Vec3 v = Vec3::Zero();
       Mat3 B = Mat3::Zero(), G = Mat3::Zero();
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b)
-          for (int c = 0; c < 3; ++c) {
-            const float N = s.w[0][a] * s.w[1][b] * s.w[2][c];
-            const Vec3 dpos = (Vec3(float(a), float(b), float(c)) - fx) * dx;
-            const Vec3 gradN = inv_dx * Vec3(s.dw[0][a] * s.w[1][b] * s.w[2][c], s.w[0][a] * s.dw[1][b] * s.w[2][c],
-                                             s.w[0][a] * s.w[1][b] * s.dw[2][c]);
-            const Eigen::Map<const Vec3> vi(grid_.node(grid_.id(s.base[0] + a, s.base[1] + b, s.base[2] + c)));
-            v += N * vi;
-            B += N * vi * dpos.transpose();
-            G += vi * gradN.transpose();
-          }
+      mpm::for_each_node<true>(s, k, [&](const mpm::StencilNode<float>& n) {
+        const Eigen::Map<const Vec3> vi(grid_.node(grid_.id(n.i, n.j, n.k)));
+        v += n.N * vi;
+        B += n.N * vi * Eigen::Map<const Vec3>(n.dpos).transpose();
+        G += vi * Eigen::Map<const Vec3>(n.gN).transpose();
+      });
       p.v = v;
-      p.C = m_inv * B;
-      p.F = (Mat3::Identity() + dt * G) * p.F;
-      p.x += dt * v;
+      p.C = k.m_inv * B;
+      p.F = (Mat3::Identity() + k.dt * G) * p.F;
+      p.x += k.dt * v;
     }
   }
 

@@ -107,76 +107,77 @@ inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order>& k, co
   for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
 }
 
-// P2G of one particle. scatter(i, j, k, const T dmv[3], T dm) adds to node (i, j, k).
-template <Scheme S, int Order, class T, class Scatter>
-inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order>& k,
-                         Scatter&& scatter) {
-  constexpr int W = BSpline<Order>::width;
-  const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
-  const P2GTerms<T> t = p2g_terms<S>(p, k);
-  const T* mv = t.mv;
-  const Mat3<T>& A = t.A;
-  const Mat3<T>& Sf = t.Sf;
+// One node of a particle's stencil, as both transfers see it.
+template <class T>
+struct StencilNode {
+  int i, j, k;     // global node index
+  T N;             // N_i = w_a w_b w_c
+  T dpos[3];       // x_i - x_p = ((a, b, c) - fx) dx
+  T gN[3];         // gradN_i (filled only when asked for)
+};
 
+// Calls f(node) for the W^3 nodes of the stencil; with Grad, gradN_i is computed too:
+// gradN_i = inv_dx (dw_a w_b w_c, w_a dw_b w_c, w_a w_b dw_c).
+template <bool Grad, int Order, class T, class F>
+inline void for_each_node(const Stencil<T, Order>& s, const StepConstants<T, Order>& k, F&& f) {
+  constexpr int W = BSpline<Order>::width;
+  StencilNode<T> n;
   for (int a = 0; a < W; ++a) {
-    const T dxa = (T(a) - s.fx[0]) * k.dx;
+    n.dpos[0] = (T(a) - s.fx[0]) * k.dx;
     for (int b = 0; b < W; ++b) {
-      const T dyb = (T(b) - s.fx[1]) * k.dx;
+      n.dpos[1] = (T(b) - s.fx[1]) * k.dx;
       const T wab = s.w[0][a] * s.w[1][b];
       for (int c = 0; c < W; ++c) {
-        const T dzc = (T(c) - s.fx[2]) * k.dx;
-        const T N = wab * s.w[2][c];
-        const T dpos[3] = {dxa, dyb, dzc};
-        T dmv[3];
-        for (int r = 0; r < 3; ++r)
-          dmv[r] = N * (mv[r] + A(r, 0) * dpos[0] + A(r, 1) * dpos[1] + A(r, 2) * dpos[2]);
-        if constexpr (S == Scheme::apic) {
-          const T gN[3] = {k.inv_dx * s.dw[0][a] * s.w[1][b] * s.w[2][c],
-                           k.inv_dx * s.w[0][a] * s.dw[1][b] * s.w[2][c],
-                           k.inv_dx * wab * s.dw[2][c]};
-          for (int r = 0; r < 3; ++r)
-            dmv[r] = dmv[r] + Sf(r, 0) * gN[0] + Sf(r, 1) * gN[1] + Sf(r, 2) * gN[2];
+        n.dpos[2] = (T(c) - s.fx[2]) * k.dx;
+        n.N = wab * s.w[2][c];
+        n.i = s.base[0] + a;
+        n.j = s.base[1] + b;
+        n.k = s.base[2] + c;
+        if constexpr (Grad) {
+          n.gN[0] = k.inv_dx * s.dw[0][a] * s.w[1][b] * s.w[2][c];
+          n.gN[1] = k.inv_dx * s.w[0][a] * s.dw[1][b] * s.w[2][c];
+          n.gN[2] = k.inv_dx * wab * s.dw[2][c];
         }
-        scatter(s.base[0] + a, s.base[1] + b, s.base[2] + c, dmv, N * p.mass);
+        f(static_cast<const StencilNode<T>&>(n));
       }
     }
   }
 }
 
+// P2G of one particle. scatter(i, j, k, const T dmv[3], T dm) adds to node (i, j, k).
+template <Scheme S, int Order, class T, class Scatter>
+inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order>& k,
+                         Scatter&& scatter) {
+  const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
+  const P2GTerms<T> t = p2g_terms<S>(p, k);
+  for_each_node<S == Scheme::apic>(s, k, [&](const StencilNode<T>& n) {
+    T dmv[3];
+    for (int r = 0; r < 3; ++r)
+      dmv[r] = n.N * (t.mv[r] + t.A(r, 0) * n.dpos[0] + t.A(r, 1) * n.dpos[1] + t.A(r, 2) * n.dpos[2]);
+    if constexpr (S == Scheme::apic)
+      for (int r = 0; r < 3; ++r)
+        dmv[r] = dmv[r] + t.Sf(r, 0) * n.gN[0] + t.Sf(r, 1) * n.gN[1] + t.Sf(r, 2) * n.gN[2];
+    scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
+  });
+}
+
 // G2P of one particle, in place. gather(i, j, k) returns the node velocity (3 values).
 template <Scheme S, int Order, class T, class Gather>
 inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order>& k, Gather&& gather) {
-  constexpr int W = BSpline<Order>::width;
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
-
   T v[3] = {T(0), T(0), T(0)};
-  Mat3<T> B = Mat3<T>::zero();   // sum N_i v_i (x_i - x_p)^T
-  Mat3<T> G = Mat3<T>::zero();   // sum v_i gradN_i^T (APIC + gradN only)
-  for (int a = 0; a < W; ++a) {
-    const T dxa = (T(a) - s.fx[0]) * k.dx;
-    for (int b = 0; b < W; ++b) {
-      const T dyb = (T(b) - s.fx[1]) * k.dx;
-      const T wab = s.w[0][a] * s.w[1][b];
-      for (int c = 0; c < W; ++c) {
-        const T dzc = (T(c) - s.fx[2]) * k.dx;
-        const T N = wab * s.w[2][c];
-        const auto* vi = gather(s.base[0] + a, s.base[1] + b, s.base[2] + c);
-        const T dpos[3] = {dxa, dyb, dzc};
-        for (int r = 0; r < 3; ++r) {
-          const T Nv = N * T(vi[r]);
-          v[r] = v[r] + Nv;
-          for (int c2 = 0; c2 < 3; ++c2) B(r, c2) = B(r, c2) + Nv * dpos[c2];
-        }
-        if constexpr (S == Scheme::apic) {
-          const T gN[3] = {k.inv_dx * s.dw[0][a] * s.w[1][b] * s.w[2][c],
-                           k.inv_dx * s.w[0][a] * s.dw[1][b] * s.w[2][c],
-                           k.inv_dx * wab * s.dw[2][c]};
-          for (int r = 0; r < 3; ++r)
-            for (int c2 = 0; c2 < 3; ++c2) G(r, c2) = G(r, c2) + T(vi[r]) * gN[c2];
-        }
-      }
+  Mat3<T> B = Mat3<T>::zero();  // sum N_i v_i (x_i - x_p)^T
+  Mat3<T> G = Mat3<T>::zero();  // sum v_i gradN_i^T (APIC + gradN only)
+  for_each_node<S == Scheme::apic>(s, k, [&](const StencilNode<T>& n) {
+    const auto* vi = gather(n.i, n.j, n.k);
+    for (int r = 0; r < 3; ++r) {
+      const T Nv = n.N * T(vi[r]);
+      v[r] = v[r] + Nv;
+      for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * n.dpos[c];
+      if constexpr (S == Scheme::apic)
+        for (int c = 0; c < 3; ++c) G(r, c) = G(r, c) + T(vi[r]) * n.gN[c];
     }
-  }
+  });
   g2p_finish<S>(p, k, v, B, G);
 }
 

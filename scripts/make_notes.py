@@ -1,0 +1,116 @@
+#!/usr/bin/env python3
+"""Fills the measured figures into results/NOTES.md from the bench CSVs, so that every
+number in the notes comes from a run.
+
+    scripts/make_notes.py [--template results/NOTES.md.in] [--out results/NOTES.md]
+        [--one results/bench-1thread.csv] [--two results/bench-2threads.csv]
+
+The template's @NAME@ fields are replaced; an unknown field or a missing CSV row is an error.
+"""
+import argparse
+import csv
+import os
+import re
+import sys
+import tempfile
+
+
+def load(path):
+    with open(path, newline="") as f:
+        return {(r["variant"], r["phase"]): r for r in csv.DictReader(f)}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--template", default="results/NOTES.md.in")
+    ap.add_argument("--out", default="results/NOTES.md")
+    ap.add_argument("--one", default="results/bench-1thread.csv")
+    ap.add_argument("--two", default="results/bench-2threads.csv")
+    args = ap.parse_args()
+    one, two = load(args.one), load(args.two)
+
+    def ns(v, p, t=one):
+        if (v, p) not in t:
+            sys.exit(f"make_notes.py: no row for {v} {p}")
+        return float(t[(v, p)]["ns_per_particle_median"])
+
+    def f1(x):
+        return f"{x:.1f}"
+
+    fields = {
+        "PEAK1": f1(float(one[("avx2-mls", "p2g")]["peak_gflops"])),
+        "PEAK512": f1(float(one[("avx512-mls", "p2g")]["peak_gflops"])),
+        "BW1": f1(float(one[("avx2-mls", "p2g")]["bandwidth_gbs"])),
+        "S_P2G": f1(ns("scalar-mls", "p2g")), "S_G2P": f1(ns("scalar-mls", "g2p")),
+        "DL_P2G": f1(ns("avx2-mls-dense-loop", "p2g")), "DL_G2P": f1(ns("avx2-mls-dense-loop", "g2p")),
+        "D_P2G": f1(ns("avx2-mls-dense", "p2g")), "D_G2P": f1(ns("avx2-mls-dense", "g2p")),
+        "NB_P2G": f1(ns("avx2-mls-nobatch", "p2g")), "NB_G2P": f1(ns("avx2-mls-nobatch", "g2p")),
+        "A_P2G": f1(ns("avx2-mls", "p2g")), "A_G2P": f1(ns("avx2-mls", "g2p")),
+        "X_P2G": f1(ns("avx512-mls", "p2g")), "X_G2P": f1(ns("avx512-mls", "g2p")),
+        "AV_P2G": f1(ns("autovec-mls", "p2g")), "AV_G2P": f1(ns("autovec-mls", "g2p")),
+        "AVA_G2P": f1(ns("autovec-apic", "g2p")), "SA_G2P": f1(ns("scalar-apic", "g2p")),
+        "SORT": f1(ns("avx2-mls", "sort")),
+    }
+    # The ladder, MLS and APIC side by side.
+    rungs = ["scalar", "autovec", "avx2-SCHEME-dense-loop", "avx2-SCHEME-dense", "avx2-SCHEME-nobatch",
+             "avx2-SCHEME-loop", "avx2-SCHEME", "avx512-SCHEME"]
+    lines = ["| rung | MLS P2G | MLS G2P | APIC P2G | APIC G2P | MLS utilization P2G / G2P |", "|---|---|---|---|---|---|"]
+    for r in rungs:
+        m = r.replace("SCHEME", "mls") if "SCHEME" in r else f"{r}-mls"
+        a = r.replace("SCHEME", "apic") if "SCHEME" in r else f"{r}-apic"
+        um, ug = float(one[(m, "p2g")]["fpu_utilization"]), float(one[(m, "g2p")]["fpu_utilization"])
+        lines.append(f"| `{m}` | {f1(ns(m, 'p2g'))} | {f1(ns(m, 'g2p'))} | {f1(ns(a, 'p2g'))} | {f1(ns(a, 'g2p'))} | "
+                     f"{100 * um:.1f} % / {100 * ug:.1f} % |")
+    lines.append(f"| `baseline-apic` | | | {f1(ns('baseline-apic', 'p2g'))} | {f1(ns('baseline-apic', 'g2p'))} | |")
+    fields["LADDER"] = "ns per particle, one thread:\n\n" + "\n".join(lines)
+
+    p2g, g2p = ns("avx2-mls", "p2g"), ns("avx2-mls", "g2p")
+    step1, step2 = ns("avx2-mls", "step"), ns("avx2-mls", "step", two)
+    targets = [
+        ("avx2-mls P2G <= 20 ns per particle, one thread", f"{p2g:.1f} ns", "met" if p2g <= 20 else f"missed by {100 * (p2g / 20 - 1):.0f} %"),
+        ("avx2-mls G2P <= 25 ns per particle, one thread", f"{g2p:.1f} ns", "met" if g2p <= 25 else f"missed by {100 * (g2p / 25 - 1):.0f} %"),
+        ("avx512 pair faster than avx2-mls", f"avx512-mls P2G {fields['X_P2G']}, G2P {fields['X_G2P']} ns",
+         "met" if ns("avx512-mls", "p2g") < p2g and ns("avx512-mls", "g2p") < g2p else "missed"),
+    ]
+    for v in sorted({k[0] for k in two if two[k]["layout"] == "blocked"}):
+        s = ns(v, "step") / ns(v, "step", two)
+        targets.append((f"{v}: 2 threads >= 1.8x one thread (step)", f"{s:.2f}x", "met" if s >= 1.8 else "missed"))
+    for rung in ("avx2-SCHEME", "avx2-SCHEME-dense", "avx2-SCHEME-dense-loop", "avx512-SCHEME", "scalar-SCHEME"):
+        m, a = rung.replace("SCHEME", "mls"), rung.replace("SCHEME", "apic")
+        for ph in ("p2g", "g2p"):
+            s = ns(a, ph) / ns(m, ph)
+            targets.append((f"MLS >= 1.8x APIC, {rung.replace('-SCHEME', '')} {ph.upper()}", f"{s:.2f}x",
+                            "met" if s >= 1.8 else "missed"))
+    worst = max(int(r["state_bytes"]) for r in one.values()) / (8e6 * 104)
+    targets.append(("state of any variant <= 2.2x the float particle state (0.83 GB)", f"{worst:.2f}x",
+                    "met" if worst <= 2.2 else "missed"))
+    fields["TARGETS"] = "\n".join(f"| {a} | {b} | {c} |" for a, b, c in targets)
+
+    th = ["| variant | phase | 1 thread ns | 2 threads ns | speedup |", "|---|---|---|---|---|"]
+    for v in sorted({k[0] for k in two}):
+        for ph in ("sort", "p2g", "g2p", "step"):
+            if (v, ph) in two and (v, ph) in one:
+                th.append(f"| `{v}` | {ph} | {f1(ns(v, ph))} | {f1(ns(v, ph, two))} | {ns(v, ph) / ns(v, ph, two):.2f}x |")
+    fields["THREADS"] = ("The blocked variants at 1 and 2 threads (step = sort + P2G + grid + G2P):\n\n" + "\n".join(th))
+    blocked = one[("avx2-mls", "step")]
+    dense = one[("avx2-mls-dense", "step")]
+    fields["MEM_BLOCKED"] = f"{int(blocked['state_bytes']) / 1e9:.2f}"
+    fields["MEM_RATIO"] = f"{int(blocked['state_bytes']) / (8e6 * 104):.2f}"
+    fields["MEM_DENSE"] = f"{int(dense['state_bytes']) / 1e9:.2f}"
+
+    with open(args.template) as f:
+        text = f.read()
+    unknown = set(re.findall(r"@([A-Z0-9_]+)@", text)) - set(fields)
+    if unknown:
+        sys.exit(f"make_notes.py: {args.template}: unknown field(s) {', '.join(sorted(unknown))}")
+    text = re.sub(r"@([A-Z0-9_]+)@", lambda m: fields[m.group(1)], text)
+    text = "<!-- generated by scripts/make_notes.py from results/NOTES.md.in and the bench CSVs -->\n" + text
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(args.out)))
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, args.out)
+    print(f"make_notes.py: wrote {args.out}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
