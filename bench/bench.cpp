@@ -264,6 +264,9 @@ struct RunFacts {
   std::string date;
 };
 
+// Threads a variant runs on: its own count for threaded ones, 1 for serial ones.
+int threads_of(const mpm::VariantInfo& v, const RunFacts& f) { return v.threading == mpm::Threading::serial ? 1 : f.threads; }
+
 void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<double>>& samples,
                const std::map<std::string, VariantRun>& runs, const std::map<std::string, std::size_t>& peak_rss,
                const RunFacts& f) {
@@ -277,7 +280,7 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
       const VariantRun& r = runs.at(key.variant);
       const mpm::VariantInfo& v = *r.info;
       const double med = median(values);
-      const int threads = v.threading == mpm::Threading::serial ? 1 : f.threads;
+      const int threads = threads_of(v, f);
       const std::string flags = fmt::format("{} {}", mpm::build_flags(), mpm::variant_flags(v));
       const double flops = r.flops[int(key.phase)];
       const double gflops = flops / med;  // FLOPs per particle / ns per particle
@@ -419,7 +422,7 @@ int run(int argc, char** argv) {
   }
   std::map<std::pair<mpm::Isa, int>, mpm::Peak> peaks;
   for (const mpm::VariantInfo* v : timed) {
-    const int threads = v->threading == mpm::Threading::serial ? 1 : facts.threads;
+    const int threads = threads_of(*v, facts);
     auto key = std::make_pair(v->isa, threads);
     if (peaks.count(key)) continue;
     const mpm::Peak pk = mpm::measure_peak(v->isa, threads);
@@ -461,7 +464,7 @@ int run(int argc, char** argv) {
     run.params = &params;
     run.scene = &scene;
     run.markers = &markers;
-    run.peak = peaks.at({v->isa, v->threading == mpm::Threading::serial ? 1 : facts.threads});
+    run.peak = peaks.at({v->isa, threads_of(*v, facts)});
     for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
       run.region[int(p)] = fmt::format("{}/{}", v->name, phase_name(p));
     mpm::reset_peak_rss();

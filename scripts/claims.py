@@ -28,11 +28,13 @@ PAPER_GHZ = 4.2
 
 def run_bench(bench, threads, cells, path):
     cmd = [bench, "--variant=" + ",".join(VARIANTS), f"--threads={threads}", f"--cells={cells}", f"--csv={path}",
-           "--benchmark_filter=/(p2g|g2p)$"]
+           "--benchmark_filter=/(p2g|g2p)/"]
     print("claims: " + " ".join(cmd), file=sys.stderr)
     r = subprocess.run(cmd, stdout=subprocess.DEVNULL)
     if r.returncode != 0:
         sys.exit(f"claims: bench failed with exit status {r.returncode}")
+    if not os.path.exists(path):
+        sys.exit(f"claims: bench wrote no results to {path} (did its benchmark filter match nothing?)")
 
 
 def load(path):

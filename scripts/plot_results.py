@@ -78,13 +78,11 @@ def roofline(rows, out, plt):
     fig, ax = plt.subplots(figsize=(8, 5.5))
     peaks = sorted({r["peak_gflops"] for r in one})
     bw = max(r["bandwidth_gbs"] for r in one)
-    xs = [0.5, 60]
+    xs = [0.5 * 1.05 ** k for k in range(100)]  # 0.5 .. 60 FLOPs per byte
     for pk in peaks:
-        ax.plot(xs, [min(pk, bw * x) for x in xs], color="0.6", lw=0.8)
-        ax.axhline(pk, color="0.8", lw=0.6, ls="--")
-        ax.text(xs[1], pk, f"peak {pk:.0f}", ha="right", va="bottom", fontsize=7)
-    ax.plot([0.5, max(peaks) / bw], [0.5 * bw, max(peaks)], color="k", lw=1)
-    ax.text(0.6, 0.6 * bw, f"copy bandwidth {bw:.0f} GB/s", fontsize=7, rotation=30)
+        ax.plot(xs, [min(pk, bw * x) for x in xs], color="0.55", lw=0.9)
+        ax.text(xs[-1], pk, f"peak {pk:.0f} GFLOP/s", ha="right", va="bottom", fontsize=7)
+    ax.text(0.6, 0.62 * bw, f"copy bandwidth {bw:.0f} GB/s", fontsize=7, rotation=33)
     for r in one:
         ai = r["useful_flops_per_particle"] / BYTES[r["phase"]]
         ax.plot(ai, r["gflops_median"], "o" if r["phase"] == "p2g" else "s", ms=5,
