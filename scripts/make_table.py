@@ -9,44 +9,22 @@ per particle, median over repetitions) and, with --readme, replaces the text bet
 the file, line and column on a malformed CSV.
 """
 import argparse
-import csv
 import os
 import sys
 import tempfile
 
+import bench_csv
+from bench_csv import PHASES, BadInput
+
 REQUIRED = ["variant", "scheme", "impl", "layout", "precision", "isa", "phase", "particles", "threads",
             "repetitions", "ns_per_particle_median", "cpu", "compiler", "git_revision", "date", "arrangement"]
-PHASES = ["sort", "p2g", "grid", "g2p", "step"]
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 
 
-class BadInput(Exception):
-    pass
-
-
 def read(path):
-    try:
-        with open(path, newline="") as f:
-            reader = csv.DictReader(f)
-            missing = [c for c in REQUIRED if c not in (reader.fieldnames or [])]
-            if missing:
-                raise BadInput(f"{path}:1: missing column(s) {', '.join(missing)}")
-            rows = []
-            for line, row in enumerate(reader, start=2):
-                if None in row or any(row[c] is None for c in REQUIRED):
-                    raise BadInput(f"{path}:{line}: row has {len([v for v in row.values() if v is not None])} values, "
-                                   f"expected {len(reader.fieldnames)}")
-                try:
-                    row["ns"] = float(row["ns_per_particle_median"])
-                except ValueError:
-                    raise BadInput(f"{path}:{line}: ns_per_particle_median '{row['ns_per_particle_median']}' is not a number")
-                if row["phase"] not in PHASES:
-                    raise BadInput(f"{path}:{line}: unknown phase '{row['phase']}' (valid: {', '.join(PHASES)})")
-                rows.append(row)
-    except OSError as e:
-        raise BadInput(f"{path}: {e.strerror}")
-    if not rows:
-        raise BadInput(f"{path}: no result rows")
+    rows = bench_csv.read(path, REQUIRED, numeric=["ns_per_particle_median"])
+    for r in rows:
+        r["ns"] = r["ns_per_particle_median"]
     return rows
 
 

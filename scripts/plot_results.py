@@ -9,9 +9,11 @@ GFLOP/s, under the measured peak and bandwidth) and, given runs at several threa
 scaling.png. Exits 2 with the file, line and column on a malformed CSV.
 """
 import argparse
-import csv
 import os
 import sys
+
+import bench_csv
+from bench_csv import BadInput
 
 NEEDED = ["variant", "phase", "threads", "ns_per_particle_median", "useful_flops_per_particle", "gflops_median",
           "peak_gflops", "fpu_utilization", "bandwidth_gbs"]
@@ -21,32 +23,8 @@ NEEDED = ["variant", "phase", "threads", "ns_per_particle_median", "useful_flops
 BYTES = {"p2g": 104.0, "g2p": 200.0}
 
 
-class BadInput(Exception):
-    pass
-
-
 def read(path):
-    try:
-        with open(path, newline="") as f:
-            reader = csv.DictReader(f)
-            missing = [c for c in NEEDED if c not in (reader.fieldnames or [])]
-            if missing:
-                raise BadInput(f"{path}:1: missing column(s): {', '.join(missing)}")
-            rows = []
-            for line, row in enumerate(reader, start=2):
-                if None in row.values() or None in row:
-                    raise BadInput(f"{path}:{line}: wrong number of values")
-                for c in NEEDED[2:]:
-                    try:
-                        row[c] = float(row[c])
-                    except ValueError:
-                        raise BadInput(f"{path}:{line}: column {c}: '{row[c]}' is not a number")
-                rows.append(row)
-    except OSError as e:
-        raise BadInput(f"{path}: {e.strerror}")
-    if not rows:
-        raise BadInput(f"{path}: no rows")
-    return rows
+    return bench_csv.read(path, NEEDED, numeric=NEEDED[2:])
 
 
 def ladder(rows, out, plt):

@@ -1,0 +1,38 @@
+"""Reading bench's CSV files strictly, for the result scripts (make_table.py,
+plot_results.py): every required column present, every row complete, the named columns
+numbers; errors name the file and line."""
+import csv
+
+PHASES = ["sort", "p2g", "grid", "g2p", "step"]
+
+
+class BadInput(Exception):
+    pass
+
+
+def read(path, required, numeric=()):
+    """Rows of a bench CSV as dicts, with the `numeric` columns converted to float."""
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in required if c not in (reader.fieldnames or [])]
+            if missing:
+                raise BadInput(f"{path}:1: missing column(s): {', '.join(missing)}")
+            rows = []
+            for line, row in enumerate(reader, start=2):
+                if None in row or None in row.values():
+                    n = len([v for v in row.values() if v is not None]) + len(row.get(None) or [])
+                    raise BadInput(f"{path}:{line}: row has {n} values, expected {len(reader.fieldnames)}")
+                for c in numeric:
+                    try:
+                        row[c] = float(row[c])
+                    except ValueError:
+                        raise BadInput(f"{path}:{line}: column {c}: '{row[c]}' is not a number")
+                if "phase" in row and row["phase"] not in PHASES:
+                    raise BadInput(f"{path}:{line}: unknown phase '{row['phase']}' (valid: {', '.join(PHASES)})")
+                rows.append(row)
+    except OSError as e:
+        raise BadInput(f"{path}: {e.strerror}")
+    if not rows:
+        raise BadInput(f"{path}: no result rows")
+    return rows
