@@ -75,37 +75,27 @@ TEST_P(Agreement, BenchVerificationPasses) {
 INSTANTIATE_TEST_SUITE_P(AllVariants, Agreement, testing::ValuesIn(mpm_test::all_variant_names()),
                          mpm_test::param_name);
 
+// One step of a scheme's reference on the verification problem.
+mpm::Particles<double> reference_step(mpm::Scheme s) {
+  mpm::VerifyProblem vp = mpm::verification_problem(4);
+  auto t = mpm::make_variant(mpm::reference_for(s));
+  t->set_up(vp.params, vp.particles);
+  t->step();
+  mpm::Particles<double> out;
+  t->read_particles(out);
+  return out;
+}
+
 // The references are deterministic: two runs agree bit for bit.
 TEST(Reference, Deterministic) {
-  for (mpm::Scheme s : {mpm::Scheme::mls, mpm::Scheme::apic}) {
-    mpm::VerifyProblem vp = mpm::verification_problem(4);
-    auto a = mpm::make_variant(mpm::reference_for(s));
-    auto b = mpm::make_variant(mpm::reference_for(s));
-    a->set_up(vp.params, vp.particles);
-    b->set_up(vp.params, vp.particles);
-    a->step();
-    b->step();
-    mpm::Particles<double> pa, pb;
-    a->read_particles(pa);
-    b->read_particles(pb);
-    EXPECT_EQ(mpm::compare_particles(pa, pb).max(), 0.0);
-  }
+  for (mpm::Scheme s : {mpm::Scheme::mls, mpm::Scheme::apic})
+    EXPECT_EQ(mpm::compare_particles(reference_step(s), reference_step(s)).max(), 0.0);
 }
 
 // The two schemes differ (the F updates and the force transfer are different algorithms):
 // a test that compared MLS with itself by mistake would not notice; this one would.
 TEST(Reference, SchemesDiffer) {
-  mpm::VerifyProblem vp = mpm::verification_problem(4);
-  auto a = mpm::make_variant(mpm::reference_for(mpm::Scheme::mls));
-  auto b = mpm::make_variant(mpm::reference_for(mpm::Scheme::apic));
-  a->set_up(vp.params, vp.particles);
-  b->set_up(vp.params, vp.particles);
-  a->step();
-  b->step();
-  mpm::Particles<double> pa, pb;
-  a->read_particles(pa);
-  b->read_particles(pb);
-  EXPECT_GT(mpm::compare_particles(pa, pb).max(), 1e-6);
+  EXPECT_GT(mpm::compare_particles(reference_step(mpm::Scheme::mls), reference_step(mpm::Scheme::apic)).max(), 1e-6);
 }
 
 }  // namespace
