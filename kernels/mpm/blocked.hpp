@@ -71,6 +71,7 @@ class BlockedState {
   std::vector<std::uint32_t> order_[2];  // input index of each stored particle
   std::vector<std::uint32_t> key_;    // block of each particle, then its destination
   std::vector<std::uint32_t> start_;  // per block: first particle; start_[nblocks] = n
+  std::vector<std::uint32_t> hist_;   // per sort chunk and block: count, then first slot
   std::vector<std::uint32_t> active_;
   std::vector<std::uint32_t> colour_[8];
   std::array<int, 3> nblocks_{};

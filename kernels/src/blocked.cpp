@@ -43,29 +43,54 @@ void BlockedState::sort() {
   const std::size_t n = in.size();
   const float inv_dx = float(1.0 / params_.dx);
   const auto lo = grid_.lo();
-  // Block of each particle's base node, floor(x inv_dx - 0.5) as in the kernels. Clamped
-  // into the grid so that binning never writes out of bounds; a particle outside the domain
-  // would be wrong anyway, and simulate stops before one reaches a step.
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1 << 14), [&](const auto& r) {
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+  // A parallel, stable counting sort: the particles are split into chunks; each chunk
+  // computes its keys and its own histogram, an exclusive scan over (block, chunk) gives
+  // each chunk its first slot in every block, and each chunk then places its particles in
+  // input order. Only the scan, over blocks x chunks (not particles), is serial.
+  const std::size_t nb = start_.size() - 1;
+  const std::size_t chunks = std::max<std::size_t>(1, std::min<std::size_t>(64, n / (1 << 16)));
+  const std::size_t per = (n + chunks - 1) / chunks;
+  hist_.assign(chunks * nb, 0u);
+  std::vector<char> chunk_sorted(chunks, 1);
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
+    std::uint32_t* h = hist_.data() + c * nb;
+    const std::size_t end = std::min(n, (c + 1) * per);
+    for (std::size_t i = c * per; i < end; ++i) {
+      // Block of the particle's base node, floor(x inv_dx - 0.5) as in the kernels. Clamped
+      // into the grid so that binning never writes out of bounds; a particle outside the
+      // domain would be wrong anyway, and simulate stops before one reaches a step.
       int bc[3];
       for (int a = 0; a < 3; ++a) {
         const float X = in.x(a)[i] * inv_dx - 0.5f;
         const float rel = std::floor(X) - float(lo[a]);
-        const float c = std::clamp(rel, 0.0f, float(nblocks_[a] * kBlock[a] - 1));
-        bc[a] = (c == c ? int(c) : 0) / kBlock[a];
+        const float cl = std::clamp(rel, 0.0f, float(nblocks_[a] * kBlock[a] - 1));
+        bc[a] = (cl == cl ? int(cl) : 0) / kBlock[a];
       }
       key_[i] = (std::uint32_t(bc[0]) * nblocks_[1] + bc[1]) * nblocks_[2] + bc[2];
+      ++h[key_[i]];
+      if (i > c * per && key_[i] < key_[i - 1]) chunk_sorted[c] = 0;
     }
   });
-  std::fill(start_.begin(), start_.end(), 0u);
-  for (std::size_t i = 0; i < n; ++i) ++start_[key_[i] + 1];
-  std::partial_sum(start_.begin(), start_.end(), start_.begin());
-  const bool in_order = std::is_sorted(key_.begin(), key_.end());
+  bool in_order = std::all_of(chunk_sorted.begin(), chunk_sorted.end(), [](char ok) { return ok; });
+  for (std::size_t c = 1; c < chunks && in_order; ++c)
+    if (c * per < n && key_[c * per] < key_[c * per - 1]) in_order = false;
+  std::uint32_t running = 0;
+  for (std::size_t b = 0; b < nb; ++b) {
+    start_[b] = running;
+    for (std::size_t c = 0; c < chunks; ++c) {
+      const std::uint32_t count = hist_[c * nb + b];
+      hist_[c * nb + b] = running;  // now: the chunk's first slot in block b
+      running += count;
+    }
+  }
+  start_[nb] = running;
   if (!in_order) {
-    std::vector<std::uint32_t> next(start_.begin(), start_.end() - 1);
     std::vector<std::uint32_t>& dest = key_;  // each key is read once, then replaced by its destination
-    for (std::size_t i = 0; i < n; ++i) dest[i] = next[key_[i]]++;
+    tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
+      std::uint32_t* next = hist_.data() + c * nb;
+      const std::size_t end = std::min(n, (c + 1) * per);
+      for (std::size_t i = c * per; i < end; ++i) dest[i] = next[key_[i]]++;
+    });
     Particles<float>& out = parts_[1 - cur_];
     // One field at a time (streaming reads, scattered writes), fields in parallel.
     tbb::parallel_for(0, kNumFields + 1, [&](int f) {
@@ -81,8 +106,7 @@ void BlockedState::sort() {
   }
   active_.clear();
   for (auto& c : colour_) c.clear();
-  const std::uint32_t nb = std::uint32_t(start_.size() - 1);
-  for (std::uint32_t b = 0; b < nb; ++b) {
+  for (std::uint32_t b = 0; b < std::uint32_t(nb); ++b) {
     if (start_[b + 1] == start_[b]) continue;
     active_.push_back(b);
     const auto o = block_origin(b);
@@ -146,7 +170,7 @@ void BlockedState::write_grid(const DenseGrid<double>& in) {
 
 std::size_t BlockedState::bytes() const {
   return parts_[0].bytes() + parts_[1].bytes() + grid_.bytes() +
-         sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + start_.size());
+         sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + start_.size() + hist_.size());
 }
 
 }  // namespace mpm
