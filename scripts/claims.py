@@ -100,10 +100,12 @@ def claims(one, many, nthreads):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--bench", default="build/release/bench/bench")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ap.add_argument("--bench", default=os.path.join(root, "build", "release", "bench", "bench"),
+                    help="bench binary (built if missing)")
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--cells", type=int, default=100)
-    ap.add_argument("--out", default="results/claims.csv")
+    ap.add_argument("--out", default=os.path.join(root, "results", "claims.csv"))
     ap.add_argument("--from-csv", nargs=2, metavar=("ONE_THREAD", "N_THREADS"))
     ap.add_argument("--readme", help="also replace the text between <!-- claims:begin --> and <!-- claims:end --> here")
     args = ap.parse_args()
@@ -113,7 +115,12 @@ def main():
         nthreads = max(int(r["threads"]) for r in many.values())
     else:
         if not os.access(args.bench, os.X_OK):
-            sys.exit(f"claims: {args.bench}: not found; build first (scripts/bench.sh --list)")
+            if args.bench != ap.get_default("bench"):
+                sys.exit(f"claims: {args.bench}: not found")
+            # A fresh clone: install what is missing and build, as scripts/bench.sh does.
+            print("claims: building bench first (scripts/bench.sh --list)", file=sys.stderr)
+            if subprocess.run([os.path.join(root, "scripts", "bench.sh"), "--list"], stdout=subprocess.DEVNULL).returncode != 0:
+                sys.exit("claims: the build failed")
         with tempfile.TemporaryDirectory() as tmp:
             run_bench(args.bench, 1, args.cells, os.path.join(tmp, "one.csv"))
             run_bench(args.bench, args.threads, args.cells, os.path.join(tmp, "many.csv"))

@@ -50,6 +50,7 @@ def main():
         "AV_P2G": f1(ns("autovec-mls", "p2g")), "AV_G2P": f1(ns("autovec-mls", "g2p")),
         "AVA_G2P": f1(ns("autovec-apic", "g2p")), "SA_G2P": f1(ns("scalar-apic", "g2p")),
         "SORT": f1(ns("avx2-mls", "sort")),
+        "SORT2": f1(ns("avx2-mls", "sort", two)),
         "SORT_SCALE": f"{ns('avx2-mls', 'sort') / ns('avx2-mls', 'sort', two):.2f}",
         "BW2": f1(float(two[("avx2-mls", "p2g")]["bandwidth_gbs"])),
         "MA_P2G": f"{ns('avx2-apic', 'p2g') / ns('avx2-mls', 'p2g'):.2f}",
