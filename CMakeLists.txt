@@ -33,12 +33,6 @@ find_package(fmt REQUIRED)
 find_library(LIKWID_LIBRARY likwid)
 find_path(LIKWID_INCLUDE_DIR likwid-marker.h)
 
-# Facts recorded with every result (DESIGN 5).
-execute_process(COMMAND git rev-parse --short=12 HEAD
-                WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE MPM_GIT_REV_CONFIGURE OUTPUT_STRIP_TRAILING_WHITESPACE
-                ERROR_QUIET)
-
 add_subdirectory(kernels)
 add_subdirectory(variants)
 add_subdirectory(bench)

@@ -173,12 +173,7 @@ benchmark::IterationCount iterations_for(double phase_s, double step_s, double m
   return benchmark::IterationCount(std::max(1.0, std::min(want, cap)));
 }
 
-// What the CSV needs of each repetition.
-struct Sample {
-  std::string variant;
-  Phase phase;
-  double ns_per_particle;
-};
+// A CSV row's identity; its repetitions are collected under it.
 struct PhaseKey {
   std::string variant;
   Phase phase;
@@ -206,11 +201,10 @@ class Reporter : public benchmark::ConsoleReporter {
           (*samples_)[PhaseKey{name.substr(0, slash), parse_phase(name.substr(slash + 1))}].push_back(it->second.value);
       }
       const bool aggregate = r.run_type == Run::RT_Aggregate;
-      if (r.repetitions <= 1 ? !aggregate
-                             : (aggregate && (r.aggregate_name == "median" || r.aggregate_name == "min" ||
-                                              r.aggregate_name == "max" || r.aggregate_name == "cv")))
-        shown.push_back(r);
-      if (r.error_occurred) shown.push_back(r);
+      const bool wanted = r.repetitions <= 1 ? !aggregate
+                                             : aggregate && (r.aggregate_name == "median" || r.aggregate_name == "min" ||
+                                                             r.aggregate_name == "max" || r.aggregate_name == "cv");
+      if (wanted || r.error_occurred) shown.push_back(r);
     }
     if (!shown.empty()) ConsoleReporter::ReportRuns(shown);
   }

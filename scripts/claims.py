@@ -18,6 +18,8 @@ import subprocess
 import sys
 import tempfile
 
+import bench_csv
+
 VARIANTS = ["baseline-apic", "avx2-apic", "avx2-mls"]
 # Table 2 (ms per transfer, 8M particles, i7-7700K 4.2 GHz): baseline, traditional optimized, MLS optimized.
 PAPER = {("p2g", 1): (4760, 2685, 1283), ("p2g", 4): (1220, 688, 328),
@@ -38,11 +40,12 @@ def run_bench(bench, threads, cells, path):
 
 
 def load(path):
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    need = {"variant", "phase", "ns_per_particle_median", "useful_flops_per_particle", "fpu_utilization", "threads", "particles"}
-    if not rows or not need <= set(rows[0]):
-        sys.exit(f"claims: {path}: not a bench CSV with columns {', '.join(sorted(need))}")
+    need = ["variant", "phase", "ns_per_particle_median", "useful_flops_per_particle", "fpu_utilization", "threads",
+            "particles"]
+    try:
+        rows = bench_csv.read(path, need)
+    except bench_csv.BadInput as e:
+        sys.exit(f"claims: {e}")
     out = {(r["variant"], r["phase"]): r for r in rows}
     for v in VARIANTS:
         for p in ("p2g", "g2p"):
@@ -111,7 +114,6 @@ def main():
     args = ap.parse_args()
     if args.from_csv:
         one, many = load(args.from_csv[0]), load(args.from_csv[1])
-        nthreads = int(next(iter(many.values()))["threads"]) if many else args.threads
         nthreads = max(int(r["threads"]) for r in many.values())
     else:
         if not os.access(args.bench, os.X_OK):

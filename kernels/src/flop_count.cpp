@@ -18,7 +18,6 @@ struct Counted {
   Counted() = default;
   explicit Counted(double x) : v(x) {}
   explicit Counted(int x) : v(x) {}
-  explicit Counted(float x) : v(x) {}
 };
 Counted op(double x) {
   ++g_flops;

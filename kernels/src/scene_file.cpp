@@ -99,8 +99,6 @@ class Reader {
     return n->as_integer()->get();
   }
 
-  const std::filesystem::path& file() const { return file_; }
-
  private:
   std::filesystem::path file_;
 };
