@@ -2,7 +2,7 @@ include(GoogleTest)
 
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
-  test_stability.cpp)
+  test_stability.cpp test_exact_positions.cpp)
 target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main TBB::tbb)
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 

@@ -1,13 +1,24 @@
 #!/usr/bin/env python3
 """simulate's output for every variant, compared with mpm_reference.py (an independent
-implementation of DESIGN 2) on random interior particles: 1 and 5 steps, dt 1e-4, E 1e4,
-nu 0.3, gravity on, a slip boundary that some particles touch. The double references must
-agree to 1e-9 relative, float variants to 1e-4 (the measure of kernels/mpm/compare.hpp).
+implementation of DESIGN 2): 1 and 5 steps, dt 1e-4, E 1e4, nu 0.3, gravity on, a slip
+boundary. Two particle sets:
+  random   random interior particles, some touching the slip boundary (dx 0.05);
+  special  lone particles at and within 1-3 ulps (of the double, or of its float
+           rounding) of nodes, cell centres and the points half-way between, dx 0.008, with
+           random v, C and F != I; the first is the particle of issue 8, at (40.5, 43.5,
+           58.5) dx, which every float variant with FMA turned into inf.
+The double references must agree to 1e-9 relative, float variants to 1e-4 (the measure of
+kernels/mpm/compare.hpp), except float APIC + gradN on the special set: its F update jumps
+where the far weight of a cell-centre particle goes from e^2 / 2 to exactly 0, and float
+and double round e to zero at different positions (tests/test_stability.cpp, case 1), so
+it gets 5e-2 there.
 """
 import argparse
 import csv
+import math
 import os
 import random
+import struct
 import subprocess
 import sys
 import tempfile
@@ -38,6 +49,40 @@ def random_particles(n, dx, seed):
     return rows
 
 
+def special_particles(dx, seed):
+    """Lone particles (5 cells apart, so that no two share a node) at special points."""
+    rng = random.Random(seed)
+    V = dx ** 3 / 8
+
+    def near(x):
+        k = rng.choice([0, 0, 1, 2, 3, -1, -2, -3])
+        if rng.random() < 0.5:
+            for _ in range(abs(k)):
+                x = math.nextafter(x, math.copysign(math.inf, k))
+            return x
+        f = struct.unpack("f", struct.pack("f", x))[0]  # its float rounding, then float ulps
+        for _ in range(abs(k)):
+            bits = struct.unpack("I", struct.pack("f", f))[0] + (1 if k > 0 else -1)
+            f = struct.unpack("f", struct.pack("I", bits))[0]
+        return f
+
+    rows = []
+    for k in range(64):
+        cell = [40 + 5 * (k % 4), 40 + 5 * (k // 4 % 4), 40 + 5 * (k // 16)]
+        frac = rng.choice([0.0, 0.5, 0.25, 0.75])  # the same kind of point on every axis
+        x = [near((c + frac) * dx) for c in cell]
+        row = {"x": x[0], "y": x[1], "z": x[2], "vx": rng.uniform(-0.5, 0.5), "vy": rng.uniform(-0.5, 0.5),
+               "vz": rng.uniform(-0.5, 0.5), "mass": 400 * V, "volume": V}
+        for r in range(3):
+            for c in range(3):
+                row[f"c{r}{c}"] = rng.uniform(-2, 2)
+                row[f"f{r}{c}"] = (1.0 if r == c else 0.0) + rng.uniform(-0.05, 0.05)
+        rows.append(row)
+    issue8 = {"x": 0.324, "y": 0.34800000000000003, "z": 0.468}  # (40.5, 43.5, 58.5) dx
+    rows[0].update(issue8)
+    return rows
+
+
 def write_csv(path, rows):
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=ref.COLUMNS)
@@ -65,19 +110,9 @@ def variants(bench):
     return [(l.split()[0], l.split()[1], l.split()[4], "yes" in l.split()[7]) for l in out if l.strip()]
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--simulate", required=True)
-    ap.add_argument("--bench", default=None)
-    args = ap.parse_args()
-    bench = args.bench or os.path.join(os.path.dirname(args.simulate), "bench")
-    dx, dt, E, nu, g = 0.05, 1e-4, 1e4, 0.3, [0.0, -9.8, 0.0]
-    rows = random_particles(120, dx, seed=2024)
-    failures = 0
-    with tempfile.TemporaryDirectory() as tmp:
-        write_csv(os.path.join(tmp, "particles.csv"), rows)
-        with open(os.path.join(tmp, "scene.toml"), "w") as f:
-            f.write(f"""[grid]
+def scene(path, dx, dt, E, nu):
+    with open(path, "w") as f:
+        f.write(f"""[grid]
 dx = {dx}
 [time]
 dt = {dt}
@@ -92,30 +127,47 @@ boundary = "slip"
 [particles]
 file = "particles.csv"
 """)
-        expected = {}
-        for scheme in ("mls", "apic"):
-            ps = [ref.from_row(r) for r in rows]
-            for s in range(1, 6):
-                ref.step(ps, scheme, dx, dt, E, nu, g, "slip", [0, 0, 0], [1, 1, 1])
-                if s in (1, 5):
-                    expected[(scheme, s)] = [ref.to_row(p) for p in ps]
-        for name, scheme, precision, available in variants(bench):
-            if not available:
-                print(f"skip {name}: not available on this processor")
-                continue
-            tol = 1e-9 if precision == "f64" else 1e-4
-            for steps in (1, 5):
-                out = os.path.join(tmp, f"{name}-{steps}.csv")
-                r = subprocess.run([args.simulate, os.path.join(tmp, "scene.toml"), f"--variant={name}",
-                                    f"--steps={steps}", f"--out={out}", "--quiet"], capture_output=True, text=True)
-                if r.returncode != 0:
-                    print(f"FAIL {name} {steps} steps: exit {r.returncode}: {r.stderr.strip()}")
-                    failures += 1
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--simulate", required=True)
+    ap.add_argument("--bench", default=None)
+    args = ap.parse_args()
+    bench = args.bench or os.path.join(os.path.dirname(args.simulate), "bench")
+    dt, E, nu, g = 1e-4, 1e4, 0.3, [0.0, -9.8, 0.0]
+    sets = [("random", 0.05, random_particles(120, 0.05, seed=2024)),
+            ("special", 0.008, special_particles(0.008, seed=8))]
+    failures = 0
+    for set_name, dx, rows in sets:
+        with tempfile.TemporaryDirectory() as tmp:
+            write_csv(os.path.join(tmp, "particles.csv"), rows)
+            scene(os.path.join(tmp, "scene.toml"), dx, dt, E, nu)
+            expected = {}
+            for scheme in ("mls", "apic"):
+                ps = [ref.from_row(r) for r in rows]
+                for s in range(1, 6):
+                    ref.step(ps, scheme, dx, dt, E, nu, g, "slip", [0, 0, 0], [1, 1, 1])
+                    if s in (1, 5):
+                        expected[(scheme, s)] = [ref.to_row(p) for p in ps]
+            for name, scheme, precision, available in variants(bench):
+                if not available:
+                    print(f"skip {name}: not available on this processor")
                     continue
-                dev = deviation(read_csv(out), expected[(scheme, steps)])
-                ok = dev <= tol
-                failures += not ok
-                print(f"{'ok  ' if ok else 'FAIL'} {name:<16} {steps} step(s): max rel. deviation {dev:.2e} (tolerance {tol:.0e})")
+                tol = 1e-9 if precision == "f64" else 5e-2 if (scheme == "apic" and set_name == "special") else 1e-4
+                for steps in (1, 5):
+                    out = os.path.join(tmp, f"{name}-{steps}.csv")
+                    r = subprocess.run([args.simulate, os.path.join(tmp, "scene.toml"), f"--variant={name}",
+                                        f"--steps={steps}", f"--out={out}", "--quiet"], capture_output=True, text=True)
+                    if r.returncode != 0:
+                        print(f"FAIL {set_name} {name} {steps} steps: exit {r.returncode}: {r.stderr.strip()}")
+                        failures += 1
+                        continue
+                    dev = deviation(read_csv(out), expected[(scheme, steps)])
+                    ok = dev <= tol
+                    failures += not ok
+                    print(f"{'ok  ' if ok else 'FAIL'} {set_name:<7} {name:<20} {steps} step(s): "
+                          f"max rel. deviation {dev:.2e} (tolerance {tol:.0e})")
     return 1 if failures else 0
 
 

@@ -1,6 +1,7 @@
 // The grid update (DESIGN 2): for a node with m_i > 0,
 //   v_i = (mv)_i / m_i + dt g,   then the boundary condition;
-// nodes with m_i = 0 get v_i = 0. In both schemes the node's momentum channel already holds
+// nodes with m_i = 0 get v_i = 0. "m_i > 0" is read in the node's number type as "m_i is
+// at least the smallest normal number" (min_normal, math.hpp): see normalize_node. In both schemes the node's momentum channel already holds
 // the impulse of the forces: MLS folds dt f_i into Q_p, APIC + gradN scatters dt f_i
 // into it (dense_transfer.hpp), so (mv)_i here is (mv)_i + dt f_i of DESIGN 2.
 //
@@ -11,6 +12,7 @@
 #include <utility>
 
 #include "mpm/grid.hpp"
+#include "mpm/math.hpp"
 #include "mpm/target.hpp"
 #include "mpm/types.hpp"
 
@@ -56,10 +58,20 @@ inline void apply_boundary(T v[3], const bool lo_face[3], const bool hi_face[3])
 }
 
 // Normalizes one node in place: (mv, m) -> (v, m).
+//
+// A node whose mass is below the smallest normal number of T counts as empty. Without this
+// a particle a few ulps off a cell centre on all three axes (fx = 0.5 + e, e ~ 1e-7 in
+// float, so the far weight per axis is e^2 / 2 ~ 1e-14) gives its corner node N_i ~ 1e-39
+// and m_i = N_i m_p ~ 1e-44, a subnormal whose reciprocal overflows: 1 / m = inf, and
+// G2P's N_i v_i then makes x = inf (issue 8). Any m >= min_normal has a finite reciprocal
+// (1 / FLT_MIN = 8.5e37). Dropping such a node changes no particle by more than
+// N_i |v_i| <= (m_i / m_p) |v_i| < FLT_MIN / m_p |v_i|, some 30 orders of magnitude below
+// float rounding for any particle mass above 1e-30: DESIGN 2's physics to the last bit that
+// float can hold. In double the floor is DBL_MIN (2.2e-308), which no realistic scene nears.
 template <class Fx, class T>
 inline void normalize_node(T* node, T dt, const T g[3]) {
   const T m = node[3];
-  if (m > T(0)) {
+  if (m >= min_normal(m)) {
     const T inv_m = T(1) / m;
     for (int a = 0; a < 3; ++a) {
       node[a] = node[a] * inv_m;

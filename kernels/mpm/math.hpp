@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 
 #include "mpm/target.hpp"
 
@@ -49,6 +50,10 @@ inline float floor_of(float x) { return std::floor(x); }
 inline double floor_of(double x) { return std::floor(x); }
 inline int to_int(float x) { return static_cast<int>(x); }
 inline int to_int(double x) { return static_cast<int>(x); }
+// The smallest positive normal number of x's type (FLT_MIN, DBL_MIN): below it a value has
+// lost precision and its reciprocal overflows (grid_update.hpp, normalize_node).
+inline float min_normal(float) { return std::numeric_limits<float>::min(); }
+inline double min_normal(double) { return std::numeric_limits<double>::min(); }
 
 }  // namespace MPM_TARGET_NS
 }  // namespace mpm

@@ -1,6 +1,7 @@
 #include "mpm/flop_count.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "mpm/grid_update.hpp"
 #include "mpm/scene.hpp"
@@ -29,7 +30,8 @@ Counted operator*(Counted a, Counted b) { return op(a.v * b.v); }
 Counted operator/(Counted a, Counted b) { return op(a.v / b.v); }
 Counted operator-(Counted a) { return Counted(-a.v); }  // a sign flip, not an operation
 Counted& operator+=(Counted& a, Counted b) { return a = a + b; }
-bool operator>(Counted a, Counted b) { return a.v > b.v; }
+bool operator>=(Counted a, Counted b) { return a.v >= b.v; }
+Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
 int to_int(Counted x) { return int(x.v); }
 
