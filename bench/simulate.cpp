@@ -6,6 +6,8 @@
 // Exit status: 0 done, 1 the simulation failed (NaN, infinity or a particle leaving the
 // domain: the message names step, particle and value), 2 bad input (flags, scene file,
 // particle file, unknown variant). On failure nothing is written to --out.
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <tbb/global_control.h>
@@ -81,6 +83,28 @@ int run(const Options& o) {
   const std::string source = scene.particle_file ? scene.particle_file->string() : o.scene + " [particles] lattice";
   if (auto bad = mpm::find_bad_particle(particles, params.domain))
     throw mpm::UsageError(fmt::format("{}: particle {} (data row {}): {}", source, bad->index, bad->index + 1, bad->what));
+  // A float variant computes in float: refuse values it would turn into inf or subnormals.
+  const auto double_variants = [] {
+    std::string names;
+    for (const mpm::VariantInfo* v : mpm::variants())
+      if (v->precision == mpm::Precision::f64) names += (names.empty() ? "" : ", ") + std::string(v->name);
+    return names;
+  };
+  if (auto bad = mpm::find_unrepresentable(particles, info.precision))
+    throw mpm::UsageError(fmt::format("{}: particle {} (data row {}): {}; variant {} computes in float (use a double "
+                                      "variant: {}, or other units)",
+                                      source, bad->index, bad->index + 1, bad->what, info.name, double_variants()));
+  if (auto problem = mpm::float_range_problem(params, info.precision))
+    throw mpm::UsageError(fmt::format("{}: {}; variant {} computes in float (use a double variant: {}, or other units)",
+                                      o.scene, *problem, info.name, double_variants()));
+  const double nodes = mpm::dense_grid_nodes(params);
+  const double node_bytes = 4.0 * (info.precision == mpm::Precision::f32 ? 4 : 8);
+  const double ram = double(sysconf(_SC_PHYS_PAGES)) * double(sysconf(_SC_PAGESIZE));
+  if (nodes * node_bytes > ram || nodes > 2e9)
+    throw mpm::UsageError(fmt::format("{}: the grid over the domain at dx = {:g} has {:.3g} nodes ({:.3g} GiB), more than "
+                                      "this machine holds ({:.3g} GiB) or the grid can index (2e9 nodes); use a larger dx "
+                                      "or a smaller [grid] size",
+                                      o.scene, params.dx, nodes, nodes * node_bytes / 1073741824.0, ram / 1073741824.0));
 
   double speed = 0;
   const double dt_max = cfl_dt(params, particles, &speed);
@@ -152,6 +176,9 @@ int main(int argc, char** argv) {
     return 1;
   } catch (const mpm::UsageError& e) {
     fmt::print(stderr, "simulate: error: {}\n", e.what());
+    return 2;
+  } catch (const std::bad_alloc&) {
+    fmt::print(stderr, "simulate: error: out of memory (the grid or the particles do not fit; try a larger dx)\n");
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "simulate: error: {}\n", e.what());

@@ -67,6 +67,23 @@ def main():
                       (rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3))) for n in range(64)]
     crowd += [particle((11.3 * DX + 0.01 * k, 4.5 * DX, 13.2 * DX)) for k in range(8)]
     write("crowded_and_empty.csv", crowd)
+    # Lone particles exactly at cell centres (all three axes), at dx = 0.008 where x / dx is
+    # inexact, with a random state; the first is the particle of issue 8.
+    centres = [dict(zip(COLUMNS, [0.324, 0.34800000000000003, 0.468, 0.04812936642451383, 0.1868324887601334,
+                                  0.11729957071328641, 0.42431191406526375, 0.24226215346618002,
+                                  -0.16900820095106645, 0.009848477045176175, 0.10757461982648207,
+                                  1.0193626634212287, -0.30881193663533263, 0.23353448949499442,
+                                  0.3631839629909702, 0.9701080198379611, 0.006815911195810537,
+                                  -0.0508151987904827, -0.028933384897608418, 1.0054758980118166,
+                                  -0.018952921979231197, 0.02739827403515246, 0.004152493557496486,
+                                  0.9316889348989428, 2.5600000000000002e-05, 6.4e-08]))]
+    for n in range(26):
+        cell = (10 + 5 * (n % 3), 10 + 5 * (n // 3 % 3), 10 + 5 * (n // 9))
+        v = [rng.uniform(-0.5, 0.5) for _ in range(3)]
+        C = [[rng.uniform(-1, 1) for _ in range(3)] for _ in range(3)]
+        F = [[(1 if r == c else 0) + rng.uniform(-0.05, 0.05) for c in range(3)] for r in range(3)]
+        centres.append(particle([(c + 0.5) * 0.008 for c in cell], v, C, F, dx=0.008))
+    write("cell_centres.csv", centres)
 
 
 if __name__ == "__main__":

@@ -140,6 +140,32 @@ class Cli(unittest.TestCase):
         self.write("p.csv", f"{HEADER}\n{ROW}\n{ROW.replace('0.5,0.5,0.5', '0.5,1.25,0.5', 1)}\n")
         self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "particle 1", "outside the domain")
 
+    def test_simulate_mass_and_volume_must_be_positive(self):
+        for col, bad in (("'mass'", ROW.replace("5e-5", "0")), ("'volume'", ROW.replace("1.25e-7", "-1e-7"))):
+            self.write("p.csv", f"{HEADER}\n{ROW}\n{bad}\n")
+            self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "p.csv:3:", col, "must be positive")
+
+    def test_simulate_float_range(self):
+        # A value float cannot hold is refused for a float variant (it would become inf or
+        # a subnormal) and accepted by a double one.
+        self.write("p.csv", f"{HEADER}\n{ROW}\n{ROW.replace('0.5,0.5,0.5,0,', '0.5,0.5,0.5,1e39,', 1)}\n")
+        self.assert_fails(run(SIMULATE, self.scene(), "--variant=avx2-mls", "--steps=0", f"--out={self.out}"), 2,
+                          "particle 1", "vx = 1e+39 is beyond float's range", "ref-mls")
+        self.write("p.csv", f"{HEADER}\n{ROW.replace('5e-5,1.25e-7', '1e-40,1.25e-7')}\n")
+        self.assert_fails(run(SIMULATE, self.scene(), "--variant=scalar-mls", f"--out={self.out}"), 2,
+                          "mass = 1e-40 is below float's smallest normal number")
+        r = run(SIMULATE, self.scene(), "--variant=ref-mls", "--steps=0", f"--out={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        os.remove(self.out)
+        self.write("p.csv", f"{HEADER}\n{ROW}\n")
+        self.assert_fails(run(SIMULATE, self.scene(**{"E = 1e4": "E = 1e39"}), "--variant=avx2-apic", f"--out={self.out}"),
+                          2, "[material] E = 1e+39 is outside float's normal range")
+
+    def test_simulate_grid_too_large(self):
+        self.write("p.csv", f"{HEADER}\n{ROW}\n")
+        self.assert_fails(run(SIMULATE, self.scene(**{"dx = 0.05": "dx = 1e-6"}), f"--out={self.out}"), 2,
+                          "nodes", "use a larger dx")
+
     def test_simulate_missing_files(self):
         self.assert_fails(run(SIMULATE, os.path.join(self.dir, "none.toml"), f"--out={self.out}"), 2, "no such scene file")
         self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "cannot open particle file")

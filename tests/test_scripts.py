@@ -60,6 +60,23 @@ class Scripts(unittest.TestCase):
         self.assertEqual(r.returncode, 2)
         self.assertIn("bad.csv:4:", r.stderr)
 
+    def test_compare_runs(self):
+        out = os.path.join(self.dir, "compare.md")
+        r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, self.one, "--b", self.one,
+                "--names", "one", "two", f"--out={out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(out) as f:
+            text = f.read()
+        self.assertIn("| two / one |", text)
+        self.assertRegex(text, r"\| `avx2-mls` \| p2g \| ")
+        # rows of A missing from B, and a malformed CSV, are errors that say so
+        r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, "--b", self.two)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("but not in the B runs", r.stderr)
+        r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, "--b", self.bad)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("bad.csv:4:", r.stderr)
+
     def test_claims_from_csv(self):
         out = os.path.join(self.dir, "claims.csv")
         r = run(PY, os.path.join(SCRIPTS, "claims.py"), "--from-csv", self.one, self.two, f"--out={out}")

@@ -14,7 +14,8 @@
 namespace mpm {
 
 // Reads a particle CSV; throws UsageError "FILE:LINE: what is wrong" on a missing or unknown
-// column, a short or long row, or a value that is not a finite number.
+// column, a short or long row, a value that is not a finite number, or a mass or volume
+// that is not positive.
 Particles<double> read_particle_csv(const std::filesystem::path& file);
 
 // Writes the particles as CSV, numbers in shortest round-trip form, rows in input order.
@@ -31,5 +32,9 @@ struct BadParticle {
   std::string what;  // "x = nan", "position (0.1, -0.02, 0.5) is outside the domain ..."
 };
 std::optional<BadParticle> find_bad_particle(const Particles<double>& ps, const Domain& d);
+
+// For a float variant: a value that float cannot hold (|v| > FLT_MAX becomes inf), or a mass
+// or volume below FLT_MIN (a subnormal keeps few digits, or becomes 0). nullopt for double.
+std::optional<BadParticle> find_unrepresentable(const Particles<double>& ps, Precision precision);
 
 }  // namespace mpm

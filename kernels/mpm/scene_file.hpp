@@ -21,4 +21,12 @@ struct SceneFile {
 
 SceneFile read_scene_file(const std::filesystem::path& file);  // throws UsageError
 
+// For a float variant: the first step constant (dx, 1/dx, M_p^-1 = 4/dx^2, dt, E, mu,
+// lambda, gravity, the domain's corners) that float cannot hold as a normal number, as a
+// message naming it; nullopt when all fit, or for a double variant.
+std::optional<std::string> float_range_problem(const SimParams& p, Precision precision);
+
+// The number of grid nodes a dense grid over the domain holds (with its padding).
+double dense_grid_nodes(const SimParams& p);
+
 }  // namespace mpm

@@ -5,6 +5,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -103,6 +104,8 @@ Particles<double> read_particle_csv(const std::filesystem::path& file) {
       if (cell.empty() || ec != std::errc() || ptr != cell.data() + cell.size() || !std::isfinite(value))
         throw UsageError(fmt::format("{}:{}: column '{}': '{}' is not a finite number", where, line_no,
                                      kFieldNames[k], cell));
+      if ((k == kMass || k == kVolume) && !(value > 0))
+        throw UsageError(fmt::format("{}:{}: column '{}': {} must be positive", where, line_no, kFieldNames[k], cell));
       ps.field(k)[p] = value;
     }
   }
@@ -148,6 +151,23 @@ void write_particle_csv(const std::filesystem::path& file, const Particles<doubl
       std::fwrite(buf.data(), 1, buf.size(), f);
     }
   });
+}
+
+std::optional<BadParticle> find_unrepresentable(const Particles<double>& ps, Precision precision) {
+  if (precision != Precision::f32) return std::nullopt;
+  constexpr double kMax = std::numeric_limits<float>::max(), kMin = std::numeric_limits<float>::min();
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    for (int k = 0; k < kNumFields; ++k) {
+      const double v = ps.field(k)[i];
+      if (std::abs(v) > kMax)
+        return BadParticle{i, fmt::format("{} = {:g} is beyond float's range (FLT_MAX = {:g}): in float it is inf",
+                                          kFieldNames[k], v, kMax)};
+      if ((k == kMass || k == kVolume) && v < kMin)
+        return BadParticle{i, fmt::format("{} = {:g} is below float's smallest normal number (FLT_MIN = {:g}): in "
+                                          "float it loses its precision or becomes 0",
+                                          kFieldNames[k], v, kMin)};
+    }
+  return std::nullopt;
 }
 
 std::optional<BadParticle> find_bad_particle(const Particles<double>& ps, const Domain& d) {

@@ -1,5 +1,7 @@
 #include "mpm/scene_file.hpp"
 
+#include <limits>
+
 #include <fmt/format.h>
 
 #include <cmath>
@@ -203,6 +205,33 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
     s.lattice = spec;
   }
   return s;
+}
+
+std::optional<std::string> float_range_problem(const SimParams& p, Precision precision) {
+  if (precision != Precision::f32) return std::nullopt;
+  const double inv_dx = p.inv_dx();
+  const std::pair<const char*, double> values[] = {
+      {"[grid] dx", p.dx}, {"1 / dx", inv_dx}, {"M_p^-1 = 4 / dx^2", 4 * inv_dx * inv_dx}, {"[time] dt", p.dt},
+      {"[material] E", p.E}, {"mu", p.mu()}, {"lambda", p.lambda()}, {"[effects] gravity x", p.gravity[0]},
+      {"[effects] gravity y", p.gravity[1]}, {"[effects] gravity z", p.gravity[2]},
+      {"[grid] origin x", p.domain.origin[0]}, {"[grid] origin y", p.domain.origin[1]},
+      {"[grid] origin z", p.domain.origin[2]}, {"upper corner x", p.domain.origin[0] + p.domain.size[0]},
+      {"upper corner y", p.domain.origin[1] + p.domain.size[1]}, {"upper corner z", p.domain.origin[2] + p.domain.size[2]}};
+  for (const auto& [name, v] : values) {
+    const double a = std::abs(v);
+    if (a != 0 && (a > std::numeric_limits<float>::max() || a < std::numeric_limits<float>::min()))
+      return fmt::format("{} = {:g} is outside float's normal range [{:g}, {:g}]", name, v,
+                         double(std::numeric_limits<float>::min()), double(std::numeric_limits<float>::max()));
+  }
+  return std::nullopt;
+}
+
+double dense_grid_nodes(const SimParams& p) {
+  double n = 1;
+  for (int a = 0; a < 3; ++a)
+    n *= std::ceil((p.domain.origin[a] + p.domain.size[a]) / p.dx) - std::floor(p.domain.origin[a] / p.dx) + 1 +
+         2 * kGridPadding;
+  return n;
 }
 
 }  // namespace mpm
