@@ -21,4 +21,5 @@ add_test(NAME independent_physics COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_D
 add_test(NAME result_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scripts.py --bench $<TARGET_FILE:bench>)
 add_test(NAME scenes COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scenes.py
          --simulate $<TARGET_FILE:simulate> --bench $<TARGET_FILE:bench>)
-set_tests_properties(cli independent_physics result_scripts scenes PROPERTIES TIMEOUT 900)
+add_test(NAME reference_model COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_reference_model.py)
+set_tests_properties(cli independent_physics result_scripts scenes reference_model PROPERTIES TIMEOUT 900)

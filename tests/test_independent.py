@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """simulate's output for every variant, compared with mpm_reference.py (an independent
-implementation of DESIGN 2): 1 and 5 steps, dt 1e-4, E 1e4, nu 0.3, gravity on, a slip
-boundary. Two particle sets:
+implementation of DESIGN 2 and 8) of the variant's scheme (mls, apic, pic, polypic) and
+kernel order (2 quadratic, 3 cubic), as `bench --list --csv` names them (where bench has no
+--csv, the `bench --list` table, its variants quadratic unless it has an order column); a
+scheme or order the Python model lacks is skipped with a line that says so. 1 and 5 steps,
+dt 1e-4, E 1e4, nu 0.3, gravity on, a slip boundary. Two particle sets:
   random   random interior particles, some touching the slip boundary (dx 0.05);
   special  lone particles at and within 1-3 ulps (of the double, or of its float
            rounding) of nodes, cell centres and the points half-way between, dx 0.008, with
@@ -11,7 +14,7 @@ The double references must agree to 1e-9 relative, float variants to 1e-4 (the m
 kernels/mpm/compare.hpp), except float APIC + gradN on the special set: its F update jumps
 where the far weight of a cell-centre particle goes from e^2 / 2 to exactly 0, and float
 and double round e to zero at different positions (tests/test_stability.cpp, case 1), so
-it gets 5e-2 there.
+it gets 5e-2 there; so does float PIC, which has the same gradN F update.
 """
 import argparse
 import csv
@@ -105,9 +108,27 @@ def deviation(a, b):
     return worst
 
 
+CSV_HEADER = "name,scheme,order,impl,layout,precision,isa,threading,available,summary"
+
+
 def variants(bench):
-    out = subprocess.run([bench, "--list"], capture_output=True, text=True, check=True).stdout.splitlines()[1:]
-    return [(l.split()[0], l.split()[1], l.split()[4], "yes" in l.split()[7]) for l in out if l.strip()]
+    """(name, scheme, kernel order, precision, available) for each variant: from
+    `bench --list --csv` where bench has it, else from the `bench --list` table (whose
+    variants are all quadratic)."""
+    r = subprocess.run([bench, "--list", "--csv"], capture_output=True, text=True)
+    lines = r.stdout.splitlines()
+    if r.returncode == 0 and lines and lines[0].strip() == CSV_HEADER:
+        return [(row["name"].strip(), row["scheme"].strip(), int(row["order"]), row["precision"].strip(),
+                 row["available"].strip() == "yes") for row in csv.DictReader(lines) if row["name"].strip()]
+    table = subprocess.run([bench, "--list"], capture_output=True, text=True, check=True).stdout.splitlines()
+    col = {name: k for k, name in enumerate(table[0].split())}  # the summary, last, has spaces
+    out = []
+    for line in table[1:]:
+        f = line.split()
+        if f:
+            order = int(f[col["order"]]) if "order" in col else 2
+            out.append((f[col["name"]], f[col["scheme"]], order, f[col["prec"]], f[col["available"]] == "yes"))
+    return out
 
 
 def scene(path, dx, dt, E, nu):
@@ -144,17 +165,27 @@ def main():
             write_csv(os.path.join(tmp, "particles.csv"), rows)
             scene(os.path.join(tmp, "scene.toml"), dx, dt, E, nu)
             expected = {}
-            for scheme in ("mls", "apic"):
-                ps = [ref.from_row(r) for r in rows]
-                for s in range(1, 6):
-                    ref.step(ps, scheme, dx, dt, E, nu, g, "slip", [0, 0, 0], [1, 1, 1])
-                    if s in (1, 5):
-                        expected[(scheme, s)] = [ref.to_row(p) for p in ps]
-            for name, scheme, precision, available in variants(bench):
+
+            def reference(scheme, order, steps):
+                """mpm_reference.py's particles after 1 and 5 steps, computed once per scheme and order."""
+                if (scheme, order, steps) not in expected:
+                    ps = [ref.from_row(r) for r in rows]
+                    for s in range(1, 6):
+                        ref.step(ps, scheme, dx, dt, E, nu, g, "slip", [0, 0, 0], [1, 1, 1], order=order)
+                        if s in (1, 5):
+                            expected[(scheme, order, s)] = [ref.to_row(p) for p in ps]
+                return expected[(scheme, order, steps)]
+
+            for name, scheme, order, precision, available in variants(bench):
                 if not available:
                     print(f"skip {name}: not available on this processor")
                     continue
-                tol = 1e-9 if precision == "f64" else 5e-2 if (scheme == "apic" and set_name == "special") else 1e-4
+                if scheme not in ref.SCHEMES or order not in ref.ORDERS:
+                    print(f"skip {name}: mpm_reference.py has no scheme {scheme!r} of kernel order {order}")
+                    continue
+                # Float APIC + gradN and PIC share the gradN jump at cell centres (see above).
+                special_jump = scheme in ("apic", "pic") and set_name == "special"
+                tol = 1e-9 if precision == "f64" else 5e-2 if special_jump else 1e-4
                 for steps in (1, 5):
                     out = os.path.join(tmp, f"{name}-{steps}.csv")
                     r = subprocess.run([args.simulate, os.path.join(tmp, "scene.toml"), f"--variant={name}",
@@ -163,10 +194,10 @@ def main():
                         print(f"FAIL {set_name} {name} {steps} steps: exit {r.returncode}: {r.stderr.strip()}")
                         failures += 1
                         continue
-                    dev = deviation(read_csv(out), expected[(scheme, steps)])
+                    dev = deviation(read_csv(out), reference(scheme, order, steps))
                     ok = dev <= tol
                     failures += not ok
-                    print(f"{'ok  ' if ok else 'FAIL'} {set_name:<7} {name:<20} {steps} step(s): "
+                    print(f"{'ok  ' if ok else 'FAIL'} {set_name:<7} {name:<22} {steps} step(s): "
                           f"max rel. deviation {dev:.2e} (tolerance {tol:.0e})")
     return 1 if failures else 0
 
