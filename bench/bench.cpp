@@ -219,12 +219,29 @@ class Reporter : public benchmark::ConsoleReporter {
   bool context_printed_ = false;
 };
 
-void print_list() {
-  fmt::print("{:<20} {:<6} {:<9} {:<8} {:<5} {:<9} {:<7} {:<10} {}\n", "name", "scheme", "impl", "layout", "prec",
-             "isa", "threads", "available", "summary");
+std::string csv_field(std::string_view s) {
+  if (s.find_first_of(",\"\n") == std::string_view::npos) return std::string(s);
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+// The registry as a table (columns separated by spaces; `order` 2 = quadratic, 3 = cubic
+// B-splines), or as CSV for scripts.
+void print_list(bool csv, std::FILE* out) {
+  if (csv) {
+    fmt::print(out, "name,scheme,order,impl,layout,precision,isa,threading,available,summary\n");
+    for (const mpm::VariantInfo* v : mpm::variants())
+      fmt::print(out, "{},{},{},{},{},{},{},{},{},{}\n", v->name, mpm::to_string(v->scheme), v->order, v->impl,
+                 mpm::to_string(v->layout), mpm::to_string(v->precision), mpm::to_string(v->isa),
+                 mpm::to_string(v->threading), mpm::available(*v) ? "yes" : "no", csv_field(v->summary));
+    return;
+  }
+  fmt::print(out, "{:<22} {:<7} {:<5} {:<9} {:<8} {:<5} {:<9} {:<7} {:<10} {}\n", "name", "scheme", "order", "impl", "layout",
+             "prec", "isa", "threads", "available", "summary");
   for (const mpm::VariantInfo* v : mpm::variants())
-    fmt::print("{:<20} {:<6} {:<9} {:<8} {:<5} {:<9} {:<7} {:<10} {}\n", v->name, mpm::to_string(v->scheme), v->impl,
-               mpm::to_string(v->layout), mpm::to_string(v->precision), mpm::to_string(v->isa),
+    fmt::print(out, "{:<22} {:<7} {:<5} {:<9} {:<8} {:<5} {:<9} {:<7} {:<10} {}\n", v->name, mpm::to_string(v->scheme),
+               v->order, v->impl, mpm::to_string(v->layout), mpm::to_string(v->precision), mpm::to_string(v->isa),
                mpm::to_string(v->threading), mpm::available(*v) ? "yes" : "no (cpu)", v->summary);
 }
 
@@ -240,12 +257,6 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-std::string csv_field(std::string_view s) {
-  if (s.find_first_of(",\"\n") == std::string_view::npos) return std::string(s);
-  std::string out = "\"";
-  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return out + "\"";
-}
 
 struct RunFacts {
   std::string hw_note;
@@ -266,7 +277,7 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                const RunFacts& f) {
   mpm::write_file_atomically(file, [&](std::FILE* out) {
     fmt::print(out,
-               "variant,scheme,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
+               "variant,scheme,order,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
                "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
                "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
                "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date\n");
@@ -279,9 +290,9 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
       const double flops = r.flops[int(key.phase)];
       const double gflops = flops / med;  // FLOPs per particle / ns per particle
       fmt::print(out,
-                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{:.6g},{},{:.4g},{:.4g},,{},{},{},"
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{:.6g},{},{:.4g},{:.4g},,{},{},{},"
                  "{},{},{},{},{}\n",
-                 v.name, mpm::to_string(v.scheme), v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
+                 v.name, mpm::to_string(v.scheme), v.order, v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
                  f.particles, f.grid_nodes, threads, values.size(), med,
                  *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()),
@@ -325,7 +336,10 @@ int run(int argc, char** argv) {
   Options o;
   o.variant = default_variant();
   app.add_option("--variant", o.variant, "one name, a comma list, or all")->capture_default_str();
-  app.add_flag("--list", o.list, "print the variants (name, scheme, layout, ISA, available) and exit");
+  app.add_flag("--list", o.list,
+               "print the variants (name, scheme, B-spline order, layout, precision, ISA, threading, available) and exit; "
+               "with --csv as CSV (header name,scheme,order,impl,layout,precision,isa,threading,available,summary), "
+               "to stdout or to --csv=FILE");
   app.add_option("--cells", o.cells, "cube of N^3 cells at 8 particles per cell (100: the paper's 8M particles)")
       ->capture_default_str()
       ->check(CLI::Range(1, 100));
@@ -333,7 +347,9 @@ int run(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"lattice", "jittered", "shuffled"}));
   app.add_option("--threads", o.threads, "TBB thread limit (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
-  app.add_option("--csv", o.csv, "write a tidy CSV, one row per variant and phase");
+  CLI::Option* csv_opt =
+      app.add_option("--csv", o.csv, "write a tidy CSV, one row per variant and phase (with --list: the registry)")
+          ->expected(0, 1);
   std::vector<char*> own_argv;
   for (auto& a : own_args) own_argv.push_back(a.data());
   try {
@@ -346,9 +362,13 @@ int run(int argc, char** argv) {
   }
 
   if (o.list) {
-    print_list();
+    if (csv_opt->count() == 0 || o.csv.empty())
+      print_list(csv_opt->count() > 0, stdout);
+    else
+      mpm::write_file_atomically(o.csv, [](std::FILE* f) { print_list(true, f); });
     return 0;
   }
+  if (csv_opt->count() > 0 && o.csv.empty()) throw mpm::UsageError("--csv needs a file name: --csv=FILE");
 
   std::vector<const mpm::VariantInfo*> selected = mpm::select_variants(o.variant);
   if (o.variant != "all") {
@@ -391,9 +411,9 @@ int run(int argc, char** argv) {
   bool any_failed = false;
   for (const mpm::VariantInfo* v : selected) {
     const mpm::VerifyResult r = mpm::verify_against_reference(*v);
-    const bool is_ref = v == &mpm::reference_for(v->scheme);
+    const bool is_ref = v == &mpm::reference_for(*v);
     fmt::print(stderr, "bench: verify {:<20} vs {:<9} max rel. error {:.2e} (tolerance {:.0e}) {}\n", v->name,
-               mpm::reference_for(v->scheme).name, r.deviation.max(), r.tolerance,
+               mpm::reference_for(*v).name, r.deviation.max(), r.tolerance,
                is_ref ? "(is the reference)" : r.ok ? "ok" : "FAIL");
     if (!r.ok) {
       fmt::print(stderr, "bench: {} FAILED verification (x {:.2e}, v {:.2e}, C {:.2e}, F {:.2e}); not timed\n", v->name,
@@ -407,12 +427,14 @@ int run(int argc, char** argv) {
   }
 
   // Useful FLOPs (counted) and the peak of each instruction set and thread count in use.
-  const mpm::FlopCounts counts[2] = {mpm::count_flops(mpm::Scheme::mls), mpm::count_flops(mpm::Scheme::apic)};
+  std::map<std::pair<mpm::Scheme, int>, mpm::FlopCounts> counts;
   fmt::print(stderr, "bench: useful FLOPs ({}):\n", mpm::flop_convention());
-  for (mpm::Scheme sc : {mpm::Scheme::mls, mpm::Scheme::apic}) {
-    const mpm::FlopCounts& c = counts[int(sc)];
-    fmt::print(stderr, "bench:   {:<4} p2g {:g} and g2p {:g} per particle, grid update {:g} per node with mass\n",
-               mpm::to_string(sc), c.p2g, c.g2p, c.grid_node);
+  for (const mpm::VariantInfo* v : timed) {
+    const auto key = std::make_pair(v->scheme, v->order);
+    if (counts.count(key)) continue;
+    const mpm::FlopCounts c = counts[key] = mpm::count_flops(v->scheme, v->order);
+    fmt::print(stderr, "bench:   {:<7} {:<9} p2g {:g} and g2p {:g} per particle, grid update {:g} per node with mass\n",
+               mpm::to_string(v->scheme), mpm::order_name(v->order), c.p2g, c.g2p, c.grid_node);
   }
   std::map<std::pair<mpm::Isa, int>, mpm::Peak> peaks;
   for (const mpm::VariantInfo* v : timed) {
@@ -477,7 +499,7 @@ int run(int argc, char** argv) {
       run.transfer->read_grid(g);
       std::size_t with_mass = 0;
       for (std::size_t i = 0; i < g.nodes(); ++i) with_mass += g.node(std::ptrdiff_t(i))[3] > 0;
-      const mpm::FlopCounts& c = counts[int(v->scheme)];
+      const mpm::FlopCounts& c = counts.at({v->scheme, v->order});
       run.flops[int(Phase::p2g)] = c.p2g;
       run.flops[int(Phase::g2p)] = c.g2p;
       run.flops[int(Phase::grid)] = c.grid_node * double(with_mass) / double(scene.size());

@@ -44,8 +44,8 @@ std::vector<Problem> problems() {
 
 TEST_P(Agreement, MatchesReferenceAfterOneAndFiveSteps) {
   MPM_MAKE_OR_SKIP(t, GetParam());
-  const mpm::VariantInfo& ref_info = mpm::reference_for(t_info->scheme);
-  const double tol = mpm::tolerance_for(t_info->precision);
+  const mpm::VariantInfo& ref_info = mpm::reference_for(*t_info);
+  const double tol = mpm::tolerance_for(*t_info);
   for (const Problem& pb : problems()) {
     auto ref = mpm::make_variant(ref_info);
     t->set_up(pb.params, pb.particles);

@@ -43,10 +43,12 @@ Totals grid_totals(const mpm::DenseGrid<double>& g, double dx) {
 }
 
 // Particle totals: sum m_p, sum m_p v_p, and the APIC angular momentum
-// sum x_p x m_p v_p + m_p D eps : C_p^T, with D = dx^2/4 (DESIGN 2 identity).
-Totals particle_totals(const mpm::Particles<double>& ps, double dx) {
+// sum x_p x m_p v_p + m_p D eps : C_p^T, with D = dx^2/4 (quadratic) or dx^2/3 (cubic)
+// (DESIGN 2 identity). PIC carries no affine part (its P2G treats C_p as 0), so its
+// particles' angular momentum is sum x_p x m_p v_p alone.
+Totals particle_totals(const mpm::Particles<double>& ps, double dx, const mpm::VariantInfo& v) {
   Totals t;
-  const double D = dx * dx / 4;
+  const double D = v.scheme == mpm::Scheme::pic ? 0.0 : dx * dx / (v.order == 3 ? 3 : 4);
   for (std::size_t i = 0; i < ps.size(); ++i) {
     const double m = ps.mass()[i];
     const double x[3] = {ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]};
@@ -64,7 +66,8 @@ Totals particle_totals(const mpm::Particles<double>& ps, double dx) {
 }
 
 // Mass is conserved exactly when weights and masses are exact in binary: lattice particles
-// at (cell + 1/4 or 3/4) dx with dx = 1/16 give weights 9/32, 11/16, 1/32 per axis.
+// at (cell + 1/4 or 3/4) dx with dx = 1/16 give weights 9/32, 11/16, 1/32 per axis. Cubic
+// weights carry a 1/6 and are not exact: to rounding there.
 TEST_P(Conservation, MassExactOnLattice) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   const mpm::SimParams p = small_params();
@@ -74,7 +77,10 @@ TEST_P(Conservation, MassExactOnLattice) {
   t->p2g();
   mpm::DenseGrid<double> g;
   t->read_grid(g);
-  EXPECT_EQ(grid_totals(g, p.dx).mass, 0.5 * double(ps.size()));
+  if (t_info->order == 2)
+    EXPECT_EQ(grid_totals(g, p.dx).mass, 0.5 * double(ps.size()));
+  else
+    EXPECT_NEAR(grid_totals(g, p.dx).mass, 0.5 * double(ps.size()), tolerance(*t_info) * 0.5 * double(ps.size()));
 }
 
 // Random particles with random v, C and a symmetric F (so that the linear-elastic
@@ -98,7 +104,7 @@ TEST_P(Conservation, MomentumLinearAndAngular) {
   t->p2g();
   mpm::DenseGrid<double> g;
   t->read_grid(g);
-  const Totals tg = grid_totals(g, p.dx), tp = particle_totals(ps, p.dx);
+  const Totals tg = grid_totals(g, p.dx), tp = particle_totals(ps, p.dx, *t_info);
   const double tol = tolerance(*t_info);
   EXPECT_NEAR(tg.mass, tp.mass, tol * tp.mass);
   for (int a = 0; a < 3; ++a) {
@@ -108,8 +114,9 @@ TEST_P(Conservation, MomentumLinearAndAngular) {
 }
 
 // Grid velocity v_i = b + A x_i: G2P must return v_p = b + A x_p and C_p = A exactly (to
-// rounding), since quadratic B-splines reproduce linear fields and D_p is exact; and the F
-// update must use that A: F_p <- (I + dt A) F_p in both schemes (sum v_i gradN_i^T = A).
+// rounding), since quadratic and cubic B-splines reproduce linear fields and D_p is exact;
+// and the F update must use that A: F_p <- (I + dt A) F_p in every scheme (sum v_i gradN_i^T
+// = A). PIC keeps C_p = 0. PolyPIC's higher modes of an affine field are 0, so it is MLS.
 TEST_P(Conservation, AffineFieldReproducedByG2P) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   const mpm::SimParams p = small_params();
@@ -140,7 +147,8 @@ TEST_P(Conservation, AffineFieldReproducedByG2P) {
       ASSERT_NEAR(out.v(r)[i], vp[r], tol) << "v_p, particle " << i;
       ASSERT_NEAR(out.x(r)[i], ps.x(r)[i] + p.dt * vp[r], tol) << "advection, particle " << i;
       for (int c = 0; c < 3; ++c) {
-        ASSERT_NEAR(out.C(r, c)[i], A[r][c], tol * 10) << "C_p(" << r << "," << c << "), particle " << i;
+        ASSERT_NEAR(out.C(r, c)[i], t_info->scheme == mpm::Scheme::pic ? 0.0 : A[r][c], tol * 10)
+            << "C_p(" << r << "," << c << "), particle " << i;
         double Fn = ps.F(r, c)[i];
         for (int k = 0; k < 3; ++k) Fn += p.dt * A[r][k] * ps.F(k, c)[i];
         ASSERT_NEAR(out.F(r, c)[i], Fn, tol) << "F_p(" << r << "," << c << "), particle " << i;

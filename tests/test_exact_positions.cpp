@@ -151,11 +151,11 @@ TEST_P(ExactPositions, SpecialPointsStayFiniteAndAgree) {
     }
     const mpm::Particles<double> ps = special_particles(r, 17);
     const auto mine = run_checked(*t_info, p, ps, 5, r.name);
-    const auto ref = run_checked(mpm::reference_for(t_info->scheme), p, ps, 5, r.name);
-    double tol = mpm::tolerance_for(t_info->precision);
+    const auto ref = run_checked(mpm::reference_for(*t_info), p, ps, 5, r.name);
+    double tol = mpm::tolerance_for(*t_info);
     if (t_info->precision == mpm::Precision::f32) {
       if (r.origin_cells >= 1000) tol = 2e-3;
-      if (t_info->scheme == mpm::Scheme::apic) tol = 5e-2;
+      if (mpm::uses_grad_n(t_info->scheme)) tol = 5e-2;  // APIC + gradN and PIC
     }
     const double d = mpm::compare_particles(mine, ref).max();
     EXPECT_LE(d, tol) << r.name;
@@ -204,8 +204,8 @@ TEST_P(ExactPositions, NodeMassAtTheEdgeOfFloat) {
     ps.mass()[0] = c.mass;
     ps.volume()[0] = c.mass / 400;
     const auto mine = run_checked(*t_info, p, ps, 3, c.what);
-    const auto ref = run_checked(mpm::reference_for(t_info->scheme), p, ps, 3, c.what);
-    EXPECT_LE(mpm::compare_particles(mine, ref).max(), mpm::tolerance_for(t_info->precision)) << c.what;
+    const auto ref = run_checked(mpm::reference_for(*t_info), p, ps, 3, c.what);
+    EXPECT_LE(mpm::compare_particles(mine, ref).max(), mpm::tolerance_for(*t_info)) << c.what;
   }
 }
 

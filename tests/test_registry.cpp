@@ -9,17 +9,22 @@
 
 namespace {
 
-TEST(Registry, EverySchemeHasADoubleReference) {
-  for (mpm::Scheme s : {mpm::Scheme::mls, mpm::Scheme::apic}) {
-    const mpm::VariantInfo& r = mpm::reference_for(s);
-    EXPECT_EQ(r.precision, mpm::Precision::f64);
-    EXPECT_EQ(r.isa, mpm::Isa::x86_64);
+TEST(Registry, EverySchemeAndOrderHasADoubleReference) {
+  for (const mpm::VariantInfo* v : mpm::variants()) {
+    const mpm::VariantInfo& r = mpm::reference_for(*v);
+    EXPECT_EQ(r.precision, mpm::Precision::f64) << v->name;
+    EXPECT_EQ(r.isa, mpm::Isa::x86_64) << v->name;
+    EXPECT_EQ(r.scheme, v->scheme) << v->name;
+    EXPECT_EQ(r.order, v->order) << v->name;
+    EXPECT_TRUE(v->order == 2 || v->order == 3) << v->name;
+    // The order is spelled in the name: -cubic for 3, nothing for the quadratic default.
+    EXPECT_EQ(std::string(v->name).find("-cubic") != std::string::npos, v->order == 3) << v->name;
   }
 }
 
 // Grammar (README "Variant names"): IMPL-SCHEME[-QUALIFIER...], the scheme spelled in the name.
 TEST(Registry, NamesFollowTheGrammar) {
-  const std::regex grammar("([a-z0-9]+)-(mls|apic)(-[a-z0-9]+)*");
+  const std::regex grammar("([a-z0-9]+)-(mls|apic|pic|polypic)(-[a-z0-9]+)*");
   ASSERT_GE(mpm::variants().size(), 5u);
   for (const mpm::VariantInfo* v : mpm::variants()) {
     std::cmatch m;

@@ -19,8 +19,8 @@ MAIN = ["ref-mls", "ref-apic", "avx2-mls", "avx2-apic", "avx512-mls", "baseline-
 
 
 def available():
-    out = subprocess.run([BENCH, "--list"], capture_output=True, text=True, check=True).stdout.splitlines()[1:]
-    return {l.split()[0] for l in out if l.split() and l.split()[7] == "yes"}
+    out = subprocess.run([BENCH, "--list", "--csv"], capture_output=True, text=True, check=True).stdout
+    return {r["name"] for r in csv.DictReader(out.splitlines()) if r["available"] == "yes"}
 
 
 class Scenes(unittest.TestCase):

@@ -30,7 +30,7 @@ Pair run_both(const mpm::VariantInfo& v, const mpm::SimParams& p, const mpm::Par
     t->read_particles(out);
     return out;
   };
-  return {run(v), run(mpm::reference_for(v.scheme))};
+  return {run(v), run(mpm::reference_for(v))};
 }
 
 mpm::Particles<double> particles_at(const std::vector<std::array<double, 3>>& xs, double dx) {
@@ -68,8 +68,8 @@ TEST_P(Stability, NodesAndFacesPickTheSameStencil) {
     mpm::Particles<double> ps = particles_at(xs, dx);
     mpm::randomize_state(ps, 3, 0.1, 1.0, 0.02);
     const Pair r = run_both(*t_info, p, ps, 2);
-    const bool inexact_apic = t_info->scheme == mpm::Scheme::apic && dx < 0.05 && t_info->precision == mpm::Precision::f32;
-    const double tol = inexact_apic ? 5e-2 : mpm::tolerance_for(t_info->precision);
+    const bool inexact_apic = mpm::uses_grad_n(t_info->scheme) && dx < 0.05 && t_info->precision == mpm::Precision::f32;
+    const double tol = inexact_apic ? 5e-2 : mpm::tolerance_for(*t_info);
     EXPECT_FALSE(mpm::find_bad_particle(r.mine, p.domain));
     EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), tol) << "dx " << dx;
   }
@@ -199,7 +199,7 @@ TEST_P(Stability, CompressedAndInvertedF) {
   }
   const Pair r = run_both(*t_info, p, ps, 3);
   EXPECT_FALSE(mpm::find_bad_particle(r.mine, p.domain));
-  EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), mpm::tolerance_for(t_info->precision));
+  EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), mpm::tolerance_for(*t_info));
 }
 
 // 7. One particle in free fall, no stress: the transfers must be exact for a uniform field,
@@ -237,13 +237,15 @@ TEST_P(Stability, CrowdedCellAndEmptyBlocks) {
   mpm::Particles<double> ps = particles_at(xs, p.dx);
   mpm::randomize_state(ps, 8, 0.3, 1.0, 0.02);
   const Pair r = run_both(*t_info, p, ps, 4);
-  EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), mpm::tolerance_for(t_info->precision));
+  EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), mpm::tolerance_for(*t_info));
 }
 
-// 10. A stress-free body (E = 0) in rigid rotation: APIC and MLS transfers conserve
-// angular momentum; over 100 steps the total L_z = sum m (x v_y - y v_x) + m D (C10 - C01)
-// must stay within 1e-4 (float) / 1e-10 (double) of its start. PIC-style damping of the
-// affine part, or an inconsistent D_p, makes it decay.
+// 10. A stress-free body (E = 0) in rigid rotation: APIC, MLS and PolyPIC transfers
+// conserve angular momentum; over 100 steps the total L_z = sum m (x v_y - y v_x) +
+// m D (C10 - C01) (D = dx^2/4 quadratic, dx^2/3 cubic) must stay within 1e-4 (float) /
+// 1e-10 (double) of its start. PIC-style damping of the affine part, or an inconsistent
+// D_p, makes it decay: PIC itself (C_p = 0) must lose at least 5 % (measured: it keeps 2e-6 of
+// L_z after 100 steps, float and double alike: this small body is almost all surface).
 TEST_P(Stability, RigidRotationKeepsAngularMomentum) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   mpm::SimParams p = small_params();
@@ -257,11 +259,12 @@ TEST_P(Stability, RigidRotationKeepsAngularMomentum) {
     ps.C(0, 1)[i] = -w;
     ps.C(1, 0)[i] = w;
   }
+  const double D = p.dx * p.dx / (t_info->order == 3 ? 3 : 4);
   auto Lz = [&](const mpm::Particles<double>& q) {
     double L = 0;
     for (std::size_t i = 0; i < q.size(); ++i)
       L += q.mass()[i] * ((q.x(0)[i] - cx) * q.v(1)[i] - (q.x(1)[i] - cy) * q.v(0)[i]) +
-           q.mass()[i] * p.dx * p.dx / 4 * (q.C(1, 0)[i] - q.C(0, 1)[i]);
+           q.mass()[i] * D * (q.C(1, 0)[i] - q.C(0, 1)[i]);
     return L;
   };
   const double L0 = Lz(ps);
@@ -269,6 +272,11 @@ TEST_P(Stability, RigidRotationKeepsAngularMomentum) {
   for (int s = 0; s < 100; ++s) t->step();
   mpm::Particles<double> out;
   t->read_particles(out);
+  RecordProperty("angular_momentum_kept", std::to_string(Lz(out) / L0));
+  if (t_info->scheme == mpm::Scheme::pic) {
+    EXPECT_LT(Lz(out) / L0, 0.95) << "PIC should lose angular momentum";
+    return;
+  }
   const double tol = t_info->precision == mpm::Precision::f64 ? 1e-10 : 1e-4;
   EXPECT_NEAR(Lz(out) / L0, 1.0, tol);
 }
@@ -276,7 +284,9 @@ TEST_P(Stability, RigidRotationKeepsAngularMomentum) {
 // 11. A long run: the benchmark scene at 4^3 cells for 500 steps. Float variants may drift
 // from the double reference (the scene falls onto a slip floor and settles); measured:
 // about 4e-5 relative after 500 steps; the bound is 1e-3. A variant with a small systematic
-// error (a missing term, a wrong constant) drifts far more.
+// error (a missing term, a wrong constant) drifts far more. PolyPIC damps less and
+// amplifies rounding more (a 1e-7 perturbation grows 1650x here in ref-polypic, 20x in
+// ref-mls): float PolyPIC ends 5.6e-3 from its reference; its bound is 1e-2.
 TEST_P(Stability, LongRunStaysNearReference) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   mpm::SimParams p = mpm::benchmark_params(4);
@@ -286,7 +296,8 @@ TEST_P(Stability, LongRunStaysNearReference) {
   const Pair r = run_both(*t_info, p, ps, 500);
   EXPECT_FALSE(mpm::find_bad_particle(r.mine, p.domain));
   const double d = mpm::compare_particles(r.mine, r.ref).max();
-  EXPECT_LE(d, t_info->precision == mpm::Precision::f64 ? 1e-10 : 1e-3);
+  const double tol = t_info->precision == mpm::Precision::f64 ? 1e-10 : t_info->scheme == mpm::Scheme::polypic ? 1e-2 : 1e-3;
+  EXPECT_LE(d, tol);
   RecordProperty("deviation_500_steps", std::to_string(d));
 }
 

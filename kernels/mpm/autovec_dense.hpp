@@ -63,7 +63,7 @@ class AutovecDense final : public SoaDenseBase<float> {
         const P2GTerms<float> t = p2g_terms<S>(load_particle(particles_, std::min(start + l, n - 1)), k);
         for (int e = 0; e < 9; ++e) {
           A[e][l] = t.A(e / 3, e % 3);
-          if constexpr (S == Scheme::apic) Sf[e][l] = t.Sf(e / 3, e % 3);
+          if constexpr (uses_grad_n(S)) Sf[e][l] = t.Sf(e / 3, e % 3);
         }
         for (int r = 0; r < 3; ++r) mv[r][l] = t.mv[r];
         mv[3][l] = particles_.mass()[std::min(start + l, n - 1)];
@@ -78,7 +78,7 @@ class AutovecDense final : public SoaDenseBase<float> {
               const float dd[3] = {bt.d[0][a][l], bt.d[1][b][l], bt.d[2][c][l]};
               for (int r = 0; r < 3; ++r)
                 dm[r][l] = N * (mv[r][l] + A[3 * r][l] * dd[0] + A[3 * r + 1][l] * dd[1] + A[3 * r + 2][l] * dd[2]);
-              if constexpr (S == Scheme::apic) {
+              if constexpr (uses_grad_n(S)) {
                 const float g[3] = {bt.gw[0][a][l] * bt.w[1][b][l] * bt.w[2][c][l],
                                     bt.w[0][a][l] * bt.gw[1][b][l] * bt.w[2][c][l],
                                     bt.w[0][a][l] * bt.w[1][b][l] * bt.gw[2][c][l]};
@@ -122,7 +122,7 @@ class AutovecDense final : public SoaDenseBase<float> {
                 v[r][l] += Nv;
                 for (int e = 0; e < 3; ++e) B[3 * r + e][l] += Nv * dd[e];
               }
-              if constexpr (S == Scheme::apic) {
+              if constexpr (uses_grad_n(S)) {
                 const float g[3] = {bt.gw[0][a][l] * bt.w[1][b][l] * bt.w[2][c][l],
                                     bt.w[0][a][l] * bt.gw[1][b][l] * bt.w[2][c][l],
                                     bt.w[0][a][l] * bt.w[1][b][l] * bt.gw[2][c][l]};

@@ -97,8 +97,8 @@ class BlockedTransfer final : public Transfer {
         const ParticleState<float> p = load_particle(ps, i);
         const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
         const P2GTerms<float> t = p2g_terms<S>(p, k);
-        const AxisTables tab(s, k.dx, k.inv_dx);
-        Kernel::template p2g<S>(ScalarFactors{s, tab, &t, p.mass}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o));
+        const AxisTables<2> tab(s, k.dx, k.inv_dx);
+        Kernel::template p2g<S>(ScalarFactors<2>{s, tab, &t, p.mass}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o));
       }
     }
   }
@@ -148,10 +148,10 @@ class BlockedTransfer final : public Transfer {
       for (std::uint32_t i = st_.first_particle(b); i < end; ++i) {
         ParticleState<float> p = load_particle(ps, i);
         const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
-        const AxisTables tab(s, k.dx, k.inv_dx);
+        const AxisTables<2> tab(s, k.dx, k.inv_dx);
         float v[3];
         Mat3<float> B, G;
-        unpack(Kernel::template g2p<S>(ScalarFactors{s, tab}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o)), v, B, G);
+        unpack(Kernel::template g2p<S>(ScalarFactors<2>{s, tab}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o)), v, B, G);
         g2p_finish<S>(p, k, v, B, G);
         store_particle(ps, i, p);
       }

@@ -14,13 +14,14 @@
 namespace mpm {
 
 struct FlopCounts {
-  double p2g = 0;        // per particle: stress, affine factors, the 27-node scatter
-  double g2p = 0;        // per particle: the 27-node gather, C, F update, advection
+  double p2g = 0;        // per particle: stress, affine factors, the 27- or 64-node scatter
+  double g2p = 0;        // per particle: the node gather, C, F update, advection
   double grid_node = 0;  // per grid node with mass: normalization and gravity
 };
 
-// Counted for quadratic B-splines, the scheme's P2G and G2P, gravity on (the benchmark).
-FlopCounts count_flops(Scheme s);
+// Counted for the scheme's P2G and G2P at the B-spline order (2 quadratic, 3 cubic),
+// gravity on (the benchmark).
+FlopCounts count_flops(Scheme s, int order = 2);
 
 // "useful FLOPs counted by running the scalar kernels on a counting type: + - * / = 1, FMA = 2,
 // comparisons 0"

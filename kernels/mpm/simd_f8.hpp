@@ -114,7 +114,7 @@ struct Batch8 {
       mv[l][2] = tmp[11][l];
       mv[l][3] = tmp[12][l];
     }
-    if constexpr (S == Scheme::apic) {
+    if constexpr (uses_grad_n(S)) {
       for (int e = 0; e < 9; ++e) _mm256_store_ps(tmp[e], t.Sf(e / 3, e % 3).v);
       for (int l = 0; l < 8; ++l)
         for (int c = 0; c < 3; ++c) {
@@ -129,6 +129,7 @@ struct Batch8 {
 
 // One lane of a Batch8, with the accessors the node loops of simd_node4.hpp read.
 struct BatchLane {
+  static constexpr int W = 3;  // quadratic only
   const Batch8& b;
   int l;
   float w(int ax, int a) const { return b.w[ax][a][l]; }

@@ -30,6 +30,7 @@
 
 #include <cstddef>
 #include <type_traits>
+#include <utility>
 
 #include "mpm/target.hpp"
 #include "mpm/transfer_kernels.hpp"
@@ -40,19 +41,18 @@ inline namespace MPM_TARGET_NS {
 template <int I>
 using Idx = std::integral_constant<int, I>;
 
-template <bool Unroll, class F>
-[[gnu::always_inline]] inline void repeat3(F&& f) {
+// f(0) .. f(W - 1): with compile-time indices when unrolled, a real loop otherwise.
+template <int W, bool Unroll, class F>
+[[gnu::always_inline]] inline void repeat_n(F&& f) {
   if constexpr (Unroll) {
-    f(Idx<0>{});
-    f(Idx<1>{});
-    f(Idx<2>{});
+    [&]<int... I>(std::integer_sequence<int, I...>) { (f(Idx<I>{}), ...); }(std::make_integer_sequence<int, W>{});
   } else {
 #pragma GCC unroll 1
-    for (int i = 0; i < 3; ++i) f(i);
+    for (int i = 0; i < W; ++i) f(i);
   }
 }
 
-// The 27 nodes from a particle's base node in a dense grid: runtime strides.
+// The nodes from a particle's base node in a dense grid: runtime strides.
 struct DenseNodes {
   float* base;
   std::ptrdiff_t sx, sy;  // floats between nodes along x and y
@@ -72,12 +72,14 @@ struct ArenaNodes {
 }
 
 // Node offsets (a - fx) dx per axis, and the derivative weights times inv_dx.
+template <int Order = 2>
 struct AxisTables {
-  float d[3][3];
-  float gw[3][3];
-  AxisTables(const Stencil<float, 2>& s, float dx, float inv_dx) {
+  static constexpr int W = BSpline<Order>::width;
+  float d[3][W];
+  float gw[3][W];
+  AxisTables(const Stencil<float, Order>& s, float dx, float inv_dx) {
     for (int ax = 0; ax < 3; ++ax)
-      for (int a = 0; a < 3; ++a) {
+      for (int a = 0; a < W; ++a) {
         d[ax][a] = (float(a) - s.fx[ax]) * dx;
         gw[ax][a] = s.dw[ax][a] * inv_dx;
       }
@@ -88,9 +90,11 @@ struct AxisTables {
 // (a - fx) dx, scaled derivatives gw(axis, a) = dw inv_dx, and for P2G the columns of A
 // and Sf and (m v, m) as registers. ScalarFactors computes them for one particle;
 // simd_f8.hpp's BatchLane reads them from a batch of eight computed together.
+template <int Order = 2>
 struct ScalarFactors {
-  const Stencil<float, 2>& s;
-  const AxisTables& tab;
+  static constexpr int W = BSpline<Order>::width;
+  const Stencil<float, Order>& s;
+  const AxisTables<Order>& tab;
   const P2GTerms<float>* t = nullptr;
   float mass = 0;
   float w(int ax, int a) const { return s.w[ax][a]; }
@@ -103,33 +107,39 @@ struct ScalarFactors {
 
 template <Scheme S, bool Unroll, class Factors, class Nodes>
 [[gnu::always_inline]] inline void p2g_node4(const Factors& f, const Nodes& nodes) {
+  constexpr int W = Factors::W;  // nodes per axis: 3 quadratic, 4 cubic
   const __m128 A0 = f.A(0), A1 = f.A(1), A2 = f.A(2);
   const __m128 mv4 = f.mv();
-  const __m128 Wz[3] = {_mm_set1_ps(f.w(2, 0)), _mm_set1_ps(f.w(2, 1)), _mm_set1_ps(f.w(2, 2))};
-  const __m128 Dz[3] = {_mm_set1_ps(f.d(2, 0)), _mm_set1_ps(f.d(2, 1)), _mm_set1_ps(f.d(2, 2))};
-  [[maybe_unused]] __m128 S0, S1, S2, Gz[3];
-  if constexpr (S == Scheme::apic) {
+  __m128 Wz[W], Dz[W];
+  for (int c = 0; c < W; ++c) {
+    Wz[c] = _mm_set1_ps(f.w(2, c));
+    Dz[c] = _mm_set1_ps(f.d(2, c));
+  }
+  [[maybe_unused]] __m128 S0, S1, S2, Gz[W];
+  if constexpr (uses_grad_n(S)) {
     S0 = f.Sf(0);
     S1 = f.Sf(1);
     S2 = f.Sf(2);
-    for (int c = 0; c < 3; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
+    for (int c = 0; c < W; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
   }
-  repeat3<Unroll>([&](auto a) {
-    const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4);
-    repeat3<Unroll>([&](auto b) {
-      const __m128 tab = _mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta);
+  // PIC (C_p = 0): the node gets N (m v, m) and the force; no affine term.
+  constexpr bool affine = S != Scheme::pic;
+  repeat_n<W, Unroll>([&](auto a) {
+    const __m128 ta = affine ? _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4) : mv4;
+    repeat_n<W, Unroll>([&](auto b) {
+      const __m128 tab = affine ? _mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta) : ta;
       const __m128 wab = _mm_set1_ps(f.w(0, a) * f.w(1, b));
       [[maybe_unused]] __m128 fab, S2ab;
-      if constexpr (S == Scheme::apic) {
+      if constexpr (uses_grad_n(S)) {
         // dt f_i = Sf gradN_i = (S_0 gw_a w_b + S_1 w_a gw_b) w_c + (S_2 w_a w_b) gw_c
         fab = _mm_fmadd_ps(S0, _mm_set1_ps(f.gw(0, a) * f.w(1, b)), _mm_mul_ps(S1, _mm_set1_ps(f.w(0, a) * f.gw(1, b))));
         S2ab = _mm_mul_ps(S2, wab);
       }
-      repeat3<Unroll>([&](auto c) {
+      repeat_n<W, Unroll>([&](auto c) {
         float* node = nodes.at(a, b, c);
-        const __m128 val = _mm_fmadd_ps(A2, Dz[c], tab);
+        const __m128 val = affine ? _mm_fmadd_ps(A2, Dz[c], tab) : tab;
         __m128 acc = _mm_fmadd_ps(_mm_mul_ps(wab, Wz[c]), val, _mm_load_ps(node));
-        if constexpr (S == Scheme::apic) {
+        if constexpr (uses_grad_n(S)) {
           acc = _mm_fmadd_ps(fab, Wz[c], acc);
           acc = _mm_fmadd_ps(S2ab, Gz[c], acc);
         }
@@ -147,38 +157,43 @@ struct G2PSums {
 
 template <Scheme S, bool Unroll, class Factors, class Nodes>
 [[gnu::always_inline]] inline G2PSums g2p_node4(const Factors& f, const Nodes& nodes) {
+  constexpr int W = Factors::W;
   G2PSums r;
   r.v = r.B[0] = r.B[1] = r.B[2] = r.G[0] = r.G[1] = r.G[2] = _mm_setzero_ps();
-  const __m128 Wz[3] = {_mm_set1_ps(f.w(2, 0)), _mm_set1_ps(f.w(2, 1)), _mm_set1_ps(f.w(2, 2))};
-  const __m128 WDz[3] = {_mm_set1_ps(f.w(2, 0) * f.d(2, 0)), _mm_set1_ps(f.w(2, 1) * f.d(2, 1)),
-                         _mm_set1_ps(f.w(2, 2) * f.d(2, 2))};
-  [[maybe_unused]] __m128 Gz[3];
-  if constexpr (S == Scheme::apic)
-    for (int c = 0; c < 3; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
-  repeat3<Unroll>([&](auto a) {
+  __m128 Wz[W], WDz[W];
+  for (int c = 0; c < W; ++c) {
+    Wz[c] = _mm_set1_ps(f.w(2, c));
+    WDz[c] = _mm_set1_ps(f.w(2, c) * f.d(2, c));
+  }
+  [[maybe_unused]] __m128 Gz[W];
+  if constexpr (uses_grad_n(S))
+    for (int c = 0; c < W; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
+  repeat_n<W, Unroll>([&](auto a) {
     __m128 sa = _mm_setzero_ps();
-    repeat3<Unroll>([&](auto b) {
+    repeat_n<W, Unroll>([&](auto b) {
       __m128 u = _mm_setzero_ps(), y = u;
       [[maybe_unused]] __m128 z = u;
-      repeat3<Unroll>([&](auto c) {
+      repeat_n<W, Unroll>([&](auto c) {
         const __m128 vi = _mm_load_ps(nodes.at(a, b, c));
         u = _mm_fmadd_ps(vi, Wz[c], u);
-        y = _mm_fmadd_ps(vi, WDz[c], y);
-        if constexpr (S == Scheme::apic) z = _mm_fmadd_ps(vi, Gz[c], z);
+        if constexpr (S != Scheme::pic) y = _mm_fmadd_ps(vi, WDz[c], y);  // PIC needs no B
+        if constexpr (uses_grad_n(S)) z = _mm_fmadd_ps(vi, Gz[c], z);
       });
       const __m128 wab = _mm_set1_ps(f.w(0, a) * f.w(1, b));
       const __m128 sab = _mm_mul_ps(wab, u);
       sa = _mm_add_ps(sa, sab);
-      r.B[1] = _mm_fmadd_ps(sab, _mm_set1_ps(f.d(1, b)), r.B[1]);
-      r.B[2] = _mm_fmadd_ps(wab, y, r.B[2]);
-      if constexpr (S == Scheme::apic) {
+      if constexpr (S != Scheme::pic) {
+        r.B[1] = _mm_fmadd_ps(sab, _mm_set1_ps(f.d(1, b)), r.B[1]);
+        r.B[2] = _mm_fmadd_ps(wab, y, r.B[2]);
+      }
+      if constexpr (uses_grad_n(S)) {
         r.G[0] = _mm_fmadd_ps(u, _mm_set1_ps(f.gw(0, a) * f.w(1, b)), r.G[0]);
         r.G[1] = _mm_fmadd_ps(u, _mm_set1_ps(f.w(0, a) * f.gw(1, b)), r.G[1]);
         r.G[2] = _mm_fmadd_ps(z, wab, r.G[2]);
       }
     });
     r.v = _mm_add_ps(r.v, sa);
-    r.B[0] = _mm_fmadd_ps(sa, _mm_set1_ps(f.d(0, a)), r.B[0]);
+    if constexpr (S != Scheme::pic) r.B[0] = _mm_fmadd_ps(sa, _mm_set1_ps(f.d(0, a)), r.B[0]);
   });
   return r;
 }

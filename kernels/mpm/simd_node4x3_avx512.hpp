@@ -38,21 +38,21 @@ struct Avx512ArenaKernel {
     const __m512 Dz = per_node(f.d(2, 0), f.d(2, 1), f.d(2, 2));
     [[maybe_unused]] __m128 S0, S1;
     [[maybe_unused]] __m512 S2, Gz;
-    if constexpr (S == Scheme::apic) {
+    if constexpr (uses_grad_n(S)) {
       S0 = f.Sf(0);
       S1 = f.Sf(1);
       S2 = wide(f.Sf(2));
       Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
     }
-    repeat3<true>([&](auto a) {
+    repeat_n<3, true>([&](auto a) {
       const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4);
-      repeat3<true>([&](auto b) {
+      repeat_n<3, true>([&](auto b) {
         float* row = base + a * kPlaneFloats + b * kRowFloats;
         const float wab = f.w(0, a) * f.w(1, b);
         const __m512 tab3 = wide(_mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta));
         const __m512 val = _mm512_fmadd_ps(A2, Dz, tab3);
         __m512 acc = _mm512_fmadd_ps(_mm512_mul_ps(_mm512_set1_ps(wab), Wc), val, _mm512_maskz_loadu_ps(kThreeNodes, row));
-        if constexpr (S == Scheme::apic) {
+        if constexpr (uses_grad_n(S)) {
           const __m512 fab = wide(_mm_fmadd_ps(S0, _mm_set1_ps(f.gw(0, a) * f.w(1, b)),
                                                _mm_mul_ps(S1, _mm_set1_ps(f.w(0, a) * f.gw(1, b)))));
           acc = _mm512_fmadd_ps(fab, Wc, acc);
@@ -68,11 +68,11 @@ struct Avx512ArenaKernel {
     const __m512 Wc = per_node(f.w(2, 0), f.w(2, 1), f.w(2, 2));
     const __m512 WDz = per_node(f.w(2, 0) * f.d(2, 0), f.w(2, 1) * f.d(2, 1), f.w(2, 2) * f.d(2, 2));
     [[maybe_unused]] __m512 Gz;
-    if constexpr (S == Scheme::apic) Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
+    if constexpr (uses_grad_n(S)) Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
     __m512 v3 = _mm512_setzero_ps(), B0 = v3, B1 = v3, B2 = v3;
     [[maybe_unused]] __m512 G0 = v3, G1 = v3, G2 = v3;
-    repeat3<true>([&](auto a) {
-      repeat3<true>([&](auto b) {
+    repeat_n<3, true>([&](auto a) {
+      repeat_n<3, true>([&](auto b) {
         const __m512 vi = _mm512_maskz_loadu_ps(kThreeNodes, base + a * kPlaneFloats + b * kRowFloats);
         const float wab = f.w(0, a) * f.w(1, b);
         const __m512 u = _mm512_mul_ps(vi, Wc);  // w_c v_i, per node
@@ -80,7 +80,7 @@ struct Avx512ArenaKernel {
         B0 = _mm512_fmadd_ps(_mm512_set1_ps(wab * f.d(0, a)), u, B0);
         B1 = _mm512_fmadd_ps(_mm512_set1_ps(wab * f.d(1, b)), u, B1);
         B2 = _mm512_fmadd_ps(_mm512_set1_ps(wab), _mm512_mul_ps(vi, WDz), B2);
-        if constexpr (S == Scheme::apic) {
+        if constexpr (uses_grad_n(S)) {
           G0 = _mm512_fmadd_ps(_mm512_set1_ps(f.gw(0, a) * f.w(1, b)), u, G0);
           G1 = _mm512_fmadd_ps(_mm512_set1_ps(f.w(0, a) * f.gw(1, b)), u, G1);
           G2 = _mm512_fmadd_ps(_mm512_set1_ps(wab), _mm512_mul_ps(vi, Gz), G2);

@@ -62,6 +62,7 @@ struct VariantInfo {
   Threading threading;
   const char* summary;  // one line: what it computes and how
   std::unique_ptr<Transfer> (*make)();
+  int order = 2;  // B-spline order: 2 quadratic (27 nodes), 3 cubic (64 nodes)
 };
 
 // `flags`: the compiler flags the variant's file was built with beyond the project's own
@@ -72,8 +73,10 @@ std::string_view variant_flags(const VariantInfo& info);
 // All registered variants, sorted by name.
 std::span<const VariantInfo* const> variants();
 const VariantInfo* find_variant(std::string_view name);
-// The double-precision reference of a scheme.
-const VariantInfo& reference_for(Scheme s);
+// The double-precision reference of a scheme and B-spline order, and of a variant (same
+// scheme and order). Every variant is checked against reference_for(itself).
+const VariantInfo& reference_for(Scheme s, int order = 2);
+const VariantInfo& reference_for(const VariantInfo& v);
 // Whether this processor can run code compiled for the instruction set.
 bool isa_available(Isa isa);
 bool available(const VariantInfo& v);

@@ -14,6 +14,9 @@
 //                           x_p += dt v_p
 //   MLS:                    F_p = (I + dt C_p) F_p
 //   APIC + gradN:           F_p = (I + dt sum v_i gradN_i^T) F_p
+// PIC (DESIGN 8) is APIC + gradN with C_p = 0: P2G sends N_i m_p v_p and the force, G2P
+// keeps C_p = 0 (and computes no B). PolyPIC lives in polypic.hpp: it uses these kernels'
+// stencil and MLS stress term and adds its higher velocity modes.
 #pragma once
 
 #include "mpm/bspline.hpp"
@@ -63,7 +66,7 @@ inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, O
   P2GTerms<T> t;
   const Mat3<T> tau = linear_kirchhoff(p.F, k.mu, k.lambda);
   for (int d = 0; d < 3; ++d) t.mv[d] = p.mass * p.v[d];
-  if constexpr (S == Scheme::mls) {
+  if constexpr (!uses_grad_n(S)) {  // mls, polypic: the stress fused into the affine term
     const T stress_scale = -k.dt * p.volume * k.m_inv;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) t.A(r, c) = stress_scale * tau(r, c) + p.mass * p.C(r, c);
@@ -71,7 +74,7 @@ inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, O
     const T force_scale = -k.dt * p.volume;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) {
-        t.A(r, c) = p.mass * p.C(r, c);
+        t.A(r, c) = S == Scheme::pic ? T(0) : p.mass * p.C(r, c);  // PIC: C_p = 0 (no work: see p2g_particle)
         t.Sf(r, c) = force_scale * tau(r, c);
       }
   }
@@ -95,9 +98,9 @@ inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order>& k, co
                        const Mat3<T>& G) {
   for (int d = 0; d < 3; ++d) p.v[d] = v[d];
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) p.C(r, c) = k.m_inv * B(r, c);
-  // F <- (I + dt L) F, with L = C_p (MLS) or sum v_i gradN_i^T (APIC + gradN).
-  const Mat3<T>& L = (S == Scheme::mls) ? p.C : G;
+    for (int c = 0; c < 3; ++c) p.C(r, c) = S == Scheme::pic ? T(0) : k.m_inv * B(r, c);
+  // F <- (I + dt L) F, with L = C_p (MLS, PolyPIC) or sum v_i gradN_i^T (APIC + gradN, PIC).
+  const Mat3<T>& L = uses_grad_n(S) ? G : p.C;
   Mat3<T> dF;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * L(r, c);
@@ -117,18 +120,19 @@ struct StencilNode {
 };
 
 // Calls f(node) for the W^3 nodes of the stencil; with Grad, gradN_i is computed too:
-// gradN_i = inv_dx (dw_a w_b w_c, w_a dw_b w_c, w_a w_b dw_c).
-template <bool Grad, int Order, class T, class F>
+// gradN_i = inv_dx (dw_a w_b w_c, w_a dw_b w_c, w_a w_b dw_c); without Offsets, x_i - x_p
+// is not (PIC needs none).
+template <bool Grad, bool Offsets = true, int Order, class T, class F>
 inline void for_each_node(const Stencil<T, Order>& s, const StepConstants<T, Order>& k, F&& f) {
   constexpr int W = BSpline<Order>::width;
   StencilNode<T> n;
   for (int a = 0; a < W; ++a) {
-    n.dpos[0] = (T(a) - s.fx[0]) * k.dx;
+    if constexpr (Offsets) n.dpos[0] = (T(a) - s.fx[0]) * k.dx;
     for (int b = 0; b < W; ++b) {
-      n.dpos[1] = (T(b) - s.fx[1]) * k.dx;
+      if constexpr (Offsets) n.dpos[1] = (T(b) - s.fx[1]) * k.dx;
       const T wab = s.w[0][a] * s.w[1][b];
       for (int c = 0; c < W; ++c) {
-        n.dpos[2] = (T(c) - s.fx[2]) * k.dx;
+        if constexpr (Offsets) n.dpos[2] = (T(c) - s.fx[2]) * k.dx;
         n.N = wab * s.w[2][c];
         n.i = s.base[0] + a;
         n.j = s.base[1] + b;
@@ -150,11 +154,14 @@ inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order
                          Scatter&& scatter) {
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
   const P2GTerms<T> t = p2g_terms<S>(p, k);
-  for_each_node<S == Scheme::apic>(s, k, [&](const StencilNode<T>& n) {
+  for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     T dmv[3];
     for (int r = 0; r < 3; ++r)
-      dmv[r] = n.N * (t.mv[r] + t.A(r, 0) * n.dpos[0] + t.A(r, 1) * n.dpos[1] + t.A(r, 2) * n.dpos[2]);
-    if constexpr (S == Scheme::apic)
+      if constexpr (S == Scheme::pic)
+        dmv[r] = n.N * t.mv[r];
+      else
+        dmv[r] = n.N * (t.mv[r] + t.A(r, 0) * n.dpos[0] + t.A(r, 1) * n.dpos[1] + t.A(r, 2) * n.dpos[2]);
+    if constexpr (uses_grad_n(S))
       for (int r = 0; r < 3; ++r)
         dmv[r] = dmv[r] + t.Sf(r, 0) * n.gN[0] + t.Sf(r, 1) * n.gN[1] + t.Sf(r, 2) * n.gN[2];
     scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
@@ -168,13 +175,14 @@ inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order>& k, 
   T v[3] = {T(0), T(0), T(0)};
   Mat3<T> B = Mat3<T>::zero();  // sum N_i v_i (x_i - x_p)^T
   Mat3<T> G = Mat3<T>::zero();  // sum v_i gradN_i^T (APIC + gradN only)
-  for_each_node<S == Scheme::apic>(s, k, [&](const StencilNode<T>& n) {
+  for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     const auto* vi = gather(n.i, n.j, n.k);
     for (int r = 0; r < 3; ++r) {
       const T Nv = n.N * T(vi[r]);
       v[r] = v[r] + Nv;
-      for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * n.dpos[c];
-      if constexpr (S == Scheme::apic)
+      if constexpr (S != Scheme::pic)
+        for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * n.dpos[c];
+      if constexpr (uses_grad_n(S))
         for (int c = 0; c < 3; ++c) G(r, c) = G(r, c) + T(vi[r]) * n.gN[c];
     }
   });

@@ -10,7 +10,14 @@
 
 namespace mpm {
 
-enum class Scheme : std::uint8_t { mls, apic };
+// mls: MLS-MPM (DESIGN 2); apic: APIC + gradN; pic: APIC + gradN with C_p = 0 (DESIGN 8);
+// polypic: MLS-MPM with the 27-mode velocity field of Fu et al. 2017 (DESIGN 8).
+enum class Scheme : std::uint8_t { mls, apic, pic, polypic };
+// Whether the scheme's force and F update go through gradN (APIC-style) rather than
+// through N_i and C_p (MLS-style).
+constexpr bool uses_grad_n(Scheme s) { return s == Scheme::apic || s == Scheme::pic; }
+// The B-spline orders the suite has: 2 quadratic (27 nodes), 3 cubic (64 nodes).
+std::string_view order_name(int order);
 enum class Boundary : std::uint8_t { none, slip, sticky };
 enum class Layout : std::uint8_t { dense, blocked };
 enum class Precision : std::uint8_t { f32, f64 };

@@ -14,6 +14,8 @@ namespace mpm {
 // Largest accepted Deviation::max() after kVerifySteps steps: float variants 1e-4 (float
 // rounding, about 1e-7 per operation, grows over the steps and through F), double 1e-12.
 double tolerance_for(Precision p);
+// The same for one variant: 1e-3 for float PolyPIC (verify.cpp says why), else by precision.
+double tolerance_for(const VariantInfo& v);
 inline constexpr int kVerifySteps = 3;
 
 // The verification problem: the benchmark's physics on 6^3 cells of jittered, shuffled

@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "mpm/grid_update.hpp"
+#include "mpm/polypic.hpp"
 #include "mpm/scene.hpp"
 #include "mpm/transfer_kernels.hpp"
 
@@ -31,6 +32,7 @@ Counted operator/(Counted a, Counted b) { return op(a.v / b.v); }
 Counted operator-(Counted a) { return Counted(-a.v); }  // a sign flip, not an operation
 Counted& operator+=(Counted& a, Counted b) { return a = a + b; }
 bool operator>=(Counted a, Counted b) { return a.v >= b.v; }
+Counted& operator*=(Counted& a, Counted b) { return a = a * b; }
 Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
 int to_int(Counted x) { return int(x.v); }
@@ -53,22 +55,31 @@ ParticleState<Counted> sample_particle() {
   return p;
 }
 
-template <Scheme S>
+template <Scheme S, int Order>
 FlopCounts count() {
   const SimParams params = benchmark_params();
-  const StepConstants<Counted> k(params);
+  const StepConstants<Counted, Order> k(params);
   FlopCounts f;
   Counted node[4];
-  g_flops = 0;
-  p2g_particle<S, 2>(sample_particle(), k, [&](int, int, int, const Counted dmv[3], Counted dm) {
+  Counted coef[kPolyExtra];  // PolyPIC's higher modes
+  for (auto& c : coef) c = Counted(0.01);
+  const auto scatter = [&](int, int, int, const Counted dmv[3], Counted dm) {
     for (int r = 0; r < 3; ++r) node[r] += dmv[r];
     node[3] += dm;
-  });
+  };
+  g_flops = 0;
+  if constexpr (S == Scheme::polypic)
+    p2g_polypic_particle<Order>(sample_particle(), coef, k, scatter);
+  else
+    p2g_particle<S, Order>(sample_particle(), k, scatter);
   f.p2g = double(g_flops);
   for (auto& n : node) n = Counted(0.25);
   ParticleState<Counted> p = sample_particle();
   g_flops = 0;
-  g2p_particle<S, 2>(p, k, [&](int, int, int) { return node; });
+  if constexpr (S == Scheme::polypic)
+    g2p_polypic_particle<Order>(p, coef, k, [&](int, int, int) { return node; });
+  else
+    g2p_particle<S, Order>(p, k, [&](int, int, int) { return node; });
   f.g2p = double(g_flops);
   const Counted dt(params.dt), g[3] = {Counted(0.0), Counted(-9.8), Counted(0.0)};
   node[3] = Counted(1.0);
@@ -80,7 +91,18 @@ FlopCounts count() {
 
 }  // namespace
 
-FlopCounts count_flops(Scheme s) { return s == Scheme::mls ? count<Scheme::mls>() : count<Scheme::apic>(); }
+FlopCounts count_flops(Scheme s, int order) {
+  const auto of_order = [&]<int Order>() {
+    switch (s) {
+      case Scheme::mls: return count<Scheme::mls, Order>();
+      case Scheme::apic: return count<Scheme::apic, Order>();
+      case Scheme::pic: return count<Scheme::pic, Order>();
+      case Scheme::polypic: return count<Scheme::polypic, Order>();
+    }
+    return FlopCounts{};
+  };
+  return order == 3 ? of_order.template operator()<3>() : of_order.template operator()<2>();
+}
 
 std::string flop_convention() {
   return "useful FLOPs counted by running the reference kernels on a counting type: + - * / = 1, FMA = 2, "

@@ -6,7 +6,16 @@
 
 namespace mpm {
 
-std::string_view to_string(Scheme s) { return s == Scheme::mls ? "mls" : "apic"; }
+std::string_view to_string(Scheme s) {
+  switch (s) {
+    case Scheme::mls: return "mls";
+    case Scheme::apic: return "apic";
+    case Scheme::pic: return "pic";
+    case Scheme::polypic: return "polypic";
+  }
+  return "?";
+}
+std::string_view order_name(int order) { return order == 3 ? "cubic" : order == 2 ? "quadratic" : "?"; }
 std::string_view to_string(Boundary b) {
   switch (b) {
     case Boundary::none: return "none";
@@ -69,11 +78,13 @@ const VariantInfo* find_variant(std::string_view name) {
   return nullptr;
 }
 
-const VariantInfo& reference_for(Scheme s) {
+const VariantInfo& reference_for(Scheme s, int order) {
   for (const VariantInfo* v : variants())
-    if (std::string_view(v->impl) == "ref" && v->scheme == s) return *v;
-  throw std::logic_error("no reference variant registered for scheme " + std::string(to_string(s)));
+    if (std::string_view(v->impl) == "ref" && v->scheme == s && v->order == order) return *v;
+  throw std::logic_error("no reference variant registered for scheme " + std::string(to_string(s)) + ", order " +
+                         std::to_string(order));
 }
+const VariantInfo& reference_for(const VariantInfo& v) { return reference_for(v.scheme, v.order); }
 
 bool isa_available(Isa isa) {
   __builtin_cpu_init();

@@ -4,6 +4,15 @@ namespace mpm {
 
 double tolerance_for(Precision p) { return p == Precision::f64 ? 1e-12 : 1e-4; }
 
+// PolyPIC keeps 23 more velocity modes than MLS and damps less, so float rounding grows
+// faster: on the LongRun scene a 1e-7 perturbation of the start grows 1650x in 500 steps in
+// ref-polypic against 20x in ref-mls (both double), and float PolyPIC ends 1.8e-4 from its
+// reference after 5 steps of the verification problem where float MLS ends at 2e-6.
+double tolerance_for(const VariantInfo& v) {
+  if (v.precision == Precision::f32 && v.scheme == Scheme::polypic) return 1e-3;
+  return tolerance_for(v.precision);
+}
+
 VerifyProblem verification_problem(std::uint64_t seed) {
   VerifyProblem vp;
   vp.params = benchmark_params();
@@ -28,10 +37,10 @@ VerifyResult verify_against_reference(const VariantInfo& v, int steps, std::uint
     return out;
   };
   const Particles<double> mine = run(v);
-  const Particles<double> ref = run(reference_for(v.scheme));
+  const Particles<double> ref = run(reference_for(v));
   VerifyResult r;
   r.deviation = compare_particles(mine, ref);
-  r.tolerance = tolerance_for(v.precision);
+  r.tolerance = tolerance_for(v);
   r.ok = r.deviation.max() <= r.tolerance;
   return r;
 }
