@@ -155,7 +155,10 @@ TEST_P(ExactPositions, SpecialPointsStayFiniteAndAgree) {
     double tol = mpm::tolerance_for(*t_info);
     if (t_info->precision == mpm::Precision::f32) {
       if (r.origin_cells >= 1000) tol = 2e-3;
-      if (mpm::uses_grad_n(t_info->scheme)) tol = 5e-2;  // APIC + gradN and PIC
+      // APIC + gradN and PIC, quadratic: the jump at e = 0. Cubic weights are C^2 (the far
+      // node's mass ~ e^3, force ~ e^2: its term vanishes with e), so cubic keeps 1e-4
+      // (measured 2e-6).
+      if (mpm::uses_grad_n(t_info->scheme) && t_info->order == 2) tol = 5e-2;
     }
     const double d = mpm::compare_particles(mine, ref).max();
     EXPECT_LE(d, tol) << r.name;

@@ -183,8 +183,9 @@ def main():
                 if scheme not in ref.SCHEMES or order not in ref.ORDERS:
                     print(f"skip {name}: mpm_reference.py has no scheme {scheme!r} of kernel order {order}")
                     continue
-                # Float APIC + gradN and PIC share the gradN jump at cell centres (see above).
-                special_jump = scheme in ("apic", "pic") and set_name == "special"
+                # Float APIC + gradN and PIC share the gradN jump at cell centres (see above);
+                # quadratic only: cubic weights are C^2 and the far node's term vanishes.
+                special_jump = scheme in ("apic", "pic") and order == 2 and set_name == "special"
                 tol = 1e-9 if precision == "f64" else 5e-2 if special_jump else 1e-4
                 for steps in (1, 5):
                     out = os.path.join(tmp, f"{name}-{steps}.csv")

@@ -68,7 +68,8 @@ TEST_P(Stability, NodesAndFacesPickTheSameStencil) {
     mpm::Particles<double> ps = particles_at(xs, dx);
     mpm::randomize_state(ps, 3, 0.1, 1.0, 0.02);
     const Pair r = run_both(*t_info, p, ps, 2);
-    const bool inexact_apic = mpm::uses_grad_n(t_info->scheme) && dx < 0.05 && t_info->precision == mpm::Precision::f32;
+    const bool inexact_apic = mpm::uses_grad_n(t_info->scheme) && t_info->order == 2 && dx < 0.05 &&
+                              t_info->precision == mpm::Precision::f32;
     const double tol = inexact_apic ? 5e-2 : mpm::tolerance_for(*t_info);
     EXPECT_FALSE(mpm::find_bad_particle(r.mine, p.domain));
     EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), tol) << "dx " << dx;
