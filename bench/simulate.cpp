@@ -1,7 +1,11 @@
 // simulate: runs one variant on a scene file (DESIGN 6) and writes the particles.
 //
 //   simulate SCENE.toml --variant=NAME [--steps=N] [--dt=DT] --out=FILE.csv
-//            [--every=K --frames=DIR] [--threads=N]
+//            [--every=K --frames=DIR] [--threads=N] [--report=FILE.json]
+//
+// --report writes, after a successful run, a JSON object with the run's facts and the time
+// of its steps alone (each transfer->step() timed with steady_clock; set-up, the per-step
+// check and file output are not counted), with the metadata bench records (sysinfo.hpp).
 //
 // Exit status: 0 done, 1 the simulation failed (NaN, infinity or a particle leaving the
 // domain: the message names step, particle and value), 2 bad input (flags, scene file,
@@ -11,17 +15,20 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <tbb/global_control.h>
+#include <tbb/info.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <vector>
 
 #include "mpm/errors.hpp"
 #include "mpm/particle_io.hpp"
 #include "mpm/scene.hpp"
 #include "mpm/scene_file.hpp"
+#include "mpm/sysinfo.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {
@@ -35,8 +42,71 @@ struct Options {
   int every = 0;
   std::string frames;
   int threads = 0;
+  std::string report;
   bool quiet = false;
 };
+
+// A JSON string literal.
+std::string json_string(std::string_view s) {
+  std::string out = "\"";
+  for (unsigned char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += char(c);
+    } else if (c < 0x20) {
+      out += fmt::format("\\u{:04x}", unsigned(c));
+    } else {
+      out += char(c);
+    }
+  }
+  return out + "\"";
+}
+
+// A JSON number in shortest round-trip form, or null where there is none (no steps).
+std::string json_number(double x) { return std::isfinite(x) ? fmt::format("{}", x) : "null"; }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void write_report(const std::string& file, const mpm::VariantInfo& info, const Options& o, std::size_t particles,
+                  int steps, double dt, const std::vector<double>& step_s, const std::string& date) {
+  double wall = 0;
+  std::vector<double> per_particle;
+  for (double s : step_s) {  // the wall time of each transfer->step()
+    wall += s;
+    per_particle.push_back(particles > 0 ? s * 1e9 / double(particles) : NAN);
+  }
+  const double min = per_particle.empty() ? NAN : *std::min_element(per_particle.begin(), per_particle.end());
+  const int threads = info.threading == mpm::Threading::serial ? 1 : o.threads > 0 ? o.threads : tbb::info::default_concurrency();
+  const std::string flags = fmt::format("{} {}", mpm::build_flags(), mpm::variant_flags(info));
+  std::string j = "{\n";
+  const auto field = [&](std::string_view key, const std::string& value, bool last = false) {
+    j += fmt::format("  {}: {}{}\n", json_string(key), value, last ? "" : ",");
+  };
+  field("variant", json_string(info.name));
+  field("scheme", json_string(mpm::to_string(info.scheme)));
+  field("order", std::to_string(info.order));
+  field("precision", json_string(mpm::to_string(info.precision)));
+  field("impl", json_string(info.impl));
+  field("particles", std::to_string(particles));
+  field("steps", std::to_string(steps));
+  field("dt", json_number(dt));
+  field("wall_s", json_number(wall));
+  field("ns_per_particle_step_median", json_number(median(per_particle)));
+  field("ns_per_particle_step_min", json_number(min));
+  field("threads", std::to_string(threads));
+  field("cpu", json_string(mpm::cpu_model()));
+  field("compiler", json_string(mpm::compiler_id()));
+  field("flags", json_string(flags));
+  field("git_revision", json_string(mpm::git_revision()));
+  field("date", json_string(date), true);
+  j += "}\n";
+  mpm::write_file_atomically(file, [&](std::FILE* f) { std::fputs(j.c_str(), f); });
+}
 
 // The largest stable time step estimate: dx / (max particle speed + elastic wave speed),
 // with the P-wave speed sqrt((lambda + 2 mu) / rho) of the densest particle.
@@ -62,9 +132,11 @@ int run(const Options& o) {
   if (o.every > 0 && o.frames.empty()) throw mpm::UsageError("--every needs --frames=DIR");
   if (!o.frames.empty() && !std::filesystem::is_directory(o.frames))
     throw mpm::UsageError("--frames: '" + o.frames + "' is not a directory");
-  if (!o.out.empty()) {
-    const auto parent = std::filesystem::absolute(o.out).parent_path();
-    if (!std::filesystem::is_directory(parent)) throw mpm::UsageError("--out: folder '" + parent.string() + "' does not exist");
+  for (const auto& [flag, file] : {std::pair{"--out", &o.out}, std::pair{"--report", &o.report}}) {
+    if (file->empty()) continue;
+    const auto parent = std::filesystem::absolute(*file).parent_path();
+    if (!std::filesystem::is_directory(parent))
+      throw mpm::UsageError(std::string(flag) + ": folder '" + parent.string() + "' does not exist");
   }
 
   mpm::SceneFile scene = mpm::read_scene_file(o.scene);
@@ -119,12 +191,17 @@ int run(const Options& o) {
     fmt::print(stderr, "simulate: {} particles, {} steps of dt = {:g}, variant {}{}\n", particles.size(), scene.steps,
                params.dt, info.name,
                info.threading == mpm::Threading::serial && o.threads > 1 ? " (single-threaded: --threads has no effect)" : "");
+  const std::string date = mpm::utc_now();
   transfer->set_up(params, particles);
 
+  std::vector<double> step_s;
+  step_s.reserve(std::size_t(scene.steps));
   const auto start = std::chrono::steady_clock::now();
   auto last_report = start;
   for (int s = 1; s <= scene.steps; ++s) {
+    const auto t0 = std::chrono::steady_clock::now();
     transfer->step();
+    step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     transfer->read_particles(particles);
     if (auto bad = mpm::find_bad_particle(particles, params.domain))
       throw mpm::SimulationError(fmt::format("step {}: particle {}: {}", s, bad->index, bad->what));
@@ -137,9 +214,10 @@ int run(const Options& o) {
     }
   }
   if (!o.out.empty()) mpm::write_particle_csv(o.out, particles);
+  if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date);
   if (!o.quiet)
-    fmt::print(stderr, "simulate: done in {:.2f} s{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
-               o.out.empty() ? "" : ", wrote " + o.out);
+    fmt::print(stderr, "simulate: done in {:.2f} s{}{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
+               o.out.empty() ? "" : ", wrote " + o.out, o.report.empty() ? "" : ", report " + o.report);
   return 0;
 }
 
@@ -160,6 +238,7 @@ int main(int argc, char** argv) {
   app.add_option("--every", o.every, "also write every K-th step to --frames");
   app.add_option("--frames", o.frames, "folder for frame_NNNNNN.csv files");
   app.add_option("--threads", o.threads, "TBB thread limit (0: all cores)");
+  app.add_option("--report", o.report, "after a successful run, write its timing and metadata to this JSON file");
   app.add_flag("--quiet,-q", o.quiet, "no progress lines");
   try {
     app.parse(argc, argv);

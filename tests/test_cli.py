@@ -3,6 +3,7 @@
 problem, and nothing written to --out or --csv when a run fails."""
 import argparse
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -191,6 +192,29 @@ class Cli(unittest.TestCase):
         self.assertEqual(sorted(os.listdir(frames)), ["frame_000002.csv", "frame_000004.csv"])
         with open(self.out) as f:
             self.assertEqual(len(f.read().splitlines()), 1 + 4 * 4 * 4 * 8)
+
+    def test_simulate_report(self):
+        # --report: a JSON object with the run's facts, the steps' time and bench's metadata;
+        # a failed run writes none.
+        report = os.path.join(self.dir, "report.json")
+        scene = self.scene(particles="lattice = { lower = [0.4, 0.4, 0.4], upper = [0.6, 0.6, 0.6], per_cell = 8 }")
+        r = run(SIMULATE, scene, "--variant=scalar-mls", "--steps=5", f"--report={report}", "--quiet")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(report) as f:
+            j = json.load(f)
+        self.assertEqual((j["variant"], j["scheme"], j["order"], j["precision"], j["impl"]), ("scalar-mls", "mls", 2, "f32", "scalar"))
+        self.assertEqual((j["particles"], j["steps"], j["dt"], j["threads"]), (4 * 4 * 4 * 8, 5, 1e-4, 1))
+        self.assertGreater(j["wall_s"], 0)
+        self.assertLessEqual(j["ns_per_particle_step_min"], j["ns_per_particle_step_median"])
+        self.assertLessEqual(j["ns_per_particle_step_min"] * 1e-9 * j["particles"] * j["steps"], j["wall_s"] * (1 + 1e-9))
+        for key in ("cpu", "compiler", "flags", "git_revision", "date"):
+            self.assertNotEqual(j[key], "", key)
+        os.remove(report)
+        blowup = self.scene(particles="lattice = { lower = [0.3, 0.3, 0.3], upper = [0.7, 0.7, 0.7], per_cell = 8 }",
+                            **{"dt = 1e-4": "dt = 0.05", "steps = 2": "steps = 200", "E = 1e4": "E = 1e6"})
+        self.assert_fails(run(SIMULATE, blowup, f"--report={report}", f"--out={self.out}"), 1, "simulation failed")
+        self.assertFalse(os.path.exists(report), "a failed run left --report behind")
+        self.assert_fails(run(SIMULATE, scene, "--report=/no/such/dir/r.json", f"--out={self.out}"), 2, "--report", "does not exist")
 
     def test_simulate_blow_up_is_caught(self):
         # dt far above the CFL limit (dx / c = 0.05 / 5.8 m/s): the elastic response explodes.
