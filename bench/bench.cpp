@@ -159,9 +159,13 @@ void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
   const double it = double(st.iterations());
   st.counters["ns_per_particle"] = benchmark::Counter(total * 1e9 / (n * it));
   st.counters["particles_per_s"] = benchmark::Counter(n * it / total);
-  const double gflops = run->flops[int(phase)] * n * it / total * 1e-9;
-  st.counters["GFLOPS"] = benchmark::Counter(gflops);
-  st.counters["FPU_util"] = benchmark::Counter(gflops / run->peak.gflops);
+  // The sort does no floating-point work: no FLOP counters for it (their coefficient of
+  // variation over repetitions would print as -nan%).
+  if (run->flops[int(phase)] > 0) {
+    const double gflops = run->flops[int(phase)] * n * it / total * 1e-9;
+    st.counters["GFLOPS"] = benchmark::Counter(gflops);
+    st.counters["FPU_util"] = benchmark::Counter(gflops / run->peak.gflops);
+  }
 }
 
 // Iterations per repetition: enough for the phase to reach min_time of timed work, but no
