@@ -22,5 +22,7 @@ add_test(NAME result_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/t
 add_test(NAME scenes COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scenes.py
          --simulate $<TARGET_FILE:simulate> --bench $<TARGET_FILE:bench>)
 add_test(NAME reference_model COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_reference_model.py)
+add_test(NAME accuracy COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy.py
+         --simulate $<TARGET_FILE:simulate> --bench $<TARGET_FILE:bench>)
 add_test(NAME accuracy_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy_scripts.py)
-set_tests_properties(cli independent_physics result_scripts scenes reference_model accuracy_scripts PROPERTIES TIMEOUT 900)
+set_tests_properties(cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy PROPERTIES TIMEOUT 900)
