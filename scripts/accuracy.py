@@ -197,7 +197,6 @@ def d_p(order, dx):
 
 
 C_COLS = [f"c{r}{c}" for r in range(3) for c in range(3)]
-F_COLS = [f"f{r}{c}" for r in range(3) for c in range(3)]
 
 
 def kinetic_energy(s, D):
