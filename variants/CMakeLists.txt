@@ -58,3 +58,6 @@ mpm_variant(scalar_polypic.cpp       novec)
 mpm_variant(avx2_pic.cpp             avx2)
 mpm_variant(avx2_mls_cubic_dense.cpp  avx2)
 mpm_variant(avx2_apic_cubic_dense.cpp avx2)
+# Precision (DESIGN 8): the paper configuration in double, a node of 4 doubles as one __m256d.
+mpm_variant(avx2_mls_f64.cpp          avx2)
+mpm_variant(avx2_apic_f64.cpp         avx2)

@@ -2,9 +2,13 @@
 // storage and blocked transfer"): the grid is split into SPGrid-style blocks of 4 x 4 x 8
 // nodes; every step particles are binned by the block of their base node with a stable
 // counting sort (the `sort` phase), and each block scatters into / gathers from a padded
-// 6 x 6 x 10-node arena (5.6 KiB in float, well inside L1) that is then added to / was
-// loaded from the global grid. Blocks whose coordinates have the same parity never share
-// a node, so the 8 parity colours can each be processed in parallel without races.
+// 6 x 6 x 10-node arena (5.6 KiB in float, 11.3 KiB in double, well inside L1) that is
+// then added to / was loaded from the global grid. Blocks whose coordinates have the same
+// parity never share a node, so the 8 parity colours can each be processed in parallel
+// without races.
+//
+// BlockedStateT<T> stores particles and grid in T (float or double); BlockedState is the
+// float one.
 //
 // The global grid itself is stored densely (z fastest), padded so that every block's arena
 // lies inside it; SPGrid's Morton-ordered pages are not reproduced.
@@ -28,9 +32,11 @@ namespace mpm {
 
 inline constexpr std::array<int, 3> kBlock = {4, 4, 8};
 inline constexpr std::array<int, 3> kArena = {kBlock[0] + 2, kBlock[1] + 2, kBlock[2] + 2};
-inline constexpr int kArenaFloats = kArena[0] * kArena[1] * kArena[2] * 4;
+// Values in one arena (4 per node), floats or doubles as the state's T.
+inline constexpr int kArenaValues = kArena[0] * kArena[1] * kArena[2] * 4;
 
-class BlockedState {
+template <class T>
+class BlockedStateT {
  public:
   void set_up(const SimParams& params, const Particles<double>& initial);
 
@@ -40,9 +46,9 @@ class BlockedState {
   bool binned() const { return binned_; }
   void mark_moved() { binned_ = false; }  // after G2P moved the particles
 
-  Particles<float>& particles() { return parts_[cur_]; }
-  const Particles<float>& particles() const { return parts_[cur_]; }
-  DenseGrid<float>& grid() { return grid_; }
+  Particles<T>& particles() { return parts_[cur_]; }
+  const Particles<T>& particles() const { return parts_[cur_]; }
+  DenseGrid<T>& grid() { return grid_; }
   const SimParams& params() const { return params_; }
 
   // Blocks that hold particles, all of them or those of one parity colour (0..7).
@@ -52,8 +58,8 @@ class BlockedState {
   std::uint32_t end_particle(std::uint32_t block) const { return start_[block + 1]; }
   std::array<int, 3> block_origin(std::uint32_t block) const;  // global index of its first node
 
-  void load_arena(std::uint32_t block, float* arena) const;  // arena <- grid (6 x 6 x 10 nodes)
-  void add_arena(std::uint32_t block, const float* arena);   // grid += arena
+  void load_arena(std::uint32_t block, T* arena) const;  // arena <- grid (6 x 6 x 10 nodes)
+  void add_arena(std::uint32_t block, const T* arena);   // grid += arena
 
   // Runs f(block) for every block in the list, in parallel with TBB (blocks of one list
   // must not share grid nodes when f writes to the grid).
@@ -66,7 +72,7 @@ class BlockedState {
 
  private:
   SimParams params_;
-  Particles<float> parts_[2];
+  Particles<T> parts_[2];
   int cur_ = 0;
   std::vector<std::uint32_t> order_[2];  // input index of each stored particle
   std::vector<std::uint32_t> key_;    // block of each particle, then its destination
@@ -75,8 +81,12 @@ class BlockedState {
   std::vector<std::uint32_t> active_;
   std::vector<std::uint32_t> colour_[8];
   std::array<int, 3> nblocks_{};
-  DenseGrid<float> grid_;
+  DenseGrid<T> grid_;
   bool binned_ = false;
 };
+
+extern template class BlockedStateT<float>;
+extern template class BlockedStateT<double>;
+using BlockedState = BlockedStateT<float>;
 
 }  // namespace mpm

@@ -1,8 +1,12 @@
-// The 27-node loops of P2G and G2P with a grid node as one __m128 register
-// (momentum or velocity x, y, z, mass), FMA throughout: the paper's low-level design
-// (supplement 3.2, "Low-level performance engineering"). The per-particle factors come
-// from transfer_kernels.hpp (p2g_terms, stencil_at, g2p_finish), so the physics is the
-// same as the references'; only the node loops are restated here.
+// The 27-node loops of P2G and G2P with a grid node as one register (momentum or velocity
+// x, y, z, mass), FMA throughout: the paper's low-level design (supplement 3.2, "Low-level
+// performance engineering"). The per-particle factors come from transfer_kernels.hpp
+// (p2g_terms, stencil_at, g2p_finish), so the physics is the same as the references'; only
+// the node loops are restated here.
+//
+// The loops are generic over the node's number type T, taken from the factors (the type
+// f.w() returns): NodeReg<T> names its register and the few operations used. NodeReg<float>
+// is an __m128 (below); NodeReg<double> an __m256d (simd_node4d.hpp).
 //
 // Unroll = true expands the 3 x 3 x 3 loop at compile time, so that with an arena of
 // compile-time strides every node address is a constant offset from the particle's base
@@ -41,6 +45,26 @@ inline namespace MPM_TARGET_NS {
 template <int I>
 using Idx = std::integral_constant<int, I>;
 
+// A grid node of T as one register, and what the node loops do with it.
+template <class T>
+struct NodeReg;
+
+template <>
+struct NodeReg<float> {
+  using V = __m128;
+  [[gnu::always_inline]] static V zero() { return _mm_setzero_ps(); }
+  [[gnu::always_inline]] static V set1(float x) { return _mm_set1_ps(x); }
+  [[gnu::always_inline]] static V load(const float* p) { return _mm_load_ps(p); }
+  [[gnu::always_inline]] static void store(float* p, V x) { _mm_store_ps(p, x); }
+  [[gnu::always_inline]] static V add(V a, V b) { return _mm_add_ps(a, b); }
+  [[gnu::always_inline]] static V mul(V a, V b) { return _mm_mul_ps(a, b); }
+  [[gnu::always_inline]] static V fmadd(V a, V b, V c) { return _mm_fmadd_ps(a, b, c); }
+};
+
+// The node type of a factors type: what its w() returns.
+template <class Factors>
+using FactorScalar = std::remove_cvref_t<decltype(std::declval<const Factors&>().w(0, 0))>;
+
 // f(0) .. f(W - 1): with compile-time indices when unrolled, a real loop otherwise.
 template <int W, bool Unroll, class F>
 [[gnu::always_inline]] inline void repeat_n(F&& f) {
@@ -59,12 +83,12 @@ struct DenseNodes {
   float* at(auto a, auto b, auto c) const { return base + a * sx + b * sy + c * 4; }
 };
 
-// The 27 nodes from a particle's base node in an arena of NX x NY x NZ nodes: strides are
-// compile-time constants.
-template <int NY, int NZ>
+// The 27 nodes from a particle's base node in an arena of NX x NY x NZ nodes of T: strides
+// are compile-time constants.
+template <int NY, int NZ, class T = float>
 struct ArenaNodes {
-  float* base;
-  float* at(auto a, auto b, auto c) const { return base + (a * (NY * NZ) + b * NZ + c) * 4; }
+  T* base;
+  T* at(auto a, auto b, auto c) const { return base + (a * (NY * NZ) + b * NZ + c) * 4; }
 };
 
 [[gnu::always_inline]] inline __m128 column(const Mat3<float>& M, int c) {
@@ -107,43 +131,45 @@ struct ScalarFactors {
 
 template <Scheme S, bool Unroll, class Factors, class Nodes>
 [[gnu::always_inline]] inline void p2g_node4(const Factors& f, const Nodes& nodes) {
+  using R = NodeReg<FactorScalar<Factors>>;
+  using V = typename R::V;
   constexpr int W = Factors::W;  // nodes per axis: 3 quadratic, 4 cubic
-  const __m128 A0 = f.A(0), A1 = f.A(1), A2 = f.A(2);
-  const __m128 mv4 = f.mv();
-  __m128 Wz[W], Dz[W];
+  const V A0 = f.A(0), A1 = f.A(1), A2 = f.A(2);
+  const V mv4 = f.mv();
+  V Wz[W], Dz[W];
   for (int c = 0; c < W; ++c) {
-    Wz[c] = _mm_set1_ps(f.w(2, c));
-    Dz[c] = _mm_set1_ps(f.d(2, c));
+    Wz[c] = R::set1(f.w(2, c));
+    Dz[c] = R::set1(f.d(2, c));
   }
-  [[maybe_unused]] __m128 S0, S1, S2, Gz[W];
+  [[maybe_unused]] V S0, S1, S2, Gz[W];
   if constexpr (uses_grad_n(S)) {
     S0 = f.Sf(0);
     S1 = f.Sf(1);
     S2 = f.Sf(2);
-    for (int c = 0; c < W; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
+    for (int c = 0; c < W; ++c) Gz[c] = R::set1(f.gw(2, c));
   }
   // PIC (C_p = 0): the node gets N (m v, m) and the force; no affine term.
   constexpr bool affine = S != Scheme::pic;
   repeat_n<W, Unroll>([&](auto a) {
-    const __m128 ta = affine ? _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4) : mv4;
+    const V ta = affine ? R::fmadd(A0, R::set1(f.d(0, a)), mv4) : mv4;
     repeat_n<W, Unroll>([&](auto b) {
-      const __m128 tab = affine ? _mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta) : ta;
-      const __m128 wab = _mm_set1_ps(f.w(0, a) * f.w(1, b));
-      [[maybe_unused]] __m128 fab, S2ab;
+      const V tab = affine ? R::fmadd(A1, R::set1(f.d(1, b)), ta) : ta;
+      const V wab = R::set1(f.w(0, a) * f.w(1, b));
+      [[maybe_unused]] V fab, S2ab;
       if constexpr (uses_grad_n(S)) {
         // dt f_i = Sf gradN_i = (S_0 gw_a w_b + S_1 w_a gw_b) w_c + (S_2 w_a w_b) gw_c
-        fab = _mm_fmadd_ps(S0, _mm_set1_ps(f.gw(0, a) * f.w(1, b)), _mm_mul_ps(S1, _mm_set1_ps(f.w(0, a) * f.gw(1, b))));
-        S2ab = _mm_mul_ps(S2, wab);
+        fab = R::fmadd(S0, R::set1(f.gw(0, a) * f.w(1, b)), R::mul(S1, R::set1(f.w(0, a) * f.gw(1, b))));
+        S2ab = R::mul(S2, wab);
       }
       repeat_n<W, Unroll>([&](auto c) {
-        float* node = nodes.at(a, b, c);
-        const __m128 val = affine ? _mm_fmadd_ps(A2, Dz[c], tab) : tab;
-        __m128 acc = _mm_fmadd_ps(_mm_mul_ps(wab, Wz[c]), val, _mm_load_ps(node));
+        auto* node = nodes.at(a, b, c);
+        const V val = affine ? R::fmadd(A2, Dz[c], tab) : tab;
+        V acc = R::fmadd(R::mul(wab, Wz[c]), val, R::load(node));
         if constexpr (uses_grad_n(S)) {
-          acc = _mm_fmadd_ps(fab, Wz[c], acc);
-          acc = _mm_fmadd_ps(S2ab, Gz[c], acc);
+          acc = R::fmadd(fab, Wz[c], acc);
+          acc = R::fmadd(S2ab, Gz[c], acc);
         }
-        _mm_store_ps(node, acc);
+        R::store(node, acc);
       });
     });
   });
@@ -151,60 +177,66 @@ template <Scheme S, bool Unroll, class Factors, class Nodes>
 
 // Gathers v_p, B = sum N v_i (x_i - x_p)^T and, for APIC, G = sum v_i gradN_i^T, as
 // registers whose lanes 0..2 are the rows (lane 3 carries mass-weighted sums; ignored).
-struct G2PSums {
-  __m128 v, B[3], G[3];  // B[c], G[c]: column c
+template <class T>
+struct G2PSumsT {
+  typename NodeReg<T>::V v, B[3], G[3];  // B[c], G[c]: column c
 };
+using G2PSums = G2PSumsT<float>;
 
 template <Scheme S, bool Unroll, class Factors, class Nodes>
-[[gnu::always_inline]] inline G2PSums g2p_node4(const Factors& f, const Nodes& nodes) {
+[[gnu::always_inline]] inline G2PSumsT<FactorScalar<Factors>> g2p_node4(const Factors& f, const Nodes& nodes) {
+  using R = NodeReg<FactorScalar<Factors>>;
+  using V = typename R::V;
   constexpr int W = Factors::W;
-  G2PSums r;
-  r.v = r.B[0] = r.B[1] = r.B[2] = r.G[0] = r.G[1] = r.G[2] = _mm_setzero_ps();
-  __m128 Wz[W], WDz[W];
+  G2PSumsT<FactorScalar<Factors>> r;
+  r.v = r.B[0] = r.B[1] = r.B[2] = r.G[0] = r.G[1] = r.G[2] = R::zero();
+  V Wz[W], WDz[W];
   for (int c = 0; c < W; ++c) {
-    Wz[c] = _mm_set1_ps(f.w(2, c));
-    WDz[c] = _mm_set1_ps(f.w(2, c) * f.d(2, c));
+    Wz[c] = R::set1(f.w(2, c));
+    WDz[c] = R::set1(f.w(2, c) * f.d(2, c));
   }
-  [[maybe_unused]] __m128 Gz[W];
+  [[maybe_unused]] V Gz[W];
   if constexpr (uses_grad_n(S))
-    for (int c = 0; c < W; ++c) Gz[c] = _mm_set1_ps(f.gw(2, c));
+    for (int c = 0; c < W; ++c) Gz[c] = R::set1(f.gw(2, c));
   repeat_n<W, Unroll>([&](auto a) {
-    __m128 sa = _mm_setzero_ps();
+    V sa = R::zero();
     repeat_n<W, Unroll>([&](auto b) {
-      __m128 u = _mm_setzero_ps(), y = u;
-      [[maybe_unused]] __m128 z = u;
+      V u = R::zero(), y = u;
+      [[maybe_unused]] V z = u;
       repeat_n<W, Unroll>([&](auto c) {
-        const __m128 vi = _mm_load_ps(nodes.at(a, b, c));
-        u = _mm_fmadd_ps(vi, Wz[c], u);
-        if constexpr (S != Scheme::pic) y = _mm_fmadd_ps(vi, WDz[c], y);  // PIC needs no B
-        if constexpr (uses_grad_n(S)) z = _mm_fmadd_ps(vi, Gz[c], z);
+        const V vi = R::load(nodes.at(a, b, c));
+        u = R::fmadd(vi, Wz[c], u);
+        if constexpr (S != Scheme::pic) y = R::fmadd(vi, WDz[c], y);  // PIC needs no B
+        if constexpr (uses_grad_n(S)) z = R::fmadd(vi, Gz[c], z);
       });
-      const __m128 wab = _mm_set1_ps(f.w(0, a) * f.w(1, b));
-      const __m128 sab = _mm_mul_ps(wab, u);
-      sa = _mm_add_ps(sa, sab);
+      const V wab = R::set1(f.w(0, a) * f.w(1, b));
+      const V sab = R::mul(wab, u);
+      sa = R::add(sa, sab);
       if constexpr (S != Scheme::pic) {
-        r.B[1] = _mm_fmadd_ps(sab, _mm_set1_ps(f.d(1, b)), r.B[1]);
-        r.B[2] = _mm_fmadd_ps(wab, y, r.B[2]);
+        r.B[1] = R::fmadd(sab, R::set1(f.d(1, b)), r.B[1]);
+        r.B[2] = R::fmadd(wab, y, r.B[2]);
       }
       if constexpr (uses_grad_n(S)) {
-        r.G[0] = _mm_fmadd_ps(u, _mm_set1_ps(f.gw(0, a) * f.w(1, b)), r.G[0]);
-        r.G[1] = _mm_fmadd_ps(u, _mm_set1_ps(f.w(0, a) * f.gw(1, b)), r.G[1]);
-        r.G[2] = _mm_fmadd_ps(z, wab, r.G[2]);
+        r.G[0] = R::fmadd(u, R::set1(f.gw(0, a) * f.w(1, b)), r.G[0]);
+        r.G[1] = R::fmadd(u, R::set1(f.w(0, a) * f.gw(1, b)), r.G[1]);
+        r.G[2] = R::fmadd(z, wab, r.G[2]);
       }
     });
-    r.v = _mm_add_ps(r.v, sa);
-    if constexpr (S != Scheme::pic) r.B[0] = _mm_fmadd_ps(sa, _mm_set1_ps(f.d(0, a)), r.B[0]);
+    r.v = R::add(r.v, sa);
+    if constexpr (S != Scheme::pic) r.B[0] = R::fmadd(sa, R::set1(f.d(0, a)), r.B[0]);
   });
   return r;
 }
 
 // G2PSums as the scalars g2p_finish takes.
-inline void unpack(const G2PSums& r, float v[3], Mat3<float>& B, Mat3<float>& G) {
-  alignas(16) float tmp[7][4];
-  _mm_store_ps(tmp[0], r.v);
+template <class T>
+inline void unpack(const G2PSumsT<T>& r, T v[3], Mat3<T>& B, Mat3<T>& G) {
+  using R = NodeReg<T>;
+  alignas(4 * sizeof(T)) T tmp[7][4];
+  R::store(tmp[0], r.v);
   for (int c = 0; c < 3; ++c) {
-    _mm_store_ps(tmp[1 + c], r.B[c]);
-    _mm_store_ps(tmp[4 + c], r.G[c]);
+    R::store(tmp[1 + c], r.B[c]);
+    R::store(tmp[4 + c], r.G[c]);
   }
   for (int row = 0; row < 3; ++row) {
     v[row] = tmp[0][row];

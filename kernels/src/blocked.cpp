@@ -8,11 +8,12 @@
 
 namespace mpm {
 
-void BlockedState::set_up(const SimParams& params, const Particles<double>& initial) {
+template <class T>
+void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& initial) {
   params_ = params;
   // Blocks cover the padded node box of the domain; the array gets 2 more nodes per axis
   // for the arenas of the last blocks.
-  DenseGrid<float> shape;
+  DenseGrid<T> shape;
   shape.allocate(params.domain, params.dx);
   std::array<int, 3> n;
   for (int a = 0; a < 3; ++a) {
@@ -30,18 +31,20 @@ void BlockedState::set_up(const SimParams& params, const Particles<double>& init
   binned_ = false;
 }
 
-std::array<int, 3> BlockedState::block_origin(std::uint32_t b) const {
+template <class T>
+std::array<int, 3> BlockedStateT<T>::block_origin(std::uint32_t b) const {
   const int bz = int(b % nblocks_[2]);
   const int by = int((b / nblocks_[2]) % nblocks_[1]);
   const int bx = int(b / (std::uint32_t(nblocks_[2]) * nblocks_[1]));
   return {grid_.lo()[0] + bx * kBlock[0], grid_.lo()[1] + by * kBlock[1], grid_.lo()[2] + bz * kBlock[2]};
 }
 
-void BlockedState::sort() {
+template <class T>
+void BlockedStateT<T>::sort() {
   if (binned_) return;
-  const Particles<float>& in = parts_[cur_];
+  const Particles<T>& in = parts_[cur_];
   const std::size_t n = in.size();
-  const float inv_dx = float(1.0 / params_.dx);
+  const T inv_dx = T(1.0 / params_.dx);
   const auto lo = grid_.lo();
   // A parallel, stable counting sort: the particles are split into chunks; each chunk
   // computes its keys and its own histogram, an exclusive scan over (block, chunk) gives
@@ -61,9 +64,9 @@ void BlockedState::sort() {
       // domain would be wrong anyway, and simulate stops before one reaches a step.
       int bc[3];
       for (int a = 0; a < 3; ++a) {
-        const float X = in.x(a)[i] * inv_dx - 0.5f;
-        const float rel = std::floor(X) - float(lo[a]);
-        const float cl = std::clamp(rel, 0.0f, float(nblocks_[a] * kBlock[a] - 1));
+        const T X = in.x(a)[i] * inv_dx - T(0.5);
+        const T rel = std::floor(X) - T(lo[a]);
+        const T cl = std::clamp(rel, T(0), T(nblocks_[a] * kBlock[a] - 1));
         bc[a] = (cl == cl ? int(cl) : 0) / kBlock[a];
       }
       key_[i] = (std::uint32_t(bc[0]) * nblocks_[1] + bc[1]) * nblocks_[2] + bc[2];
@@ -91,15 +94,15 @@ void BlockedState::sort() {
       const std::size_t end = std::min(n, (c + 1) * per);
       for (std::size_t i = c * per; i < end; ++i) dest[i] = next[key_[i]]++;
     });
-    Particles<float>& out = parts_[1 - cur_];
+    Particles<T>& out = parts_[1 - cur_];
     // One field at a time (streaming reads, scattered writes), fields in parallel.
     tbb::parallel_for(0, kNumFields + 1, [&](int f) {
       if (f == kNumFields) {
         for (std::size_t i = 0; i < n; ++i) order_[1 - cur_][dest[i]] = order_[cur_][i];
         return;
       }
-      const float* src = in.field(f);
-      float* dst = out.field(f);
+      const T* src = in.field(f);
+      T* dst = out.field(f);
       for (std::size_t i = 0; i < n; ++i) dst[dest[i]] = src[i];
     });
     cur_ = 1 - cur_;
@@ -117,41 +120,46 @@ void BlockedState::sort() {
   binned_ = true;
 }
 
-void BlockedState::load_arena(std::uint32_t b, float* arena) const {
+template <class T>
+void BlockedStateT<T>::load_arena(std::uint32_t b, T* arena) const {
   const auto o = block_origin(b);
   for (int i = 0; i < kArena[0]; ++i)
     for (int j = 0; j < kArena[1]; ++j) {
-      const float* src = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
-      float* dst = arena + (i * kArena[1] + j) * kArena[2] * 4;
+      const T* src = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
+      T* dst = arena + (i * kArena[1] + j) * kArena[2] * 4;
       std::copy(src, src + kArena[2] * 4, dst);
     }
 }
 
-void BlockedState::add_arena(std::uint32_t b, const float* arena) {
+template <class T>
+void BlockedStateT<T>::add_arena(std::uint32_t b, const T* arena) {
   const auto o = block_origin(b);
   for (int i = 0; i < kArena[0]; ++i)
     for (int j = 0; j < kArena[1]; ++j) {
-      float* dst = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
-      const float* src = arena + (i * kArena[1] + j) * kArena[2] * 4;
+      T* dst = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
+      const T* src = arena + (i * kArena[1] + j) * kArena[2] * 4;
       for (int k = 0; k < kArena[2] * 4; ++k) dst[k] += src[k];
     }
 }
 
-void BlockedState::for_each_block(std::span<const std::uint32_t> blocks, const std::function<void(std::uint32_t)>& f) {
+template <class T>
+void BlockedStateT<T>::for_each_block(std::span<const std::uint32_t> blocks, const std::function<void(std::uint32_t)>& f) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size()), [&](const auto& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) f(blocks[i]);
   });
 }
 
-void BlockedState::read_particles(Particles<double>& out) const {
-  const Particles<float>& in = parts_[cur_];
+template <class T>
+void BlockedStateT<T>::read_particles(Particles<double>& out) const {
+  const Particles<T>& in = parts_[cur_];
   if (out.size() != in.size()) out.resize(in.size());
   const auto& order = order_[cur_];
   for (int f = 0; f < kNumFields; ++f)
     for (std::size_t i = 0; i < in.size(); ++i) out.field(f)[order[i]] = in.field(f)[i];
 }
 
-void BlockedState::read_grid(DenseGrid<double>& out) const {
+template <class T>
+void BlockedStateT<T>::read_grid(DenseGrid<double>& out) const {
   out.allocate(params_.domain, params_.dx);
   for (int i = out.lo()[0]; i < out.lo()[0] + out.n()[0]; ++i)
     for (int j = out.lo()[1]; j < out.lo()[1] + out.n()[1]; ++j)
@@ -159,18 +167,23 @@ void BlockedState::read_grid(DenseGrid<double>& out) const {
         for (int c = 0; c < 4; ++c) out.node(out.id(i, j, k))[c] = grid_.node(grid_.id(i, j, k))[c];
 }
 
-void BlockedState::write_grid(const DenseGrid<double>& in) {
+template <class T>
+void BlockedStateT<T>::write_grid(const DenseGrid<double>& in) {
   grid_.clear();
   for (int i = in.lo()[0]; i < in.lo()[0] + in.n()[0]; ++i)
     for (int j = in.lo()[1]; j < in.lo()[1] + in.n()[1]; ++j)
       for (int k = in.lo()[2]; k < in.lo()[2] + in.n()[2]; ++k)
         if (grid_.in_range(i, j, k))
-          for (int c = 0; c < 4; ++c) grid_.node(grid_.id(i, j, k))[c] = float(in.node(in.id(i, j, k))[c]);
+          for (int c = 0; c < 4; ++c) grid_.node(grid_.id(i, j, k))[c] = T(in.node(in.id(i, j, k))[c]);
 }
 
-std::size_t BlockedState::bytes() const {
+template <class T>
+std::size_t BlockedStateT<T>::bytes() const {
   return parts_[0].bytes() + parts_[1].bytes() + grid_.bytes() +
          sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + start_.size() + hist_.size());
 }
+
+template class BlockedStateT<float>;
+template class BlockedStateT<double>;
 
 }  // namespace mpm
