@@ -1,0 +1,309 @@
+// A robust 3x3 singular value decomposition F = U Sigma V^T and the polar decomposition
+// F = R S built on it, generic on the number type T (float, double, F8 for eight particles
+// at once, a counting type), for the materials of DESIGN 9 (materials.hpp).
+//
+// Conventions (DESIGN 9, "corotated": "signs fixed so that det U = det V = 1"):
+//   det U = det V = +1, sigma_0 >= sigma_1 >= |sigma_2|, and sigma_2 < 0 exactly when
+//   det F < 0 (an inverted element); polar: R = U V^T (a rotation), S = V Sigma V^T.
+//
+// The method follows McAdams, Selle, Tamstorf, Teran and Sifakis, "Computing the Singular
+// Value Decomposition of 3x3 matrices with minimal branching and elementary floating point
+// operations" (UW-Madison tech. report 1690, 2011), written here from its description:
+//   0. Scale: F^ = F / max|F_ij| (floored at the smallest normal number), so that every
+//      threshold below is relative and F^T F neither overflows nor underflows for any F
+//      with finite entries; Sigma is scaled back at the end.
+//   1. Jacobi eigenanalysis of the symmetric S = F^^T F^: kSvdSweeps cyclic sweeps over the
+//      pairs (0,1), (1,2), (2,0), each a Givens rotation Q about the third axis,
+//      S <- Q^T S Q, accumulated as a quaternion V <- V Q (normalized once at the end, so V
+//      is a rotation to rounding however the rotations round).
+//      One change from the paper: the rotation's half angle is the exact Jacobi angle (two
+//      rsqrt and one sqrt), not the paper's approximate one (cos, sin of the half angle
+//      proportional to (2 (S_pp - S_qq), S_pq), the rotation by pi/4 where that half angle
+//      would exceed pi/8). Measured on 100,000 random F with entries in [-1, 1], in double:
+//      with approximate rotations the largest reconstruction error is 1e-2 after 4 sweeps,
+//      1e-5 after 5, 9e-15 after 6; with exact ones 1.5e-5 after 3 and 2.6e-15 after 4
+//      (and in float 1.3e-6 after 4, no better after more). Four exact sweeps cost fewer
+//      operations than six approximate ones and serve float and double alike.
+//   2. B = F^ V; its columns are sorted by decreasing norm with conditional swaps (a swap
+//      negates one of the two columns, of B and of V alike, to keep det V = +1).
+//      Not in the paper: then one one-sided Jacobi rotation of B's two smallest columns
+//      (from their own dot products, which resolve what S's rounding cannot when two
+//      singular values are small), and the conditional swap of those two again. Without
+//      it, sigma = (3, 1e-6, 0) reconstructs to only 1e-10 in double.
+//   3. QR of B by three Givens rotations (zeroing B_10, B_20, B_21), each from its exact
+//      half angle without cancellation: tan(theta/2) = a2 / (|a1| + rho), swapped for a1 < 0.
+//      U is their product, Sigma the diagonal of R. The first two diagonal entries come out
+//      >= 0, so det F's sign lands on sigma_2.
+// Every step is branch-free: masks from comparisons go to select (number_ops.hpp), and
+// the number of sweeps is fixed, so eight lanes of F8 run the same instructions.
+//
+// Guards (results/ROBUSTNESS.md, "The hunt", SVD): every rsqrt argument is floored at the
+// smallest normal number (min_normal). A Jacobi rotation whose half-angle vector
+// (ch, sh) has ch^2 + sh^2 <= min_normal has S_pp - S_qq and S_pq below 1e-19 (F^ is
+// O(1)): the pair is diagonal far below rounding and the rotation is the identity. That is
+// also the case of repeated eigenvalues with a zero coupling (F = I, F = 0, F = diag(a, a,
+// b)): V stays exactly I there, where the tan(theta/2) formula would be 0 / 0. A QR rotation
+// with a1^2 + a2^2 <= min_normal has nothing to zero and is the identity. The scale's
+// reciprocal is of a number >= min_normal. No division by a difference or sum of singular
+// values occurs (the SVD's derivative, which a later issue may need, has those). Input with
+// an inf or NaN entry gives NaN out: the caller's to refuse.
+//
+// Accuracy (tests/test_materials.cpp, Svd3Test prints it per case): U Sigma V^T reconstructs
+// F to 1.3e-6 of max|F_ij| in float, 2.6e-15 in double (about 11 and 12 ulps of 1), in every
+// hard case too; U and V are orthonormal with det 1 to 1.1e-6 and 2.2e-15. As for any method
+// through F^T F, a singular value much smaller than the largest is accurate to about
+// eps sigma_0 in absolute terms, not to eps relative.
+#pragma once
+
+#include "mpm/math.hpp"
+#include "mpm/number_ops.hpp"
+#include "mpm/target.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+// Cyclic Jacobi sweeps (3 rotations each); see step 1 above for the measurement.
+inline constexpr int kSvdSweeps = 4;
+
+template <class T>
+struct Svd3 {
+  Mat3<T> U, V;
+  T sigma[3];  // sigma[0] >= sigma[1] >= |sigma[2]|; sigma[2] < 0 for det F < 0
+};
+
+template <class T>
+struct Polar3 {
+  Mat3<T> R, S;  // F = R S, R a rotation, S = S^T
+};
+
+// Small matrix helpers of the materials and tests.
+template <class T>
+Mat3<T> transpose(const Mat3<T>& A) {
+  Mat3<T> B;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) B(r, c) = A(c, r);
+  return B;
+}
+
+// A B^T
+template <class T>
+Mat3<T> mul_abt(const Mat3<T>& A, const Mat3<T>& B) {
+  Mat3<T> C;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) C(r, c) = A(r, 0) * B(c, 0) + A(r, 1) * B(c, 1) + A(r, 2) * B(c, 2);
+  return C;
+}
+
+// U diag(d) V^T
+template <class T>
+Mat3<T> mul_udvt(const Mat3<T>& U, const T d[3], const Mat3<T>& V) {
+  Mat3<T> C;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) C(r, c) = U(r, 0) * d[0] * V(c, 0) + U(r, 1) * d[1] * V(c, 1) + U(r, 2) * d[2] * V(c, 2);
+  return C;
+}
+
+template <class T>
+T det(const Mat3<T>& F) {
+  return F(0, 0) * (F(1, 1) * F(2, 2) - F(1, 2) * F(2, 1)) - F(0, 1) * (F(1, 0) * F(2, 2) - F(1, 2) * F(2, 0)) +
+         F(0, 2) * (F(1, 0) * F(2, 1) - F(1, 1) * F(2, 0));
+}
+
+// det F - 1 without the cancellation of computing det F first: with H = F - I (whose
+// diagonal F_ii - 1 is exact for F_ii in [0.5, 2]), det(I + H) - 1 = tr H + (the sum of
+// H's principal 2x2 minors) + det H. At strains of 1e-6 in float, det F - 1 is off by up
+// to 12 % of the strain, this by 1e-7 of it (MaterialsTest.DetMinusOneKeepsSmallStrains).
+template <class T>
+T det_minus_one(const Mat3<T>& F) {
+  Mat3<T> H = F;
+  for (int i = 0; i < 3; ++i) H(i, i) = F(i, i) - T(1);
+  const T minors = (H(0, 0) * H(1, 1) - H(0, 1) * H(1, 0)) + (H(0, 0) * H(2, 2) - H(0, 2) * H(2, 0)) +
+                   (H(1, 1) * H(2, 2) - H(1, 2) * H(2, 1));
+  return (H(0, 0) + H(1, 1) + H(2, 2)) + minors + det(H);
+}
+
+namespace svd_detail {
+
+// The half angle (ch, sh) = (cos, sin)(theta / 2) of the Jacobi rotation that diagonalizes
+// [[a, b], [b, d]]: tan(2 theta) = 2 b / (a - d), |theta| <= pi/4. With h = (a - d) / 2 and
+// D = |h| + sqrt(h^2 + b^2) (the root without cancellation), tan theta = sgn(h) b / D and
+// tan(theta / 2) = sgn(h) b / (D + sqrt(D^2 + b^2)); sgn(0) = +1 (theta = pi/4 for a = d).
+template <class T>
+inline void jacobi_half_angle(T a, T d, T b, T& ch, T& sh) {
+  const T h = T(0.5) * (a - d);
+  const T D = abs_of(h) + sqrt_of(h * h + b * b);
+  const T n = D * D + b * b;
+  const T ch0 = D + n * rsqrt_of(max_of(n, min_normal(n)));  // D + sqrt(n)
+  const T sh0 = select(h < T(0), -b, b);
+  const T n2 = ch0 * ch0 + sh0 * sh0;
+  const T w = rsqrt_of(max_of(n2, min_normal(n2)));
+  const auto diagonal = n2 <= min_normal(n2);  // h = b = 0 (to below rounding): nothing to do
+  ch = select(diagonal, T(1), w * ch0);
+  sh = select(diagonal, T(0), w * sh0);
+}
+
+// One Jacobi rotation on the pair (p, q) = (k+1, k+2) mod 3, about axis k (step 1).
+// Q e_p = c e_p + s e_q, (c, s) = (cos theta, sin theta) from the half angle (ch, sh):
+// c = ch^2 - sh^2, s = 2 ch sh. S <- Q^T S Q, quaternion qv <- qv (x) (ch, sh e_k).
+template <class T>
+inline void jacobi_rotation(Mat3<T>& S, T& qw, T qv[3], int k) {
+  const int p = (k + 1) % 3, q = (k + 2) % 3;
+  const T a = S(p, p), d = S(q, q), b = S(p, q);
+  T ch, sh;
+  jacobi_half_angle(a, d, b, ch, sh);
+  const T c = ch * ch - sh * sh, s = T(2) * ch * sh;
+  const T cc = c * c, ss = s * s, cs = c * s;
+  const T Spk = S(p, k), Sqk = S(q, k);
+  const T Spp = cc * a + T(2) * cs * b + ss * d;
+  const T Sqq = ss * a - T(2) * cs * b + cc * d;
+  const T Spq = b * (cc - ss) + cs * (d - a);
+  S(p, p) = Spp;
+  S(q, q) = Sqq;
+  S(p, q) = S(q, p) = Spq;
+  S(p, k) = S(k, p) = c * Spk + s * Sqk;
+  S(q, k) = S(k, q) = c * Sqk - s * Spk;
+
+  // (qw, qv) (x) (ch, sh e_k) = (qw ch - sh qv_k, qw sh e_k + ch qv + sh qv x e_k),
+  // (qv x e_k) = (.., qv_q at p, -qv_p at q).
+  const T w0 = qw, vp = qv[p], vq = qv[q], vk = qv[k];
+  qw = w0 * ch - sh * vk;
+  qv[k] = w0 * sh + ch * vk;
+  qv[p] = ch * vp + sh * vq;
+  qv[q] = ch * vq - sh * vp;
+}
+
+// Swaps columns i and j of B and V where m is set, negating the new column j (step 2).
+template <class T, class M>
+inline void cond_swap(M m, Mat3<T>& B, Mat3<T>& V, T n[3], int i, int j) {
+  for (int r = 0; r < 3; ++r) {
+    const T bi = B(r, i), bj = B(r, j), vi = V(r, i), vj = V(r, j);
+    B(r, i) = select(m, bj, bi);
+    B(r, j) = select(m, -bi, bj);
+    V(r, i) = select(m, vj, vi);
+    V(r, j) = select(m, -vi, vj);
+  }
+  const T ni = n[i], nj = n[j];
+  n[i] = select(m, nj, ni);
+  n[j] = select(m, ni, nj);
+}
+
+// One one-sided Jacobi rotation of columns 1 and 2 of B (the two smallest), and of V
+// (step 2b): it makes b_1 . b_2 zero relative to |b_1| |b_2|, where step 1 could only make it
+// zero relative to |S| ~ sigma_0^2. Without it, two small singular values (F near rank 1)
+// leave R_12 ~ eps sigma_0^2 / sigma_1 in the dropped upper triangle of the QR: measured
+// 1e-10 relative reconstruction error in double for sigma = (3, 1e-6, 0).
+template <class T>
+inline void polish_small_pair(Mat3<T>& B, Mat3<T>& V, T n[3]) {
+  const T b = B(0, 1) * B(0, 2) + B(1, 1) * B(1, 2) + B(2, 1) * B(2, 2);
+  T ch, sh;
+  jacobi_half_angle(n[1], n[2], b, ch, sh);
+  const T c = ch * ch - sh * sh, s = T(2) * ch * sh;
+  for (int r = 0; r < 3; ++r) {
+    const T b1 = B(r, 1), b2 = B(r, 2), v1 = V(r, 1), v2 = V(r, 2);
+    B(r, 1) = c * b1 + s * b2;
+    B(r, 2) = c * b2 - s * b1;
+    V(r, 1) = c * v1 + s * v2;
+    V(r, 2) = c * v2 - s * v1;
+  }
+  for (int c2 = 1; c2 < 3; ++c2) n[c2] = B(0, c2) * B(0, c2) + B(1, c2) * B(1, c2) + B(2, c2) * B(2, c2);
+}
+
+// The Givens rotation of rows p, q of B that zeroes B(q, col); U <- U G^T (step 3).
+template <class T>
+inline void qr_rotation(Mat3<T>& B, Mat3<T>& U, int p, int q, int col) {
+  const T a1 = B(p, col), a2 = B(q, col);
+  const T r2 = a1 * a1 + a2 * a2;
+  const auto something = r2 > min_normal(r2);
+  const T rho = sqrt_of(r2);
+  // tan(theta/2) = a2 / (rho + a1) = (rho - a1) / a2: the form with |a1| + rho, no cancellation.
+  const T big = select(something, abs_of(a1) + rho, T(1));
+  const T small = select(something, a2, T(0));
+  const auto neg = a1 < T(0);
+  T ch = select(neg, small, big), sh = select(neg, big, small);
+  const T w = rsqrt_of(ch * ch + sh * sh);  // >= min_normal: ch or sh is >= rho, or 1
+  ch = ch * w;
+  sh = sh * w;
+  const T c = ch * ch - sh * sh, s = T(2) * ch * sh;
+  for (int j = 0; j < 3; ++j) {
+    const T bp = B(p, j), bq = B(q, j);
+    B(p, j) = c * bp + s * bq;
+    B(q, j) = c * bq - s * bp;
+    const T up = U(j, p), uq = U(j, q);
+    U(j, p) = c * up + s * uq;
+    U(j, q) = c * uq - s * up;
+  }
+}
+
+}  // namespace svd_detail
+
+// F = U diag(sigma) V^T; see the top of the file. `sweeps` is for tests of the convergence.
+template <class T>
+Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
+  using namespace svd_detail;
+  // 0. Scale.
+  T scale = abs_of(F(0, 0));
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) scale = max_of(scale, abs_of(F(r, c)));
+  scale = max_of(scale, min_normal(scale));
+  const T inv_scale = T(1) / scale;
+  Mat3<T> Fs;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) Fs(r, c) = F(r, c) * inv_scale;
+
+  // 1. Jacobi on S = Fs^T Fs.
+  Mat3<T> S;
+  for (int r = 0; r < 3; ++r)
+    for (int c = r; c < 3; ++c) S(r, c) = S(c, r) = Fs(0, r) * Fs(0, c) + Fs(1, r) * Fs(1, c) + Fs(2, r) * Fs(2, c);
+  T qw = T(1), qv[3] = {T(0), T(0), T(0)};
+  for (int it = 0; it < sweeps; ++it) {
+    jacobi_rotation(S, qw, qv, 2);  // pair (0, 1)
+    jacobi_rotation(S, qw, qv, 0);  // pair (1, 2)
+    jacobi_rotation(S, qw, qv, 1);  // pair (2, 0)
+  }
+  const T qn = rsqrt_of(qw * qw + qv[0] * qv[0] + qv[1] * qv[1] + qv[2] * qv[2]);  // >= 1 - rounding
+  const T w = qw * qn, x = qv[0] * qn, y = qv[1] * qn, z = qv[2] * qn;
+  Svd3<T> out;
+  Mat3<T>& V = out.V;
+  V(0, 0) = T(1) - T(2) * (y * y + z * z);
+  V(0, 1) = T(2) * (x * y - w * z);
+  V(0, 2) = T(2) * (x * z + w * y);
+  V(1, 0) = T(2) * (x * y + w * z);
+  V(1, 1) = T(1) - T(2) * (x * x + z * z);
+  V(1, 2) = T(2) * (y * z - w * x);
+  V(2, 0) = T(2) * (x * z - w * y);
+  V(2, 1) = T(2) * (y * z + w * x);
+  V(2, 2) = T(1) - T(2) * (x * x + y * y);
+
+  // 2. B = Fs V, columns sorted by decreasing norm.
+  Mat3<T> B = matmul(Fs, V);
+  T n[3];
+  for (int c = 0; c < 3; ++c) n[c] = B(0, c) * B(0, c) + B(1, c) * B(1, c) + B(2, c) * B(2, c);
+  cond_swap(n[0] < n[1], B, V, n, 0, 1);
+  cond_swap(n[0] < n[2], B, V, n, 0, 2);
+  cond_swap(n[1] < n[2], B, V, n, 1, 2);
+  polish_small_pair(B, V, n);
+  cond_swap(n[1] < n[2], B, V, n, 1, 2);
+
+  // 3. QR of B.
+  Mat3<T>& U = out.U;
+  U = Mat3<T>::identity();
+  qr_rotation(B, U, 0, 1, 0);
+  qr_rotation(B, U, 0, 2, 0);
+  qr_rotation(B, U, 1, 2, 1);
+  for (int i = 0; i < 3; ++i) out.sigma[i] = B(i, i) * scale;
+  return out;
+}
+
+// F = R S with R = U V^T, S = V Sigma V^T (DESIGN 9, "corotated"). For det F < 0, R is
+// still a rotation and S carries the inversion (one negative eigenvalue).
+template <class T>
+Polar3<T> polar(const Mat3<T>& F) {
+  const Svd3<T> d = svd3(F);
+  Polar3<T> p;
+  p.R = mul_abt(d.U, d.V);
+  p.S = mul_udvt(d.V, d.sigma, d.V);
+  return p;
+}
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm

@@ -1,0 +1,553 @@
+// The materials of DESIGN 9 (kernels/mpm/materials.hpp) and the 3x3 SVD and polar
+// decomposition under them (kernels/mpm/svd3.hpp), in float and double:
+//   Svd3Test:        U Sigma V^T = F, U and V orthonormal with det +1, sorted values, the
+//                    sign of det F on sigma_2, finite, on random F, rotations, two and three
+//                    equal singular values, a singular value 1e-6, rank 2 and rank 1,
+//                    inverted F, F = 0, F = I, and F scaled by 1e-30 and 1e30; polar R is a
+//                    rotation and R S = F. Each case prints its measured errors.
+//   MaterialsFd:     tau = (d psi / dF) F^T by a central difference of each model's energy
+//                    (double; relative error <= 1e-6) near I and strongly deformed.
+//   MaterialsTest:   E = 0 gives tau = 0; every model but linear is stress-free at F = R;
+//                    the guards (J <= 0, sigma <= 0, a large xi) give finite stress; J - 1
+//                    and ln J keep small strains; the plastic projections keep det F > 0 and jp > 0
+//                    over many random steps and land on their yield surfaces; fluid's F.
+// tests/test_materials_avx2.cpp checks the F8 (eight-lane) path against these.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "mpm/materials.hpp"
+#include "mpm/svd3.hpp"
+
+namespace {
+
+using mpm::Mat3;
+
+template <class T>
+Mat3<T> to(const Mat3<double>& A) {
+  Mat3<T> B;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) B(r, c) = T(A(r, c));
+  return B;
+}
+
+template <class T>
+Mat3<double> to_d(const Mat3<T>& A) {
+  Mat3<double> B;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) B(r, c) = double(A(r, c));
+  return B;
+}
+
+double max_abs(const Mat3<double>& A) {
+  double m = 0;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) m = std::max(m, std::fabs(A(r, c)));
+  return m;
+}
+
+double max_diff(const Mat3<double>& A, const Mat3<double>& B) {
+  double m = 0;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) m = std::max(m, std::fabs(A(r, c) - B(r, c)));
+  return m;
+}
+
+bool finite(const Mat3<double>& A) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      if (!std::isfinite(A(r, c))) return false;
+  return true;
+}
+
+// |A^T A - I|_max
+double orthonormality(const Mat3<double>& A) {
+  Mat3<double> AtA = mpm::matmul(mpm::transpose(A), A);
+  return max_diff(AtA, Mat3<double>::identity());
+}
+
+// A uniformly random rotation (from a normalized Gaussian quaternion).
+Mat3<double> random_rotation(std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  double q[4], s = 0;
+  for (double& x : q) {
+    x = n(rng);
+    s += x * x;
+  }
+  s = 1.0 / std::sqrt(s);
+  const double w = q[0] * s, x = q[1] * s, y = q[2] * s, z = q[3] * s;
+  Mat3<double> R;
+  R(0, 0) = 1 - 2 * (y * y + z * z), R(0, 1) = 2 * (x * y - w * z), R(0, 2) = 2 * (x * z + w * y);
+  R(1, 0) = 2 * (x * y + w * z), R(1, 1) = 1 - 2 * (x * x + z * z), R(1, 2) = 2 * (y * z - w * x);
+  R(2, 0) = 2 * (x * z - w * y), R(2, 1) = 2 * (y * z + w * x), R(2, 2) = 1 - 2 * (x * x + y * y);
+  return R;
+}
+
+// R1 diag(s) R2^T: an F with known singular values s.
+Mat3<double> with_values(std::mt19937_64& rng, double s0, double s1, double s2) {
+  const double s[3] = {s0, s1, s2};
+  return mpm::mul_udvt(random_rotation(rng), s, random_rotation(rng));
+}
+
+Mat3<double> random_entries(std::mt19937_64& rng, double lo, double hi) {
+  std::uniform_real_distribution<double> u(lo, hi);
+  Mat3<double> F;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) F(r, c) = u(rng);
+  return F;
+}
+
+Mat3<double> near_identity(std::mt19937_64& rng, double amp) {
+  Mat3<double> F = random_entries(rng, -amp, amp);
+  for (int i = 0; i < 3; ++i) F(i, i) += 1.0;
+  return F;
+}
+
+// Strongly deformed, det > 0: singular values in [0.3, 3], random rotations.
+Mat3<double> deformed(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(std::log(0.3), std::log(3.0));
+  return with_values(rng, std::exp(u(rng)), std::exp(u(rng)), std::exp(u(rng)));
+}
+
+Mat3<double> diag(double a, double b, double c) {
+  Mat3<double> F = Mat3<double>::zero();
+  F(0, 0) = a, F(1, 1) = b, F(2, 2) = c;
+  return F;
+}
+
+template <class T>
+constexpr double tol() {
+  return std::is_same_v<T, float> ? 1e-5 : 1e-12;
+}
+template <class T>
+constexpr const char* type_name() {
+  return std::is_same_v<T, float> ? "float" : "double";
+}
+
+// ---------------------------------------------------------------------------------------
+// SVD and polar decomposition.
+
+struct SvdErrors {
+  double recon = 0, ortho = 0, det = 0, sigma = -1, polar = 0;  // sigma < 0: not measured
+  void merge(const SvdErrors& e) {
+    recon = std::max(recon, e.recon);
+    ortho = std::max(ortho, e.ortho);
+    det = std::max(det, e.det);
+    sigma = std::max(sigma, e.sigma);
+    polar = std::max(polar, e.polar);
+  }
+};
+
+// Checks one F (given in double, rounded to T); `expected`, if given, the exact singular
+// values of the double F. Errors are relative to max|F_ij| (sigma: to sigma_0).
+template <class T>
+SvdErrors check_svd(const Mat3<double>& F_exact, const double* expected = nullptr) {
+  const Mat3<T> Ft = to<T>(F_exact);
+  const Mat3<double> F = to_d(Ft);  // the matrix actually decomposed
+  const double scale = std::max(max_abs(F), std::numeric_limits<double>::min());
+  const mpm::Svd3<T> d = mpm::svd3(Ft);
+  const Mat3<double> U = to_d(d.U), V = to_d(d.V);
+  const double s[3] = {double(d.sigma[0]), double(d.sigma[1]), double(d.sigma[2])};
+  SvdErrors e;
+  EXPECT_TRUE(finite(U) && finite(V) && std::isfinite(s[0]) && std::isfinite(s[1]) && std::isfinite(s[2]));
+  e.recon = max_diff(mpm::mul_udvt(U, s, V), F) / scale;
+  e.ortho = std::max(orthonormality(U), orthonormality(V));
+  e.det = std::max(std::fabs(mpm::det(U) - 1), std::fabs(mpm::det(V) - 1));
+  const double t = tol<T>();
+  EXPECT_LE(e.recon, t);
+  EXPECT_LE(e.ortho, t);
+  EXPECT_LE(e.det, t);
+  // Sorted: sigma_0 >= sigma_1 >= |sigma_2|; sigma_0, sigma_1 >= 0.
+  EXPECT_GE(s[1], -t * scale);
+  EXPECT_GE(s[0] - s[1], -t * scale);
+  EXPECT_GE(s[1] - std::fabs(s[2]), -t * scale);
+  // det F's sign on sigma_2, where det F is clearly away from 0.
+  const double detF = mpm::det(F);
+  if (std::fabs(detF) > 1e-3 * scale * scale * scale) {
+    EXPECT_EQ(detF < 0, s[2] < 0) << "det F = " << detF;
+  }
+  if (expected) {
+    const double s0 = std::max(std::fabs(expected[0]), std::numeric_limits<double>::min());
+    e.sigma = 0;
+    for (int i = 0; i < 3; ++i) e.sigma = std::max(e.sigma, std::fabs(s[i] - expected[i]) / s0);
+    EXPECT_LE(e.sigma, t);
+  }
+  // Polar: R a rotation, S symmetric, R S = F.
+  const mpm::Polar3<T> p = mpm::polar(Ft);
+  const Mat3<double> R = to_d(p.R), S = to_d(p.S);
+  EXPECT_TRUE(finite(R) && finite(S));
+  e.polar = std::max({orthonormality(R), std::fabs(mpm::det(R) - 1), max_diff(mpm::matmul(R, S), F) / scale,
+                      max_diff(S, mpm::transpose(S)) / scale});
+  EXPECT_LE(e.polar, t);
+  return e;
+}
+
+template <class T>
+void report(const char* what, const SvdErrors& e) {
+  char sigma[16] = "   -   ";
+  if (e.sigma >= 0) std::snprintf(sigma, sizeof sigma, "%.1e", e.sigma);
+  std::printf("  svd %-6s %-34s recon %.1e ortho %.1e det %.1e sigma %s polar %.1e\n", type_name<T>(), what, e.recon,
+              e.ortho, e.det, sigma, e.polar);
+}
+
+template <class T>
+class Svd3Test : public ::testing::Test {};
+using Types = ::testing::Types<float, double>;
+TYPED_TEST_SUITE(Svd3Test, Types);
+
+TYPED_TEST(Svd3Test, RandomF) {
+  std::mt19937_64 rng(1);
+  SvdErrors all;
+  for (int i = 0; i < 20000; ++i) all.merge(check_svd<TypeParam>(random_entries(rng, -1, 1)));
+  report<TypeParam>("random entries in [-1, 1]", all);
+  SvdErrors known;
+  for (int i = 0; i < 2000; ++i) {
+    std::uniform_real_distribution<double> u(0.1, 3.0);
+    double s[3] = {u(rng), u(rng), u(rng)};
+    std::sort(s, s + 3, std::greater<>());
+    if (i % 2) s[2] = -s[2];  // inverted
+    known.merge(check_svd<TypeParam>(with_values(rng, s[0], s[1], s[2]), s));
+  }
+  report<TypeParam>("known values in [0.1, 3], +- det", known);
+}
+
+TYPED_TEST(Svd3Test, Rotations) {
+  std::mt19937_64 rng(2);
+  SvdErrors all;
+  const double one[3] = {1, 1, 1};
+  for (int i = 0; i < 2000; ++i) {
+    const Mat3<double> R = random_rotation(rng);
+    all.merge(check_svd<TypeParam>(R, one));
+    // The polar decomposition of a rotation is (R, I).
+    const mpm::Polar3<TypeParam> p = mpm::polar(to<TypeParam>(R));
+    EXPECT_LE(max_diff(to_d(p.R), to_d(to<TypeParam>(R))), tol<TypeParam>());
+    EXPECT_LE(max_diff(to_d(p.S), Mat3<double>::identity()), tol<TypeParam>());
+  }
+  report<TypeParam>("rotations", all);
+}
+
+TYPED_TEST(Svd3Test, RepeatedValues) {
+  std::mt19937_64 rng(3);
+  const double cases[][3] = {{2, 2, 0.5}, {2, 0.5, 0.5}, {1.5, 1.5, 1.5}, {1, 1, -1}, {2, 2, -2}, {1, 1e-6, 1e-6}};
+  for (const auto& s : cases) {
+    // Diagonal (no rotation to find) and rotated.
+    SvdErrors e = check_svd<TypeParam>(diag(s[0], s[1], s[2]), s);
+    for (int i = 0; i < 500; ++i) e.merge(check_svd<TypeParam>(with_values(rng, s[0], s[1], s[2]), s));
+    char what[64];
+    std::snprintf(what, sizeof what, "repeated (%g, %g, %g)", s[0], s[1], s[2]);
+    report<TypeParam>(what, e);
+  }
+  // Diagonal permutations and signs.
+  const double two[3] = {2, 2, 0.5};
+  check_svd<TypeParam>(diag(0.5, 2, 2), two);
+  const double minus[3] = {2, 2, -0.5};
+  check_svd<TypeParam>(diag(2, -0.5, 2), minus);
+  check_svd<TypeParam>(diag(-2, -0.5, -2), minus);
+}
+
+TYPED_TEST(Svd3Test, NearSingularAndSingular) {
+  std::mt19937_64 rng(4);
+  const double cases[][3] = {{1, 0.5, 1e-6}, {1, 0.5, -1e-6}, {1, 0.5, 0}, {1, 0, 0}, {3, 1e-6, 0}};
+  for (const auto& s : cases) {
+    SvdErrors e;
+    for (int i = 0; i < 1000; ++i) {
+      // The values are known to the accuracy of F^T F: about eps sigma_0 absolute.
+      const Mat3<double> F = with_values(rng, s[0], s[1], s[2]);
+      e.merge(check_svd<TypeParam>(F));
+      const mpm::Svd3<TypeParam> d = mpm::svd3(to<TypeParam>(F));
+      for (int k = 0; k < 3; ++k) e.sigma = std::max(e.sigma, std::fabs(double(d.sigma[k]) - s[k]) / s[0]);  // from -1
+    }
+    EXPECT_LE(e.sigma, tol<TypeParam>());
+    char what[64];
+    std::snprintf(what, sizeof what, "singular (%g, %g, %g)", s[0], s[1], s[2]);
+    report<TypeParam>(what, e);
+  }
+}
+
+TYPED_TEST(Svd3Test, InvertedF) {
+  std::mt19937_64 rng(5);
+  SvdErrors e;
+  for (int i = 0; i < 2000; ++i) {
+    Mat3<double> F = random_entries(rng, -1, 1);
+    if (mpm::det(F) > 0)
+      for (int c = 0; c < 3; ++c) F(0, c) = -F(0, c);
+    e.merge(check_svd<TypeParam>(F));
+    EXPECT_LT(double(mpm::svd3(to<TypeParam>(F)).sigma[2]), 0.0);
+  }
+  const double m[3] = {1, 1, -1};
+  e.merge(check_svd<TypeParam>(diag(-1, -1, -1), m));
+  e.merge(check_svd<TypeParam>(diag(-1, 1, 1), m));
+  e.merge(check_svd<TypeParam>(diag(1, 1, -1), m));
+  report<TypeParam>("inverted (det < 0)", e);
+}
+
+TYPED_TEST(Svd3Test, ZeroAndIdentity) {
+  const double zero[3] = {0, 0, 0}, one[3] = {1, 1, 1};
+  using T = TypeParam;
+  SvdErrors e = check_svd<T>(Mat3<double>::zero(), zero);
+  const mpm::Svd3<T> z = mpm::svd3(Mat3<T>::zero());
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(z.sigma[i], T(0));
+  e.merge(check_svd<T>(Mat3<double>::identity(), one));
+  // F = I: nothing to rotate, so U = V = I to rounding and Sigma = I.
+  const mpm::Svd3<T> d = mpm::svd3(Mat3<T>::identity());
+  EXPECT_LE(max_diff(to_d(d.U), Mat3<double>::identity()), tol<T>());
+  EXPECT_LE(max_diff(to_d(d.V), Mat3<double>::identity()), tol<T>());
+  report<T>("F = 0 and F = I", e);
+}
+
+TYPED_TEST(Svd3Test, ScaleInvariance) {
+  // Without the scaling step F^T F would underflow (1e-30^2 in float) or overflow.
+  std::mt19937_64 rng(6);
+  SvdErrors e;
+  for (double k : {1e-30, 1e30}) {
+    for (int i = 0; i < 500; ++i) {
+      Mat3<double> F = random_entries(rng, -1, 1);
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) F(r, c) *= k;
+      e.merge(check_svd<TypeParam>(F));
+    }
+  }
+  report<TypeParam>("scaled by 1e-30 and 1e30", e);
+}
+
+// ---------------------------------------------------------------------------------------
+// Stress = derivative of energy (double).
+
+constexpr double kE = 10.0, kNu = 0.3;
+
+// max|tau - (d psi / dF)_fd F^T| / max|tau_fd|, central differences with step h.
+template <class Psi>
+double fd_error(const Mat3<double>& F, const Mat3<double>& tau, Psi psi) {
+  const double h = 1e-5;
+  Mat3<double> P;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      Mat3<double> Fp = F, Fm = F;
+      Fp(r, c) += h;
+      Fm(r, c) -= h;
+      P(r, c) = (psi(Fp) - psi(Fm)) / (2 * h);
+    }
+  const Mat3<double> tau_fd = mpm::mul_abt(P, F);
+  return max_diff(tau, tau_fd) / std::max(max_abs(tau_fd), 1e-300);
+}
+
+template <class Model, class... Jp>
+void check_fd(const char* name, const Model& m, Jp... jp) {
+  std::mt19937_64 rng(7);
+  double near = 0, strong = 0;
+  for (int i = 0; i < 300; ++i) {
+    const Mat3<double> F1 = near_identity(rng, 0.1), F2 = deformed(rng);
+    near = std::max(near, fd_error(F1, m.tau(F1, jp...), [&](const Mat3<double>& G) { return m.energy(G, jp...); }));
+    strong = std::max(strong, fd_error(F2, m.tau(F2, jp...), [&](const Mat3<double>& G) { return m.energy(G, jp...); }));
+  }
+  std::printf("  fd %-22s near I %.1e   deformed %.1e\n", name, near, strong);
+  EXPECT_LE(near, 1e-6) << name;
+  EXPECT_LE(strong, 1e-6) << name;
+}
+
+TEST(MaterialsFd, StressIsEnergyDerivative) {
+  check_fd("linear", mpm::LinearMaterial<double>(kE, kNu));
+  check_fd("corotated", mpm::CorotatedMaterial<double>(kE, kNu));
+  check_fd("neohookean", mpm::NeoHookeanMaterial<double>(kE, kNu));
+  check_fd("fluid", mpm::FluidMaterial<double>(kE, kNu));
+  const mpm::SnowMaterial<double> snow(kE, kNu);
+  check_fd("snow jp = 1", snow, 1.0);
+  check_fd("snow jp = 0.9", snow, 0.9);
+  check_fd("snow jp = 1.05", snow, 1.05);
+  check_fd("sand", mpm::SandMaterial<double>(kE, kNu));
+}
+
+// ---------------------------------------------------------------------------------------
+// Coefficients, rest states, guards, plasticity (float and double).
+
+template <class T>
+class MaterialsTest : public ::testing::Test {};
+TYPED_TEST_SUITE(MaterialsTest, Types);
+
+// Calls fn(name, tau_of(F)) for every model with E, nu.
+template <class T, class Fn>
+void for_each_model(double E, double nu, Fn fn) {
+  const T jp(0.9);
+  fn("linear", [m = mpm::LinearMaterial<T>(E, nu)](const Mat3<T>& F) { return m.tau(F); });
+  fn("corotated", [m = mpm::CorotatedMaterial<T>(E, nu)](const Mat3<T>& F) { return m.tau(F); });
+  fn("neohookean", [m = mpm::NeoHookeanMaterial<T>(E, nu)](const Mat3<T>& F) { return m.tau(F); });
+  fn("fluid", [m = mpm::FluidMaterial<T>(E, nu)](const Mat3<T>& F) { return m.tau(F); });
+  fn("snow", [m = mpm::SnowMaterial<T>(E, nu), jp](const Mat3<T>& F) { return m.tau(F, jp); });
+  fn("sand", [m = mpm::SandMaterial<T>(E, nu)](const Mat3<T>& F) { return m.tau(F); });
+}
+
+TYPED_TEST(MaterialsTest, ZeroYoungsModulusGivesZeroStress) {
+  using T = TypeParam;
+  std::mt19937_64 rng(8);
+  for_each_model<T>(0.0, kNu, [&](const char* name, auto tau_of) {
+    for (int i = 0; i < 100; ++i) {
+      Mat3<double> F = i % 2 ? deformed(rng) : random_entries(rng, -1, 1);
+      EXPECT_EQ(max_abs(to_d(tau_of(to<T>(F)))), 0.0) << name;
+    }
+  });
+}
+
+TYPED_TEST(MaterialsTest, RestStateIsStressFree) {
+  using T = TypeParam;
+  std::mt19937_64 rng(9);
+  // At F = I every model; at a rotation every model but linear (not rotation invariant).
+  for_each_model<T>(kE, kNu, [&](const char* name, auto tau_of) {
+    EXPECT_EQ(max_abs(to_d(tau_of(Mat3<T>::identity()))), 0.0) << name;
+    if (std::string(name) == "linear") return;
+    double worst = 0;
+    for (int i = 0; i < 200; ++i) worst = std::max(worst, max_abs(to_d(tau_of(to<T>(random_rotation(rng))))));
+    EXPECT_LE(worst, 10 * tol<T>() * kE) << name;  // rounding of F - R: ~eps E
+  });
+}
+
+TYPED_TEST(MaterialsTest, GuardsKeepStressFinite) {
+  using T = TypeParam;
+  std::mt19937_64 rng(10);
+  // J <= 0, J subnormal, sigma <= 0, F = 0: every stress finite.
+  std::vector<Mat3<double>> Fs = {Mat3<double>::zero(), diag(1, 1, -0.5), diag(1, 1, 0), diag(1e-20, 1e-20, 1e-20),
+                                  diag(-1, -1, -1), diag(1, 1e-30, 1e-30)};
+  for (int i = 0; i < 50; ++i) Fs.push_back(random_entries(rng, -1, 1));
+  for_each_model<T>(kE, kNu, [&](const char* name, auto tau_of) {
+    for (const auto& F : Fs) EXPECT_TRUE(finite(to_d(tau_of(to<T>(F))))) << name;
+  });
+  // Snow's hardening with a huge xi and a tiny jp: the capped exp keeps it finite.
+  const mpm::SnowMaterial<T> snow(kE, kNu, 2.5e-2, 7.5e-3, 1000.0);
+  EXPECT_TRUE(std::isfinite(double(snow.hardening(T(1e-6)))));
+  EXPECT_TRUE(finite(to_d(snow.tau(to<T>(near_identity(rng, 0.1)), T(1e-6)))));
+}
+
+TYPED_TEST(MaterialsTest, LogJKeepsSmallStrains) {
+  using T = TypeParam;
+  // ln J from J - 1: where 1 + (J - 1) rounds, ln(1 + (J - 1)) would lose it; log1p does not.
+  for (double x : {1e-9, -3e-8, 1e-7, 4.4e-6, -2e-4, 0.3, -0.45}) {
+    const double got = double(mpm::material_detail::log_j(T(x)));
+    EXPECT_LE(std::fabs(got - std::log1p(double(T(x)))), 4 * std::numeric_limits<T>::epsilon() * std::fabs(std::log1p(x)))
+        << x;
+  }
+  // Floors: J <= 0 gives ln(1e-6).
+  EXPECT_NEAR(double(mpm::material_detail::log_j(T(-1.5))), std::log(1e-6), 1e-5);
+  EXPECT_NEAR(double(mpm::material_detail::log_j(T(-1))), std::log(1e-6), 1e-5);
+}
+
+TYPED_TEST(MaterialsTest, DetMinusOneKeepsSmallStrains) {
+  using T = TypeParam;
+  std::mt19937_64 rng(14);
+  double worst = 0, naive = 0;
+  for (int i = 0; i < 1000; ++i) {
+    const Mat3<T> F = to<T>(near_identity(rng, 1e-6));
+    // The exact J - 1 of the T matrix, from its double copy (exact products to 1e-16).
+    const double exact = mpm::det_minus_one(to_d(F));
+    // Relative to the strain's size (J - 1 itself may cancel to ~0).
+    worst = std::max(worst, std::fabs(double(mpm::det_minus_one(F)) - exact) / 1e-6);
+    naive = std::max(naive, std::fabs(double(mpm::det(F) - T(1)) - exact) / 1e-6);
+  }
+  std::printf("  J - 1 at strains ~1e-6 (%s): error / 1e-6: det_minus_one %.1e, det - 1 %.1e\n", type_name<T>(), worst,
+              naive);
+  EXPECT_LE(worst, (std::is_same_v<T, float> ? 1e-5 : 1e-9));
+}
+
+// Many steps of F <- (I + G) F with random G, each followed by the projection; and direct
+// projections of random (also inverted) F.
+TYPED_TEST(MaterialsTest, PlasticityKeepsFInvertibleAndJpPositive) {
+  using T = TypeParam;
+  const double t = tol<T>();
+  std::mt19937_64 rng(11);
+  const mpm::SnowMaterial<T> snow(kE, kNu);
+  const mpm::SandMaterial<T> sand(kE, kNu);
+  const double lo = 1 - 2.5e-2, hi = 1 + 7.5e-3;
+  // The cone condition of a state (<= 0 inside or on the surface).
+  auto dgamma = [&](const Mat3<T>& F) {
+    const mpm::Svd3<double> d = mpm::svd3(to_d(F));
+    double eps[3], tr = 0, dn = 0;
+    for (int i = 0; i < 3; ++i) tr += (eps[i] = std::log(d.sigma[i]));
+    for (int i = 0; i < 3; ++i) dn += (eps[i] - tr / 3) * (eps[i] - tr / 3);
+    return std::sqrt(dn) + double(sand.dp_factor) * tr * double(sand.alpha);
+  };
+  Mat3<T> Fs = Mat3<T>::identity(), Fd = Mat3<T>::identity();
+  T jps(1), jpd(1);
+  double worst_snow = 0, worst_cone = 0, worst_volume = 0;
+  for (int step = 0; step < 3000; ++step) {
+    const Mat3<double> G = near_identity(rng, step % 100 == 99 ? 0.5 : 0.02);  // now and then a violent step
+    const Mat3<T> Ts = mpm::matmul(to<T>(G), Fs), Td = mpm::matmul(to<T>(G), Fd);
+    const mpm::PlasticState<T> s = snow.project(Ts, jps), d = sand.project(Td, jpd);
+    // Snow: the singular values inside [1 - theta_c, 1 + theta_s]; det(F_E) jp is kept.
+    const mpm::Svd3<double> sv = mpm::svd3(to_d(s.F));
+    worst_snow = std::max({worst_snow, lo - sv.sigma[2], sv.sigma[0] - hi});
+    if (mpm::det(to_d(Ts)) > 0)
+      worst_volume = std::max(worst_volume, std::fabs(mpm::det(to_d(s.F)) * double(s.jp) /
+                                                          (mpm::det(to_d(Ts)) * double(jps)) - 1));
+    worst_cone = std::max(worst_cone, dgamma(d.F));
+    Fs = s.F, jps = s.jp, Fd = d.F, jpd = d.jp;
+    ASSERT_GT(mpm::det(to_d(Fs)), 0.0) << "snow, step " << step;
+    ASSERT_GT(mpm::det(to_d(Fd)), 0.0) << "sand, step " << step;
+    ASSERT_TRUE(double(jps) > 0 && std::isfinite(double(jps))) << "snow, step " << step;
+    ASSERT_TRUE(double(jpd) > 0 && std::isfinite(double(jpd))) << "sand, step " << step;
+  }
+  EXPECT_LE(worst_snow, 10 * t);
+  EXPECT_LE(worst_cone, 100 * t);
+  EXPECT_LE(worst_volume, 100 * t);
+  // Direct projections of arbitrary F (half of them inverted, some singular).
+  for (int i = 0; i < 3000; ++i) {
+    Mat3<double> F = i % 7 == 0 ? with_values(rng, 1, 0.5, 0) : random_entries(rng, -1.5, 1.5);
+    const T jp(std::uniform_real_distribution<double>(0.5, 2)(rng));
+    const mpm::PlasticState<T> s = snow.project(to<T>(F), jp), d = sand.project(to<T>(F), jp);
+    EXPECT_GT(mpm::det(to_d(s.F)), 0.0);
+    EXPECT_GT(mpm::det(to_d(d.F)), 0.0);
+    EXPECT_TRUE(double(s.jp) > 0 && std::isfinite(double(s.jp)));
+    EXPECT_TRUE(double(d.jp) > 0 && std::isfinite(double(d.jp)));
+  }
+  std::printf("  plasticity %-6s snow sigma overshoot %.1e, det(F_E) jp kept to %.1e, sand cone %.1e\n",
+              type_name<T>(), worst_snow, worst_volume, worst_cone);
+}
+
+TYPED_TEST(MaterialsTest, ElasticStatesAreLeftExactlyAlone) {
+  using T = TypeParam;
+  std::mt19937_64 rng(12);
+  const mpm::SnowMaterial<T> snow(kE, kNu);
+  const mpm::SandMaterial<T> sand(kE, kNu);
+  for (int i = 0; i < 200; ++i) {
+    const Mat3<T> F = to<T>(near_identity(rng, 1e-3));  // inside snow's interval
+    const mpm::PlasticState<T> s = snow.project(F, T(0.8));
+    EXPECT_EQ(max_diff(to_d(s.F), to_d(F)), 0.0);
+    EXPECT_EQ(s.jp, T(0.8));
+    // Uniform compression is inside sand's cone.
+    Mat3<T> C = F;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) C(r, c) = C(r, c) * T(0.9);
+    const mpm::PlasticState<T> d = sand.project(C, T(1.2));
+    EXPECT_EQ(max_diff(to_d(d.F), to_d(C)), 0.0);
+    EXPECT_EQ(d.jp, T(1.2));
+  }
+  // Sand expanding: projected to the tip, Sigma = I, so F becomes a rotation, and jp takes J.
+  const Mat3<double> F = with_values(rng, 1.2, 1.1, 1.05);
+  const mpm::PlasticState<T> d = sand.project(to<T>(F), T(1));
+  EXPECT_LE(orthonormality(to_d(d.F)), 10 * tol<T>());
+  EXPECT_NEAR(double(d.jp), 1.2 * 1.1 * 1.05, 10 * tol<T>());
+}
+
+TYPED_TEST(MaterialsTest, FluidForgetsShear) {
+  using T = TypeParam;
+  const mpm::FluidMaterial<T> fluid(kE, kNu);
+  std::mt19937_64 rng(13);
+  for (int i = 0; i < 200; ++i) {
+    const Mat3<double> F = to_d(to<T>(random_entries(rng, -1, 1)));  // half of them J < 0
+    const Mat3<double> G = to_d(fluid.project(to<T>(F)));
+    // G = g I with g^3 = J (to the rounding of J in T: cbrt's slope is unbounded at 0).
+    const double J = mpm::det(F), g = G(0, 0);
+    EXPECT_TRUE(finite(G));
+    EXPECT_EQ(max_diff(G, diag(g, g, g)), 0.0);
+    EXPECT_LE(std::fabs(g * g * g - J), 10 * tol<T>()) << "J = " << J;
+  }
+  // The pressure: tau = K J (J - 1) I, K = E / (3 (1 - 2 nu)).
+  const Mat3<T> tau = fluid.tau(to<T>(diag(1.1, 1, 1)));
+  EXPECT_NEAR(double(tau(0, 0)), kE / (3 * (1 - 2 * kNu)) * 1.1 * 0.1, 10 * tol<T>());
+  EXPECT_EQ(double(tau(0, 1)), 0.0);
+}
+
+}  // namespace
