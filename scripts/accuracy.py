@@ -18,7 +18,8 @@ Problems (SI units; every one in an unbounded domain: no [effects] boundary):
              / V (X_p the particle's initial x); period_error, T_measured / T - 1 (signed),
              T_measured from the zero crossings of the modal amplitude
              a(t) = sum m v_x cos(k X) / sum m cos^2(k X) over the frames (cubic
-             interpolation between frames, 32 frames a period); energy_loss_per_period,
+             interpolation between frames, 32 frames a period; no row where it crosses
+             fewer than twice, as PIC's at dx = L / 8 does); energy_loss_per_period,
              (E(0) - E(t_end)) / E(0) / (t_end / T), E = kinetic + linear-elastic energy.
              At a whole number of periods the velocity is at its peak, so a phase error
              enters the velocity error only to second order (the period error measures
@@ -364,7 +365,9 @@ class Bar:
                 ts.append(s * dt)
                 amps.append(sum(mm * v * cx for mm, v, cx in zip(mass_w, vx, cos_kx)) / norm)
             zeros = zero_crossings(ts, amps)
-            period = 2 * (zeros[-1] - zeros[0]) / (len(zeros) - 1) if len(zeros) >= 2 else math.nan
+            # Fewer than two crossings (PIC at a coarse dx and a small dt damps the mode out
+            # before it swings back): no period, and no period_error row.
+            period = 2 * (zeros[-1] - zeros[0]) / (len(zeros) - 1) if len(zeros) >= 2 else None
             end = read_particles(os.path.join(folder, "out.csv"), COLUMNS)
             t = steps * dt
             ct = math.cos(self.omega * t)
@@ -376,7 +379,7 @@ class Bar:
             e0 = kinetic_energy(start, D if affine else 0.0) + elastic_energy(start, self.E, self.nu)
             e1 = kinetic_energy(end, D if affine else 0.0) + elastic_energy(end, self.E, self.nu)
             loss = (e0 - e1) / e0 / (t / self.T)
-            return [("velocity_error", vel, "1"), ("period_error", period / self.T - 1, "1"),
+            return [("velocity_error", vel, "1"), ("period_error", None if period is None else period / self.T - 1, "1"),
                     ("energy_loss_per_period", loss, "1")]
 
         return Run(dt, steps, every, len(parts), analyse)
@@ -560,6 +563,10 @@ def run_one(simulate, problem, name, cfg, variant, folder, threads):
     frac = cfg["dt_frac"] / cfg.get("steps_scale", 1) if not cfg.get("dt_fixed") else run.dt / problem.cfl(cfg["dx"])
     rows = []
     for metric, value, unit in metrics:
+        if value is None:
+            print(f"accuracy: {describe(name, cfg, variant['name'])}: no {metric} (the modal amplitude crosses zero "
+                  "fewer than twice: overdamped)", flush=True)
+            continue
         if not math.isfinite(value):
             raise Failure(f"{describe(name, cfg, variant['name'])}: {metric} is {value}")
         rows.append({
@@ -636,7 +643,7 @@ def main():
                 new, metrics, report = run_one(args.simulate, problem, name, cfg, v, os.path.join(work, f"run{i:03d}"),
                                                args.threads)
                 rows += new
-                shown = ", ".join(f"{m} {val:.3g}" for m, val, _ in metrics)
+                shown = ", ".join(f"{m} {val:.3g}" for m, val, _ in metrics if val is not None)
                 print(f"accuracy: [{i}/{len(configs)}] {describe(name, cfg, v['name'])}: {new[0]['steps']} steps, "
                       f"{report['wall_s']:.2f} s ({report['ns_per_particle_step_median']:.0f} ns/particle-step); "
                       f"{shown} [{time.monotonic() - t0:.1f} s]", flush=True)
