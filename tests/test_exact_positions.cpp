@@ -67,6 +67,7 @@ struct Region {
   int origin_cells;  // the domain's lower corner, in cells
   int size_cells;    // its extent
   int first_cell;    // the first particle's cell, per axis
+  int spacing = 5;   // cells between particles (>= 4: no shared node)
 };
 
 // Lone particles, one per slot, 5 cells apart so that no two share a node (a shared node's
@@ -79,8 +80,8 @@ mpm::Particles<double> special_particles(const Region& r, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<int> pick_point(0, 3), pick_pert(0, int(pert.size()) - 1);
   for (int s = 0; s < kSlots * kSlots * kSlots; ++s) {
-    const int cell[3] = {r.first_cell + 5 * (s % kSlots), r.first_cell + 5 * (s / kSlots % kSlots),
-                         r.first_cell + 5 * (s / (kSlots * kSlots))};
+    const int cell[3] = {r.first_cell + r.spacing * (s % kSlots), r.first_cell + r.spacing * (s / kSlots % kSlots),
+                         r.first_cell + r.spacing * (s / (kSlots * kSlots))};
     std::array<double, 3> x;
     const bool diagonal = s < 4 * int(pert.size());
     for (int a = 0; a < 3; ++a) {
@@ -123,7 +124,9 @@ mpm::Particles<double> run_checked(const mpm::VariantInfo& v, const mpm::SimPara
 // of a few cells: float's ulp there is 2e-7 cells, so e is smallest and the weights
 // tiniest, and the slip band of the lower faces is in the stencils), in the middle of the
 // unit domain, and 1000 cells from the origin (ulp 6e-5 cells); dx = 0.008 (x / dx
-// inexact, the user's case) and dx = 1/128 (exact). The scene: E 1e4, dt 1e-4,
+// inexact, the user's case) and dx = 1/128 (exact); and particles at the first node of a
+// block (the blocked variants' 4 x 4 x 8 blocks start at node 0 when the domain starts at 2
+// dx): a kernel whose base node is one below the sort's writes before its block's arena. The scene: E 1e4, dt 1e-4,
 // gravity, slip boundary, 5 steps. What can go wrong: a subnormal node mass (inf), a
 // weight computed from fx outside [0.5, 1.5) with the wrong sign or a base one node off
 // (the reference's answer differs), a NaN from 0 * inf. Tolerances: tolerance_for (1e-4
@@ -136,7 +139,8 @@ TEST_P(ExactPositions, SpecialPointsStayFiniteAndAgree) {
   const Region regions[] = {{"near the origin, dx 0.008", 0.008, 0, 30, 2},
                             {"middle, dx 0.008", 0.008, 0, 125, 50},
                             {"1000 cells out, dx 0.008", 0.008, 1000, 30, 1003},
-                            {"middle, dx 1/128", 1.0 / 128, 0, 128, 50}};
+                            {"middle, dx 1/128", 1.0 / 128, 0, 128, 50},
+                            {"block corners, origin 2 dx", 0.008, 2, 30, 4, 4}};
   for (const Region& r : regions) {
     mpm::SimParams p = mpm::benchmark_params();
     p.dx = r.dx;

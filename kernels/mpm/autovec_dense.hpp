@@ -33,7 +33,7 @@ class AutovecDense final : public SoaDenseBase<float> {
       const float* x = particles_.x(ax);
       for (int l = 0; l < L; ++l) {
         const std::size_t i = std::min(start + std::size_t(l), particles_.size() - 1);
-        const float X = x[i] * k.inv_dx;
+        const float X = rounded(x[i] * k.inv_dx);  // no FMA into the floor: math.hpp
         const float b = std::floor(X - 0.5f);
         const float fx = X - b;
         float w[3], dw[3];

@@ -50,6 +50,15 @@ inline float floor_of(float x) { return std::floor(x); }
 inline double floor_of(double x) { return std::floor(x); }
 inline int to_int(float x) { return static_cast<int>(x); }
 inline int to_int(double x) { return static_cast<int>(x); }
+// x, rounded to its type and opaque to contraction: gcc fuses x * inv_dx - 0.5 into one FMA
+// (even through intrinsics) wherever the ISA has one, which keeps the product unrounded.
+// The stencil's base node must be the same in every variant and in the blocked sort
+// (compiled without FMA): a base one node lower than the sort's put a particle's stencil
+// outside its block's arena (a stack write before the arena). So the position in grid
+// units passes through rounded() before its floor (stencil_at), everywhere.
+inline float rounded(float x) { return __builtin_assoc_barrier(x); }
+inline double rounded(double x) { return __builtin_assoc_barrier(x); }
+
 // The smallest positive normal number of x's type (FLT_MIN, DBL_MIN): below it a value has
 // lost precision and its reciprocal overflows (grid_update.hpp, normalize_node).
 inline float min_normal(float) { return std::numeric_limits<float>::min(); }

@@ -37,13 +37,7 @@ struct I4 {
 [[gnu::always_inline]] inline D4 floor_of(D4 x) { return _mm256_floor_pd(x.v); }
 [[gnu::always_inline]] inline I4 to_int(D4 x) { return I4{_mm256_cvttpd_epi32(x.v)}; }
 
-// x itself, but opaque to the compiler: a product that passes through it is rounded to
-// double and never fused into an FMA with what follows (gcc contracts a * b + c written
-// with the intrinsics, which it treats as plain vector arithmetic).
-[[gnu::always_inline]] inline D4 rounded(D4 x) {
-  asm("" : "+x"(x.v));
-  return x;
-}
+[[gnu::always_inline]] inline D4 rounded(D4 x) { return __builtin_assoc_barrier(x.v); }  // math.hpp says why
 
 // Lanes m..3 of a partial batch are loaded as zeros and never stored (64-bit lane masks).
 [[gnu::always_inline]] inline __m256i lane_mask4(int m) {

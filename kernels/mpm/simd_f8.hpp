@@ -32,6 +32,7 @@ struct I8 {
   __m256i v;
 };
 [[gnu::always_inline]] inline F8 floor_of(F8 x) { return _mm256_floor_ps(x.v); }
+[[gnu::always_inline]] inline F8 rounded(F8 x) { return __builtin_assoc_barrier(x.v); }  // math.hpp says why
 [[gnu::always_inline]] inline I8 to_int(F8 x) { return I8{_mm256_cvttps_epi32(x.v)}; }
 
 // Lanes m..7 of a partial batch are loaded as zeros and never stored.

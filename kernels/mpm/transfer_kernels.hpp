@@ -85,7 +85,7 @@ inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, O
 template <int Order, class T>
 inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
   T X[3];
-  for (int d = 0; d < 3; ++d) X[d] = x[d] * inv_dx;
+  for (int d = 0; d < 3; ++d) X[d] = rounded(x[d] * inv_dx);  // rounded: see math.hpp
   Stencil<T, Order> s;
   s.compute(X);
   return s;

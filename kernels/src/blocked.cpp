@@ -1,5 +1,7 @@
 #include "mpm/blocked.hpp"
 
+#include "mpm/math.hpp"
+
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -64,7 +66,7 @@ void BlockedStateT<T>::sort() {
       // domain would be wrong anyway, and simulate stops before one reaches a step.
       int bc[3];
       for (int a = 0; a < 3; ++a) {
-        const T X = in.x(a)[i] * inv_dx - T(0.5);
+        const T X = rounded(in.x(a)[i] * inv_dx) - T(0.5);  // exactly as stencil_at: math.hpp
         const T rel = std::floor(X) - T(lo[a]);
         const T cl = std::clamp(rel, T(0), T(nblocks_[a] * kBlock[a] - 1));
         bc[a] = (cl == cl ? int(cl) : 0) / kBlock[a];

@@ -35,6 +35,7 @@ bool operator>=(Counted a, Counted b) { return a.v >= b.v; }
 Counted& operator*=(Counted& a, Counted b) { return a = a * b; }
 Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
+Counted rounded(Counted x) { return x; }
 int to_int(Counted x) { return int(x.v); }
 
 // A particle in the middle of a cell with a generic state (no zeros to skip: the count does
