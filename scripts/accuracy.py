@@ -591,6 +591,7 @@ def write_csv_atomically(path, rows):
             w = csv.DictWriter(f, fieldnames=OUT_COLUMNS, lineterminator="\n")
             w.writeheader()
             w.writerows(rows)
+        os.chmod(tmp, 0o644)  # mkstemp makes it 0600
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)
