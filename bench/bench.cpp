@@ -308,6 +308,38 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
   });
 }
 
+// The short table at the end of a run: per variant and phase, the median ns per particle
+// over the repetitions, their coefficient of variation, the FPU utilization, and the ratio
+// to the first variant named (same phase), so that a side-by-side run reads at a glance.
+void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std::map<PhaseKey, std::vector<double>>& samples,
+                   const std::map<std::string, VariantRun>& runs) {
+  if (samples.empty()) return;
+  const std::string first = timed.front()->name;
+  std::size_t reps = 0;
+  for (const auto& [k, v] : samples) reps = std::max(reps, v.size());
+  fmt::print("\nsummary: ns per particle, median of {} repetition(s); cv = stddev / mean over them; util = useful "
+             "FLOPs / measured peak; ratio = time / {}'s\n",
+             reps, first);
+  fmt::print("{:<22} {:<5} {:>10} {:>7} {:>7} {:>8}\n", "variant", "phase", "median", "cv", "util", "ratio");
+  for (const mpm::VariantInfo* v : timed)
+    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step}) {
+      const auto it = samples.find(PhaseKey{v->name, p});
+      if (it == samples.end()) continue;
+      const std::vector<double>& x = it->second;
+      const double med = median(x);
+      double mean = 0, var = 0;
+      for (double s : x) mean += s / double(x.size());
+      for (double s : x) var += (s - mean) * (s - mean) / double(std::max<std::size_t>(1, x.size() - 1));
+      const VariantRun& r = runs.at(v->name);
+      const double flops = r.flops[int(p)];
+      const auto base = samples.find(PhaseKey{first, p});
+      fmt::print("{:<22} {:<5} {:>10.2f} {:>6.1f}% {:>7} {:>8}\n", v->name, phase_name(p), med,
+                 x.size() > 1 ? 100 * std::sqrt(var) / mean : 0.0,
+                 flops > 0 ? fmt::format("{:.0f}%", 100 * flops / med / r.peak.gflops) : std::string("-"),
+                 base != samples.end() ? fmt::format("{:.2f}x", med / median(base->second)) : std::string("-"));
+    }
+}
+
 bool is_benchmark_flag(const char* a) { return std::strncmp(a, "--benchmark_", 12) == 0 || std::strncmp(a, "--v=", 4) == 0; }
 
 int run(int argc, char** argv) {
@@ -529,6 +561,7 @@ int run(int argc, char** argv) {
     peak_rss[v->name] = mpm::peak_rss_bytes();
   }
   benchmark::Shutdown();
+  print_summary(timed, samples, runs);
 
   if (!o.csv.empty() && !samples.empty()) {
     write_csv(o.csv, samples, runs, peak_rss, facts);

@@ -7,6 +7,9 @@
 
 #include <tbb/global_control.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "mpm/compare.hpp"
 #include "mpm/verify.hpp"
 #include "test_util.hpp"
@@ -75,16 +78,16 @@ TEST_P(Agreement, BenchVerificationPasses) {
 INSTANTIATE_TEST_SUITE_P(AllVariants, Agreement, testing::ValuesIn(mpm_test::all_variant_names()),
                          mpm_test::param_name);
 
-// One step of a scheme's reference on the verification problem.
-mpm::Particles<double> reference_step(mpm::Scheme s) {
-  mpm::VerifyProblem vp = mpm::verification_problem(4);
+// `steps` steps of a scheme's reference (order 2) on a problem (default: the verification problem).
+mpm::Particles<double> reference_run(mpm::Scheme s, const mpm::VerifyProblem& vp, int steps) {
   auto t = mpm::make_variant(mpm::reference_for(s));
   t->set_up(vp.params, vp.particles);
-  t->step();
+  for (int i = 0; i < steps; ++i) t->step();
   mpm::Particles<double> out;
   t->read_particles(out);
   return out;
 }
+mpm::Particles<double> reference_step(mpm::Scheme s) { return reference_run(s, mpm::verification_problem(4), 1); }
 
 // The references are deterministic: two runs agree bit for bit.
 TEST(Reference, Deterministic) {
@@ -96,6 +99,59 @@ TEST(Reference, Deterministic) {
 // a test that compared MLS with itself by mistake would not notice; this one would.
 TEST(Reference, SchemesDiffer) {
   EXPECT_GT(mpm::compare_particles(reference_step(mpm::Scheme::mls), reference_step(mpm::Scheme::apic)).max(), 1e-6);
+  EXPECT_GT(mpm::compare_particles(reference_step(mpm::Scheme::apic), reference_step(mpm::Scheme::pic)).max(), 1e-6);
+}
+
+// PolyPIC with only its linear modes is MLS-MPM (DESIGN 8). Its higher modes start at 0, so
+// one step of ref-polypic is one step of ref-mls; after that they differ on a general field
+// (the higher modes now carry momentum) ...
+TEST(Reference, PolyPicStartsAsMls) {
+  const mpm::VerifyProblem vp = mpm::verification_problem(4);
+  EXPECT_LE(mpm::compare_particles(reference_run(mpm::Scheme::polypic, vp, 1), reference_run(mpm::Scheme::mls, vp, 1)).max(),
+            1e-13);
+  EXPECT_GT(mpm::compare_particles(reference_run(mpm::Scheme::polypic, vp, 3), reference_run(mpm::Scheme::mls, vp, 3)).max(),
+            1e-8);
+}
+
+// ... and its higher modes see nothing of an affine grid velocity v_i = b + A x_i: their
+// projections are 0 when the modes are orthogonal to 1 and d (polypic.hpp's Gram-Schmidt),
+// so G2P then P2G gives MLS's grid exactly; a mode that leaked linear content would add
+// O(|A| dx) momentum. A quadratic field must give a different grid (the test can fail).
+mpm::DenseGrid<double> g2p_then_p2g(mpm::Scheme s, const mpm::VerifyProblem& vp, bool quadratic) {
+  auto t = mpm::make_variant(mpm::reference_for(s));
+  t->set_up(vp.params, vp.particles);
+  mpm::DenseGrid<double> g;
+  t->read_grid(g);
+  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
+    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
+      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
+        double* n = g.node(g.id(i, j, k));
+        const double x = i * vp.params.dx, y = j * vp.params.dx, z = k * vp.params.dx;
+        n[0] = 0.1 + 0.5 * x - 0.3 * y + 0.2 * z + (quadratic ? 40.0 * x * x : 0.0);
+        n[1] = -0.2 + 0.3 * x + 0.1 * y - 0.4 * z;
+        n[2] = 0.05 - 0.2 * x + 0.6 * y + 0.3 * z;
+        n[3] = 1.0;
+      }
+  t->write_grid(g);
+  t->g2p();
+  t->p2g();
+  t->read_grid(g);
+  return g;
+}
+double grid_difference(const mpm::DenseGrid<double>& a, const mpm::DenseGrid<double>& b) {
+  double diff = 0, scale = 0;
+  for (std::size_t i = 0; i < 4 * a.nodes(); ++i) {
+    diff = std::max(diff, std::abs(a.data()[i] - b.data()[i]));
+    scale = std::max(scale, std::abs(b.data()[i]));
+  }
+  return diff / scale;
+}
+TEST(Reference, PolyPicHigherModesIgnoreAnAffineField) {
+  mpm::VerifyProblem vp = mpm::verification_problem(6);
+  vp.params.E = 0;
+  using mpm::Scheme;
+  EXPECT_LE(grid_difference(g2p_then_p2g(Scheme::polypic, vp, false), g2p_then_p2g(Scheme::mls, vp, false)), 1e-12);
+  EXPECT_GT(grid_difference(g2p_then_p2g(Scheme::polypic, vp, true), g2p_then_p2g(Scheme::mls, vp, true)), 1e-6);
 }
 
 }  // namespace

@@ -108,6 +108,35 @@ class Cli(unittest.TestCase):
         flags = {x["variant"]: x["flags"] for x in rows}
         self.assertIn("-fno-tree-vectorize", flags["scalar-mls"])
         self.assertNotIn("-fno-tree-vectorize", flags["ref-apic"])
+        self.assertEqual({x["order"] for x in rows}, {"2"})
+        # The summary at the end: one line per variant and phase, ratios to the first variant.
+        self.assertIn("summary: ns per particle, median of 3 repetition(s)", r.stdout)
+        self.assertRegex(r.stdout, r"\nscalar-mls +p2g +[0-9.]+ +[0-9.]+% +[0-9]+% +1\.00x")
+        self.assertRegex(r.stdout, r"\nref-apic +g2p +[0-9.]+ +[0-9.]+% +[0-9]+% +[0-9.]+x")
+        self.assertNotIn("nan", r.stdout.lower())
+
+    def test_bench_sort_phase_has_no_nan(self):
+        r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--benchmark_repetitions=2", "--benchmark_min_time=0.005")
+        if r.returncode == 2 and "lacks" in r.stderr:
+            self.skipTest("no AVX2")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("avx2-mls/sort", r.stdout)
+        self.assertNotIn("nan", r.stdout.lower())
+
+    def test_bench_list_csv(self):
+        r = run(BENCH, "--list", "--csv")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        rows = list(csv.DictReader(r.stdout.splitlines()))
+        self.assertEqual(list(rows[0].keys()),
+                         "name,scheme,order,impl,layout,precision,isa,threading,available,summary".split(","))
+        names = {x["name"]: x for x in rows}
+        self.assertEqual(names["ref-mls-cubic"]["order"], "3")
+        self.assertEqual(names["ref-pic"]["scheme"], "pic")
+        out = os.path.join(self.dir, "list.csv")
+        self.assertEqual(run(BENCH, "--list", f"--csv={out}").returncode, 0)
+        with open(out) as f:
+            self.assertEqual(f.read(), r.stdout)
+        self.assert_fails(run(BENCH, "--variant=ref-mls", "--csv"), 2, "--csv needs a file name")
 
     # --- simulate: bad input ---
     def test_simulate_unknown_variant(self):
