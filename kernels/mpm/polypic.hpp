@@ -115,7 +115,6 @@ inline void p2g_polypic_particle(const ParticleState<T>& p, const T* coef, const
     }
     scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
   });
-  (void)W;
 }
 
 // G2P of one particle: MLS-MPM's gather and finish (v_p, C_p, F, x), plus the projections

@@ -19,33 +19,13 @@ inline namespace MPM_TARGET_NS {
 
 template <class T>
 inline ParticleState<T> load_particle(const Particles<T>& ps, std::size_t i) {
-  ParticleState<T> p;
-  for (int d = 0; d < 3; ++d) {
-    p.x[d] = ps.x(d)[i];
-    p.v[d] = ps.v(d)[i];
-  }
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      p.C(r, c) = ps.C(r, c)[i];
-      p.F(r, c) = ps.F(r, c)[i];
-    }
-  p.mass = ps.mass()[i];
-  p.volume = ps.volume()[i];
-  return p;
+  return load_state<T>(ps, [i](const T* f) { return f[i]; });
 }
 
 // Writes back what G2P changes: x, v, C, F.
 template <class T>
 inline void store_particle(Particles<T>& ps, std::size_t i, const ParticleState<T>& p) {
-  for (int d = 0; d < 3; ++d) {
-    ps.x(d)[i] = p.x[d];
-    ps.v(d)[i] = p.v[d];
-  }
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      ps.C(r, c)[i] = p.C(r, c);
-      ps.F(r, c)[i] = p.F(r, c);
-    }
+  store_state(ps, p, [i](T* f, T v) { f[i] = v; });
 }
 
 // State and plumbing shared by the variants that keep particles as SoA in precision T and

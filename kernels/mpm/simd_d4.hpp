@@ -59,32 +59,12 @@ struct I4 {
 
 // Particles i .. i+3 (the first m of them) as one ParticleState<D4>.
 inline ParticleState<D4> load_particles4(const Particles<double>& ps, std::size_t i, __m256i mask) {
-  ParticleState<D4> p;
-  for (int d = 0; d < 3; ++d) {
-    p.x[d] = load4(ps.x(d) + i, mask);
-    p.v[d] = load4(ps.v(d) + i, mask);
-  }
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      p.C(r, c) = load4(ps.C(r, c) + i, mask);
-      p.F(r, c) = load4(ps.F(r, c) + i, mask);
-    }
-  p.mass = load4(ps.mass() + i, mask);
-  p.volume = load4(ps.volume() + i, mask);
-  return p;
+  return load_state<D4>(ps, [&](const double* f) { return load4(f + i, mask); });
 }
 
 // Writes back what G2P changes: x, v, C, F.
 inline void store_particles4(Particles<double>& ps, std::size_t i, __m256i mask, const ParticleState<D4>& p) {
-  for (int d = 0; d < 3; ++d) {
-    store4(ps.x(d) + i, mask, p.x[d]);
-    store4(ps.v(d) + i, mask, p.v[d]);
-  }
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      store4(ps.C(r, c) + i, mask, p.C(r, c));
-      store4(ps.F(r, c) + i, mask, p.F(r, c));
-    }
+  store_state(ps, p, [&](double* f, D4 v) { store4(f + i, mask, v); });
 }
 
 // The per-particle factors of four particles, laid out for the node loops: scalars as
@@ -96,17 +76,9 @@ struct Batch4 {
   alignas(32) double Sf[4][3][4];  // APIC only
   alignas(32) double mv[4][4];     // per lane: (m vx, m vy, m vz, m)
 
-  // The stencil is stencil_at's, with X = x inv_dx rounded before floor(X - 0.5) and
-  // fx = X - base: fused, base could differ by one from the sort's (BlockedStateT::sort,
-  // compiled without FMA), which would put the stencil outside the block's arena, and
-  // fx - 0.5 (or 1.5 - fx) could be an ulp where the reference has exactly 0, which APIC
-  // + gradN turns into an O(1) change of F (Stability.NodesAndFacesPickTheSameStencil).
   template <Scheme S>
   void fill(const ParticleState<D4>& p, const StepConstants<D4>& k) {
-    D4 X[3];
-    for (int ax = 0; ax < 3; ++ax) X[ax] = rounded(p.x[ax] * k.inv_dx);
-    Stencil<D4, 2> s;
-    s.compute(X);
+    const Stencil<D4, 2> s = stencil_at<2>(p.x, k.inv_dx);  // rounds X before the floor (math.hpp)
     for (int ax = 0; ax < 3; ++ax) {
       _mm_store_si128(reinterpret_cast<__m128i*>(base[ax]), s.base[ax].v);
       for (int a = 0; a < 3; ++a) {

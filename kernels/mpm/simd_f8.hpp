@@ -44,32 +44,12 @@ struct I8 {
 
 // Particles i .. i+7 (the first m of them) as one ParticleState<F8>.
 inline ParticleState<F8> load_particles8(const Particles<float>& ps, std::size_t i, __m256i mask) {
-  ParticleState<F8> p;
-  for (int d = 0; d < 3; ++d) {
-    p.x[d] = load8(ps.x(d) + i, mask);
-    p.v[d] = load8(ps.v(d) + i, mask);
-  }
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      p.C(r, c) = load8(ps.C(r, c) + i, mask);
-      p.F(r, c) = load8(ps.F(r, c) + i, mask);
-    }
-  p.mass = load8(ps.mass() + i, mask);
-  p.volume = load8(ps.volume() + i, mask);
-  return p;
+  return load_state<F8>(ps, [&](const float* f) { return load8(f + i, mask); });
 }
 
 // Writes back what G2P changes: x, v, C, F.
 inline void store_particles8(Particles<float>& ps, std::size_t i, __m256i mask, const ParticleState<F8>& p) {
-  for (int d = 0; d < 3; ++d) {
-    store8(ps.x(d) + i, mask, p.x[d]);
-    store8(ps.v(d) + i, mask, p.v[d]);
-  }
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      store8(ps.C(r, c) + i, mask, p.C(r, c));
-      store8(ps.F(r, c) + i, mask, p.F(r, c));
-    }
+  store_state(ps, p, [&](float* f, F8 v) { store8(f + i, mask, v); });
 }
 
 // The per-particle factors of eight particles, laid out for the node loops: scalars as

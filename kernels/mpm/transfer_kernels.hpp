@@ -22,6 +22,7 @@
 #include "mpm/bspline.hpp"
 #include "mpm/elasticity.hpp"
 #include "mpm/math.hpp"
+#include "mpm/particles.hpp"
 #include "mpm/target.hpp"
 #include "mpm/types.hpp"
 
@@ -49,6 +50,39 @@ struct ParticleState {
   Mat3<T> C, F;
   T mass, volume;
 };
+
+// One particle's state, or a batch of particles as SIMD lanes, read from SoA storage field
+// by field: load(const T* field) returns the value (or lanes) of the particle(s) wanted.
+template <class V, class T, class Load>
+[[gnu::always_inline]] inline ParticleState<V> load_state(const Particles<T>& ps, Load&& load) {
+  ParticleState<V> p;
+  for (int d = 0; d < 3; ++d) {
+    p.x[d] = load(ps.x(d));
+    p.v[d] = load(ps.v(d));
+  }
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      p.C(r, c) = load(ps.C(r, c));
+      p.F(r, c) = load(ps.F(r, c));
+    }
+  p.mass = load(ps.mass());
+  p.volume = load(ps.volume());
+  return p;
+}
+
+// Writes back what G2P changes: x, v, C, F; store(T* field, value) writes the particle(s).
+template <class V, class T, class Store>
+[[gnu::always_inline]] inline void store_state(Particles<T>& ps, const ParticleState<V>& p, Store&& store) {
+  for (int d = 0; d < 3; ++d) {
+    store(ps.x(d), p.x[d]);
+    store(ps.v(d), p.v[d]);
+  }
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      store(ps.C(r, c), p.C(r, c));
+      store(ps.F(r, c), p.F(r, c));
+    }
+}
 
 // The per-particle factors of P2G, before the node loop:
 //   mv = m_p v_p;

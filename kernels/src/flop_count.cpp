@@ -32,7 +32,6 @@ Counted operator/(Counted a, Counted b) { return op(a.v / b.v); }
 Counted operator-(Counted a) { return Counted(-a.v); }  // a sign flip, not an operation
 Counted& operator+=(Counted& a, Counted b) { return a = a + b; }
 bool operator>=(Counted a, Counted b) { return a.v >= b.v; }
-Counted& operator*=(Counted& a, Counted b) { return a = a * b; }
 Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
 Counted rounded(Counted x) { return x; }
