@@ -29,14 +29,14 @@
 #include <likwid-marker.h>
 #endif
 
-#include "mpm/errors.hpp"
-#include "mpm/flop_count.hpp"
-#include "mpm/peak.hpp"
-#include "mpm/particle_io.hpp"
-#include "mpm/scene.hpp"
-#include "mpm/sysinfo.hpp"
+#include "mpm/harness/errors.hpp"
+#include "mpm/harness/flop_count.hpp"
+#include "mpm/harness/peak.hpp"
+#include "mpm/harness/particle_io.hpp"
+#include "mpm/harness/scene.hpp"
+#include "mpm/harness/sysinfo.hpp"
 #include "mpm/transfer.hpp"
-#include "mpm/verify.hpp"
+#include "mpm/harness/verify.hpp"
 
 namespace {
 

@@ -24,11 +24,11 @@
 #include <memory>
 #include <vector>
 
-#include "mpm/errors.hpp"
-#include "mpm/particle_io.hpp"
-#include "mpm/scene.hpp"
-#include "mpm/scene_file.hpp"
-#include "mpm/sysinfo.hpp"
+#include "mpm/harness/errors.hpp"
+#include "mpm/harness/particle_io.hpp"
+#include "mpm/harness/scene.hpp"
+#include "mpm/harness/scene_file.hpp"
+#include "mpm/harness/sysinfo.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {

@@ -9,13 +9,13 @@ add_custom_target(mpm_git_rev
   COMMENT "Recording the git revision")
 
 add_library(mpm_core STATIC
-  src/particles.cpp src/grid.cpp src/registry.cpp src/scene.cpp src/compare.cpp
-  src/particle_io.cpp src/scene_file.cpp src/sysinfo.cpp src/verify.cpp src/blocked.cpp src/flop_count.cpp src/peak.cpp
-  src/peak_sse.cpp src/peak_avx2.cpp src/peak_avx512.cpp ${MPM_GIT_REV_CPP})
+  src/core/particles.cpp src/core/grid.cpp src/core/registry.cpp src/harness/scene.cpp src/harness/compare.cpp
+  src/harness/particle_io.cpp src/harness/scene_file.cpp src/harness/sysinfo.cpp src/harness/verify.cpp src/layouts/blocked.cpp src/harness/flop_count.cpp src/harness/peak.cpp
+  src/harness/peak_sse.cpp src/harness/peak_avx2.cpp src/harness/peak_avx512.cpp ${MPM_GIT_REV_CPP})
 # The peak kernels are the only files of mpm_core built for an instruction set; peak.cpp
 # calls each only where the processor has it.
-set_source_files_properties(src/peak_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(src/peak_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
+set_source_files_properties(src/harness/peak_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+set_source_files_properties(src/harness/peak_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
 add_dependencies(mpm_core mpm_git_rev)
 target_include_directories(mpm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _mpm_bt)

@@ -1,7 +1,7 @@
 // Every registered variant agrees with the double-precision reference of its scheme, on
 // jittered, shuffled particles with random v, C and F, after one step and after several,
 // within mpm::tolerance_for(precision) (1e-4 relative for float, 1e-12 for double; see
-// kernels/mpm/verify.hpp). This is the check that lets a variant's time count; a new
+// kernels/mpm/harness/verify.hpp). This is the check that lets a variant's time count; a new
 // variant is covered by registering it.
 #include <gtest/gtest.h>
 
@@ -10,8 +10,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "mpm/compare.hpp"
-#include "mpm/verify.hpp"
+#include "mpm/harness/compare.hpp"
+#include "mpm/harness/verify.hpp"
 #include "test_util.hpp"
 
 namespace {

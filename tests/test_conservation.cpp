@@ -9,7 +9,7 @@
 #include <random>
 
 #include "mpm/grid.hpp"
-#include "mpm/verify.hpp"
+#include "mpm/harness/verify.hpp"
 #include "test_util.hpp"
 
 namespace {

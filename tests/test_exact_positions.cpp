@@ -18,10 +18,10 @@
 #include <cmath>
 #include <random>
 
-#include "mpm/compare.hpp"
-#include "mpm/grid_update.hpp"
-#include "mpm/particle_io.hpp"
-#include "mpm/verify.hpp"
+#include "mpm/harness/compare.hpp"
+#include "mpm/physics/grid_update.hpp"
+#include "mpm/harness/particle_io.hpp"
+#include "mpm/harness/verify.hpp"
 #include "test_util.hpp"
 
 namespace {

@@ -5,7 +5,7 @@
 // "FLOPs"); MLS needs a bit over half the FLOPs of APIC + gradN, as the paper says.
 #include <gtest/gtest.h>
 
-#include "mpm/flop_count.hpp"
+#include "mpm/harness/flop_count.hpp"
 
 namespace {
 

@@ -11,7 +11,7 @@ dt 1e-4, E 1e4, nu 0.3, gravity on, a slip boundary. Two particle sets:
            random v, C and F != I; the first is the particle of issue 8, at (40.5, 43.5,
            58.5) dx, which every float variant with FMA turned into inf.
 The double references must agree to 1e-9 relative, float variants to 1e-4 (the measure of
-kernels/mpm/compare.hpp), except float APIC + gradN on the special set: its F update jumps
+kernels/mpm/harness/compare.hpp), except float APIC + gradN on the special set: its F update jumps
 where the far weight of a cell-centre particle goes from e^2 / 2 to exactly 0, and float
 and double round e to zero at different positions (tests/test_stability.cpp, case 1), so
 it gets 5e-2 there; so does float PIC, which has the same gradN F update.

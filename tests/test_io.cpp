@@ -6,10 +6,10 @@
 #include <filesystem>
 #include <fstream>
 
-#include "mpm/errors.hpp"
-#include "mpm/particle_io.hpp"
-#include "mpm/scene.hpp"
-#include "mpm/scene_file.hpp"
+#include "mpm/harness/errors.hpp"
+#include "mpm/harness/particle_io.hpp"
+#include "mpm/harness/scene.hpp"
+#include "mpm/harness/scene_file.hpp"
 
 namespace {
 

@@ -1,5 +1,5 @@
-// The materials of DESIGN 9 (kernels/mpm/materials.hpp) and the 3x3 SVD and polar
-// decomposition under them (kernels/mpm/svd3.hpp), in float and double:
+// The materials of DESIGN 9 (kernels/mpm/physics/materials/materials.hpp) and the 3x3 SVD and polar
+// decomposition under them (kernels/mpm/physics/materials/svd3.hpp), in float and double:
 //   Svd3Test:        U Sigma V^T = F, U and V orthonormal with det +1, sorted values, the
 //                    sign of det F on sigma_2, finite, on random F, rotations, two and three
 //                    equal singular values, a singular value 1e-6, rank 2 and rank 1,
@@ -22,8 +22,8 @@
 #include <string>
 #include <vector>
 
-#include "mpm/materials.hpp"
-#include "mpm/svd3.hpp"
+#include "mpm/physics/materials/materials.hpp"
+#include "mpm/physics/materials/svd3.hpp"
 
 namespace {
 

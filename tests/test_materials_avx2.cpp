@@ -1,4 +1,4 @@
-// The F8 path of the materials (kernels/mpm/simd_f8_ops.hpp under svd3.hpp and
+// The F8 path of the materials (kernels/mpm/simd/simd_f8_ops.hpp under svd3.hpp and
 // materials.hpp): eight particles at once, one per lane, must give what the scalar float
 // code gives for each of them (to 1e-5 relative):
 //   MaterialsAvx2.NumberOps:            each F8 operation of number_ops.hpp's set, per lane
@@ -24,9 +24,9 @@
 #include <cstdio>
 #include <limits>
 
-#include "mpm/materials.hpp"
-#include "mpm/simd_f8_ops.hpp"
-#include "mpm/svd3.hpp"
+#include "mpm/physics/materials/materials.hpp"
+#include "mpm/simd/simd_f8_ops.hpp"
+#include "mpm/physics/materials/svd3.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {

@@ -4,7 +4,7 @@
 
 #include <regex>
 
-#include "mpm/errors.hpp"
+#include "mpm/harness/errors.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {

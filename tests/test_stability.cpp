@@ -6,9 +6,9 @@
 #include <cmath>
 #include <random>
 
-#include "mpm/compare.hpp"
-#include "mpm/particle_io.hpp"
-#include "mpm/verify.hpp"
+#include "mpm/harness/compare.hpp"
+#include "mpm/harness/particle_io.hpp"
+#include "mpm/harness/verify.hpp"
 #include "test_util.hpp"
 
 namespace {

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "mpm/scene.hpp"
+#include "mpm/harness/scene.hpp"
 #include "mpm/transfer.hpp"
 
 namespace mpm_test {

@@ -5,7 +5,7 @@
 
 #include <random>
 
-#include "mpm/bspline.hpp"
+#include "mpm/physics/bspline.hpp"
 
 namespace {
 

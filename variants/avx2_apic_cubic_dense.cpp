@@ -3,7 +3,7 @@
 // the 4 x 4 x 4 node loop unrolled by hand (simd_node4.hpp at width 4), dense grid, one
 // particle at a time: avx2-apic-dense at order 3. (The blocked variants' 6 x 6 x 10 arenas
 // are sized for the quadratic stencil.)
-#include "mpm/node4_dense.hpp"
+#include "mpm/layouts/node4_dense.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

@@ -2,7 +2,7 @@
 // with AVX2 + FMA intrinsics, a grid node as one __m128 (x, y, z, mass), the 27-node loop
 // kept a loop (#pragma GCC unroll 1), particles as float SoA in input order, dense grid.
 // The first SIMD rung: what vectorizing across x, y, z, mass buys over scalar-apic.
-#include "mpm/node4_dense.hpp"
+#include "mpm/layouts/node4_dense.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

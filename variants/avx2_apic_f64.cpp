@@ -7,7 +7,7 @@
 // Particles and grid are stored in double. Everything per particle (stencil, stress,
 // affine factors, F update) is computed four particles at a time with the same generic
 // kernels on D4 (simd_d4.hpp). avx2-apic is the float twin.
-#include "mpm/blocked_transfer.hpp"
+#include "mpm/layouts/blocked_transfer.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

@@ -3,7 +3,7 @@
 // the blocked grid: particles binned by 4x4x8-node block each step (the sort phase), each
 // block scattering into / gathering from a 6x6x10-node arena in L1, blocks in 8 parity
 // colours across TBB threads. The rung that isolates blocking (compare avx2-apic-dense-loop).
-#include "mpm/blocked_transfer.hpp"
+#include "mpm/layouts/blocked_transfer.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

@@ -3,7 +3,7 @@
 // 6x6x10 arenas, parity colours across TBB threads), but with everything per particle
 // (stencil, stress, affine factors, F update) computed one particle at a time in scalar
 // code: the rung that shows what batching that work eight particles at a time buys.
-#include "mpm/blocked_transfer.hpp"
+#include "mpm/layouts/blocked_transfer.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

@@ -5,7 +5,7 @@
 // in L1, blocks in 8 parity colours across TBB threads. Everything per particle (stencil,
 // stress, affine factors, F update) is computed eight particles at a time with the same
 // generic kernels on F8 (simd_f8.hpp); avx2-mls-nobatch does it one particle at a time.
-#include "mpm/blocked_transfer.hpp"
+#include "mpm/layouts/blocked_transfer.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

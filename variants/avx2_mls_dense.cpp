@@ -2,7 +2,7 @@
 // with AVX2 + FMA intrinsics, a grid node as one __m128, the 27-node loop unrolled at
 // compile time, dense grid (runtime strides). The rung that isolates hand unrolling
 // (compare avx2-mls-dense-loop).
-#include "mpm/node4_dense.hpp"
+#include "mpm/layouts/node4_dense.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

@@ -3,7 +3,7 @@
 // 6x6x10 L1 arenas, 8 parity colours on TBB, per-particle work 8 particles at a time
 // (avx2-apic's body, blocked_transfer.hpp). The node loops drop the affine term in P2G and
 // the B sums in G2P (simd_node4.hpp, Scheme::pic), so it does PIC's work, not APIC's.
-#include "mpm/blocked_transfer.hpp"
+#include "mpm/layouts/blocked_transfer.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

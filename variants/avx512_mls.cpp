@@ -2,8 +2,8 @@
 // with AVX-512: the three nodes (a, b, 0..2) of the stencil, contiguous along z in the
 // arena, in one masked 512-bit register, so the 27-node loop is 9 unrolled (a, b)
 // iterations; otherwise as avx2-mls (blocked, 6x6x10 arenas, parity colours, TBB).
-#include "mpm/blocked_transfer.hpp"
-#include "mpm/simd_node4x3_avx512.hpp"
+#include "mpm/layouts/blocked_transfer.hpp"
+#include "mpm/simd/simd_node4x3_avx512.hpp"
 #include "mpm/variant.hpp"
 
 namespace {

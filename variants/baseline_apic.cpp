@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "mpm/grid.hpp"
-#include "mpm/grid_update.hpp"
+#include "mpm/physics/grid_update.hpp"
 #include "mpm/transfer.hpp"
-#include "mpm/transfer_kernels.hpp"
+#include "mpm/physics/transfer_kernels.hpp"
 
 namespace {
 

@@ -3,9 +3,9 @@
 //
 // Computes one step of DESIGN 2 with the APIC momentum transfer, the force
 // f_i = -V_p tau_p gradN_i, and the F update F_p = (I + dt sum_i v_i gradN_i^T) F_p: one
-// particle at a time through kernels/mpm/transfer_kernels.hpp, dense grid, no SIMD. Every
+// particle at a time through kernels/mpm/physics/transfer_kernels.hpp, dense grid, no SIMD. Every
 // apic variant is checked against it before its time counts.
-#include "mpm/scalar_dense.hpp"
+#include "mpm/layouts/scalar_dense.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

@@ -3,7 +3,7 @@
 //
 // The kernels of transfer_kernels.hpp at Order = 3, one particle at a time, dense grid.
 // Every cubic apic variant is checked against it.
-#include "mpm/scalar_dense.hpp"
+#include "mpm/layouts/scalar_dense.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

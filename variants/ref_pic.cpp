@@ -4,7 +4,7 @@
 // G2P sets v_p = sum N_i v_i, keeps C_p = 0, and updates F_p = (I + dt sum v_i gradN_i^T) F_p
 // (transfer_kernels.hpp, Scheme::pic), one particle at a time, dense grid. PIC keeps no
 // affine velocity, so it damps rotation: the accuracy study's lowest rung.
-#include "mpm/scalar_dense.hpp"
+#include "mpm/layouts/scalar_dense.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

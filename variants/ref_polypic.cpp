@@ -1,9 +1,9 @@
 // ref-polypic: PolyPIC (DESIGN 8; Fu et al. 2017), the reference, in double.
 //
-// MLS-MPM with the 27-mode particle velocity field of kernels/mpm/polypic.hpp: the linear
+// MLS-MPM with the 27-mode particle velocity field of kernels/mpm/physics/polypic.hpp: the linear
 // modes and the stress exactly as MLS-MPM (seed 3.1), plus 23 higher modes projected in G2P
 // and scattered in P2G; one particle at a time, dense grid.
-#include "mpm/polypic.hpp"
+#include "mpm/physics/polypic.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

@@ -1,9 +1,9 @@
 // scalar-apic: APIC + gradN (DESIGN 2, the traditional scheme) in float, scalar code,
 // vectorization off.
 //
-// The same per-particle kernels as ref-apic (kernels/mpm/transfer_kernels.hpp) in float,
+// The same per-particle kernels as ref-apic (kernels/mpm/physics/transfer_kernels.hpp) in float,
 // structure of arrays, dense grid, compiled with -fno-tree-vectorize -fno-tree-slp-vectorize.
-#include "mpm/scalar_dense.hpp"
+#include "mpm/layouts/scalar_dense.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

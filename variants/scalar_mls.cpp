@@ -1,9 +1,9 @@
 // scalar-mls: MLS-MPM (DESIGN 2, seed 3.1) in float, scalar code, vectorization off.
 //
-// The same per-particle kernels as ref-mls (kernels/mpm/transfer_kernels.hpp) in float,
+// The same per-particle kernels as ref-mls (kernels/mpm/physics/transfer_kernels.hpp) in float,
 // structure of arrays, dense grid, compiled with -fno-tree-vectorize -fno-tree-slp-vectorize:
 // the bottom rung of the optimization ladder, what the arithmetic costs without SIMD.
-#include "mpm/scalar_dense.hpp"
+#include "mpm/layouts/scalar_dense.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

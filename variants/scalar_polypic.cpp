@@ -1,8 +1,8 @@
 // scalar-polypic: PolyPIC (DESIGN 8) in float, scalar code, vectorization off.
 //
-// The same kernels as ref-polypic (kernels/mpm/polypic.hpp) in float, structure of arrays
+// The same kernels as ref-polypic (kernels/mpm/physics/polypic.hpp) in float, structure of arrays
 // plus 69 higher-mode coefficients per particle, dense grid.
-#include "mpm/polypic.hpp"
+#include "mpm/physics/polypic.hpp"
 
 namespace {
 constexpr mpm::VariantInfo kInfo{

@@ -1,0 +1,32 @@
+// The TOML scene file of DESIGN 6, read strictly: an unknown key, a missing required key
+// or a value of the wrong type is an error that names the key and its line.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "mpm/harness/scene.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+
+struct SceneFile {
+  SimParams params;
+  int steps = 1;
+  double density = 400.0;
+  std::optional<std::filesystem::path> particle_file;  // resolved against the scene's folder
+  std::optional<LatticeSpec> lattice;
+};
+
+SceneFile read_scene_file(const std::filesystem::path& file);  // throws UsageError
+
+// For a float variant: the first step constant (dx, 1/dx, M_p^-1 = 4/dx^2, dt, E, mu,
+// lambda, gravity, the domain's corners) that float cannot hold as a normal number, as a
+// message naming it; nullopt when all fit, or for a double variant.
+std::optional<std::string> float_range_problem(const SimParams& p, Precision precision);
+
+// The number of grid nodes a dense grid over the domain holds (with its padding).
+double dense_grid_nodes(const SimParams& p);
+
+}  // namespace mpm

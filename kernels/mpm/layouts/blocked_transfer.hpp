@@ -1,0 +1,227 @@
+// A variant body for the blocked variants: BlockedStateT's bins and arenas (blocked.hpp),
+// and a node kernel that works on an arena with compile-time strides. P2G processes the
+// blocks of each parity colour in parallel (TBB), so no two threads write one node; G2P
+// only reads the grid and runs over all blocks in parallel.
+//
+// T is the storage type of particles, grid and arenas: float, or double (the -f64
+// variants). Batched = true computes everything per particle (stencil, stress, affine
+// factors, the F update and the stores) for a batch of particles at once, eight with F8
+// (simd_f8.hpp) in float, four with D4 (simd_d4.hpp) in double, and runs the node kernel
+// per particle on those factors; false does it one particle at a time (float only).
+//
+// Kernel provides, for the factors of one particle (simd_node4.hpp: ScalarFactors,
+// BatchLane, BatchLane4) and an arena pointer at the particle's base node:
+//   template <Scheme S, class Factors> static void p2g(const Factors&, T* base);
+//   template <Scheme S, class Factors> static G2PSumsT<T> g2p(const Factors&, const T* base);
+#pragma once
+
+#include <type_traits>
+
+#include "mpm/layouts/blocked.hpp"
+#include "mpm/physics/grid_update.hpp"
+#include "mpm/layouts/scalar_dense.hpp"
+#include "mpm/simd/simd_d4.hpp"
+#include "mpm/simd/simd_f8.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+// The AVX2 node-as-one-register kernels of simd_node4.hpp on a 6 x 6 x 10 arena of T
+// (a node is an __m128 in float, an __m256d in double).
+template <bool Unroll>
+struct Node4ArenaKernel {
+  template <class T>
+  using Nodes = ArenaNodes<kArena[1], kArena[2], T>;
+  template <Scheme S, class Factors, class T>
+  static void p2g(const Factors& f, T* base) {
+    p2g_node4<S, Unroll>(f, Nodes<T>{base});
+  }
+  template <Scheme S, class Factors, class T>
+  static G2PSumsT<T> g2p(const Factors& f, const T* base) {
+    return g2p_node4<S, Unroll>(f, Nodes<T>{const_cast<T*>(base)});
+  }
+};
+
+// The batch of a storage type: its SIMD number type V (width particles per register), the
+// factors' layout for the node loops (Batch, Lane) and the masked particle loads and stores.
+template <class T>
+struct BatchOf;
+
+template <>
+struct BatchOf<float> {
+  static constexpr int width = 8;
+  using V = F8;
+  using Batch = Batch8;
+  using Lane = BatchLane;
+  [[gnu::always_inline]] static __m256i mask(int m) { return lane_mask(m); }
+  [[gnu::always_inline]] static ParticleState<F8> load(const Particles<float>& ps, std::size_t i, __m256i mask) {
+    return load_particles8(ps, i, mask);
+  }
+  [[gnu::always_inline]] static void store(Particles<float>& ps, std::size_t i, __m256i mask, const ParticleState<F8>& p) {
+    store_particles8(ps, i, mask, p);
+  }
+  [[gnu::always_inline]] static F8 load_aligned(const float* p) { return _mm256_load_ps(p); }
+};
+
+template <>
+struct BatchOf<double> {
+  static constexpr int width = 4;
+  using V = D4;
+  using Batch = Batch4;
+  using Lane = BatchLane4;
+  [[gnu::always_inline]] static __m256i mask(int m) { return lane_mask4(m); }
+  [[gnu::always_inline]] static ParticleState<D4> load(const Particles<double>& ps, std::size_t i, __m256i mask) {
+    return load_particles4(ps, i, mask);
+  }
+  [[gnu::always_inline]] static void store(Particles<double>& ps, std::size_t i, __m256i mask, const ParticleState<D4>& p) {
+    store_particles4(ps, i, mask, p);
+  }
+  [[gnu::always_inline]] static D4 load_aligned(const double* p) { return _mm256_load_pd(p); }
+};
+
+template <Scheme S, class Kernel, bool Batched, class T = float>
+class BlockedTransfer final : public Transfer {
+  static_assert(Batched || std::is_same_v<T, float>, "the one-particle-at-a-time path (ScalarFactors) is float only");
+  using BT = BatchOf<T>;
+  using V = typename BT::V;
+  static constexpr int kWidth = BT::width;
+
+ public:
+  void set_up(const SimParams& params, const Particles<double>& initial) override { st_.set_up(params, initial); }
+  void sort() override { st_.sort(); }
+  bool has_sort() const override { return true; }
+
+  void p2g() override {
+    st_.sort();  // a no-op when the particles are binned already (bench and step() sort first)
+    st_.grid().clear();
+    for (int c = 0; c < 8; ++c)
+      BlockedStateT<T>::for_each_block(st_.colour(c), [&](std::uint32_t b) {
+        alignas(64) T arena[kArenaValues] = {};
+        p2g_block(b, arena);
+        st_.add_arena(b, arena);
+      });
+  }
+
+  void g2p() override {
+    st_.sort();  // a no-op after p2g; bins the particles when a test calls g2p alone
+    BlockedStateT<T>::for_each_block(st_.active_blocks(), [&](std::uint32_t b) {
+      alignas(64) T arena[kArenaValues];
+      st_.load_arena(b, arena);
+      g2p_block(b, arena);
+    });
+    st_.mark_moved();
+  }
+
+  void grid_update() override {
+    with_effects(st_.params().effects, [&]<class Fx>() { grid_update_dense<Fx>(st_.grid(), st_.params()); });
+  }
+
+  void read_particles(Particles<double>& out) const override { st_.read_particles(out); }
+  void read_grid(DenseGrid<double>& out) const override { st_.read_grid(out); }
+  void write_grid(const DenseGrid<double>& in) override { st_.write_grid(in); }
+  std::size_t state_bytes() const override { return st_.bytes(); }
+
+ private:
+  // Values from the arena's first node to base node (i, j, k).
+  static std::ptrdiff_t arena_offset(int i, int j, int k, const std::array<int, 3>& o) {
+    return ((std::ptrdiff_t(i - o[0]) * kArena[1] + (j - o[1])) * kArena[2] + (k - o[2])) * 4;
+  }
+
+  void p2g_block(std::uint32_t b, T* arena) const {
+    const Particles<T>& ps = st_.particles();
+    const auto o = st_.block_origin(b);
+    const std::uint32_t end = st_.end_particle(b);
+    if constexpr (Batched) {
+      const StepConstants<V> k(st_.params());
+      for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
+        const int m = int(std::min<std::uint32_t>(kWidth, end - i));
+        typename BT::Batch bt;
+        bt.template fill_p2g<S>(BT::load(ps, i, BT::mask(m)), k);
+        for (int l = 0; l < m; ++l)
+          Kernel::template p2g<S>(typename BT::Lane{bt, l}, arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o));
+      }
+    } else {
+      const StepConstants<float> k(st_.params());
+      for (std::uint32_t i = st_.first_particle(b); i < end; ++i) {
+        const ParticleState<float> p = load_particle(ps, i);
+        const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
+        const P2GTerms<float> t = p2g_terms<S>(p, k);
+        const AxisTables<2> tab(s, k.dx, k.inv_dx);
+        Kernel::template p2g<S>(ScalarFactors<2>{s, tab, &t, p.mass}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o));
+      }
+    }
+  }
+
+  void g2p_block(std::uint32_t b, const T* arena) {
+    Particles<T>& ps = st_.particles();
+    const auto o = st_.block_origin(b);
+    const std::uint32_t end = st_.end_particle(b);
+    if constexpr (Batched) {
+      const StepConstants<V> k(st_.params());
+      for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
+        const int m = int(std::min<std::uint32_t>(kWidth, end - i));
+        const __m256i mask = BT::mask(m);
+        ParticleState<V> p = BT::load(ps, i, mask);
+        typename BT::Batch bt;
+        bt.template fill<S>(p, k);
+        if constexpr (std::is_same_v<T, double>) {
+          // One G2PSumsD per lane, transposed in registers (simd_d4.hpp).
+          G2PSumsD lanes[4];
+          for (int l = 0; l < 4; ++l)
+            lanes[l] = l < m ? Kernel::template g2p<S>(typename BT::Lane{bt, l},
+                                                       arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o))
+                             : G2PSumsD{};
+          D4 vs[3];
+          Mat3<D4> Bs, Gs;
+          gather_sums4(lanes, vs, Bs, Gs);
+          g2p_finish<S>(p, k, vs, Bs, Gs);
+        } else {
+          alignas(32) T sums[21][kWidth];  // v (3), B (9), G (9), row-major, per lane
+          for (int l = 0; l < m; ++l) {
+            T v[3];
+            Mat3<T> B, G;
+            unpack(Kernel::template g2p<S>(typename BT::Lane{bt, l},
+                                           arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o)),
+                   v, B, G);
+            for (int r = 0; r < 3; ++r) {
+              sums[r][l] = v[r];
+              for (int c = 0; c < 3; ++c) {
+                sums[3 + 3 * r + c][l] = B(r, c);
+                sums[12 + 3 * r + c][l] = G(r, c);
+              }
+            }
+          }
+          for (int e = 0; e < 21; ++e)
+            for (int l = m; l < kWidth; ++l) sums[e][l] = T(0);
+          V vs[3];
+          Mat3<V> Bs, Gs;
+          for (int r = 0; r < 3; ++r) {
+            vs[r] = BT::load_aligned(sums[r]);
+            for (int c = 0; c < 3; ++c) {
+              Bs(r, c) = BT::load_aligned(sums[3 + 3 * r + c]);
+              Gs(r, c) = BT::load_aligned(sums[12 + 3 * r + c]);
+            }
+          }
+          g2p_finish<S>(p, k, vs, Bs, Gs);
+        }
+        BT::store(ps, i, mask, p);
+      }
+    } else {
+      const StepConstants<float> k(st_.params());
+      for (std::uint32_t i = st_.first_particle(b); i < end; ++i) {
+        ParticleState<float> p = load_particle(ps, i);
+        const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
+        const AxisTables<2> tab(s, k.dx, k.inv_dx);
+        float v[3];
+        Mat3<float> B, G;
+        unpack(Kernel::template g2p<S>(ScalarFactors<2>{s, tab}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o)), v, B, G);
+        g2p_finish<S>(p, k, v, B, G);
+        store_particle(ps, i, p);
+      }
+    }
+  }
+  BlockedStateT<T> st_;
+};
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm

@@ -1,0 +1,61 @@
+// The number_ops.hpp set for F8 (eight floats, simd_f8.hpp), so that the generic SVD
+// (svd3.hpp) and materials (materials.hpp) run on eight particles at once, one per lane.
+//   masks:   M8, the all-ones / all-zeros lanes of an _mm256_cmp_ps result
+//   select:  _mm256_blendv_ps (picks by each lane's sign bit, which a compare sets)
+//   abs:     clears the sign bit; max, min: _mm256_max_ps, _mm256_min_ps
+//   sqrt:    _mm256_sqrt_ps (correctly rounded, as std::sqrt)
+//   rsqrt:   _mm256_rsqrt_ps (12 bits) plus one Newton step y (1.5 - 0.5 x y^2), about 23
+//            bits: within a few ulps of 1 / sqrt(x). x must be >= FLT_MIN: rsqrt(0) = inf
+//            and the Newton step makes that 0 * inf = NaN (number_ops.hpp's contract).
+//   log, exp, cbrt: per-lane loops over std::log, std::exp, std::cbrt. They are off the
+//            SVD's path (which uses only sqrt and rsqrt) and appear a few times per particle
+//            in the materials, so a vectorized polynomial is not worth its error analysis
+//            yet; the loop also gives lane results identical to the scalar float code.
+#pragma once
+
+#include <cmath>
+#include <limits>
+
+#include "mpm/number_ops.hpp"
+#include "mpm/particles.hpp"  // simd_f8.hpp uses Particles<float> without including it
+#include "mpm/simd/simd_f8.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+struct M8 {
+  __m256 v;
+};
+[[gnu::always_inline]] inline M8 operator<(F8 a, F8 b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_LT_OQ)}; }
+[[gnu::always_inline]] inline M8 operator<=(F8 a, F8 b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_LE_OQ)}; }
+[[gnu::always_inline]] inline M8 operator>(F8 a, F8 b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_GT_OQ)}; }
+[[gnu::always_inline]] inline M8 operator>=(F8 a, F8 b) { return {_mm256_cmp_ps(a.v, b.v, _CMP_GE_OQ)}; }
+
+// m ? a : b per lane.
+[[gnu::always_inline]] inline F8 select(M8 m, F8 a, F8 b) { return _mm256_blendv_ps(b.v, a.v, m.v); }
+
+[[gnu::always_inline]] inline F8 abs_of(F8 x) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), x.v); }
+[[gnu::always_inline]] inline F8 max_of(F8 a, F8 b) { return _mm256_max_ps(a.v, b.v); }
+[[gnu::always_inline]] inline F8 min_of(F8 a, F8 b) { return _mm256_min_ps(a.v, b.v); }
+[[gnu::always_inline]] inline F8 sqrt_of(F8 x) { return _mm256_sqrt_ps(x.v); }
+[[gnu::always_inline]] inline F8 rsqrt_of(F8 x) {
+  const __m256 y = _mm256_rsqrt_ps(x.v);
+  const __m256 hx_y2 = _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), x.v), _mm256_mul_ps(y, y));
+  return _mm256_mul_ps(y, _mm256_sub_ps(_mm256_set1_ps(1.5f), hx_y2));
+}
+[[gnu::always_inline]] inline F8 min_normal(F8) { return F8(std::numeric_limits<float>::min()); }
+
+// Per-lane scalar loops (see the top of the file).
+template <class Fn>
+inline F8 per_lane(F8 x, Fn fn) {
+  alignas(32) float a[8];
+  _mm256_store_ps(a, x.v);
+  for (float& e : a) e = fn(e);
+  return _mm256_load_ps(a);
+}
+inline F8 log_of(F8 x) { return per_lane(x, [](float e) { return std::log(e); }); }
+inline F8 exp_of(F8 x) { return per_lane(x, [](float e) { return std::exp(e); }); }
+inline F8 cbrt_of(F8 x) { return per_lane(x, [](float e) { return std::cbrt(e); }); }
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm

@@ -1,0 +1,112 @@
+#include "mpm/harness/flop_count.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "mpm/physics/grid_update.hpp"
+#include "mpm/physics/polypic.hpp"
+#include "mpm/harness/scene.hpp"
+#include "mpm/physics/transfer_kernels.hpp"
+
+namespace mpm {
+
+namespace {
+
+std::uint64_t g_flops = 0;
+
+// A double that counts the arithmetic done on it.
+struct Counted {
+  double v = 0;
+  Counted() = default;
+  explicit Counted(double x) : v(x) {}
+  explicit Counted(int x) : v(x) {}
+};
+Counted op(double x) {
+  ++g_flops;
+  return Counted(x);
+}
+Counted operator+(Counted a, Counted b) { return op(a.v + b.v); }
+Counted operator-(Counted a, Counted b) { return op(a.v - b.v); }
+Counted operator*(Counted a, Counted b) { return op(a.v * b.v); }
+Counted operator/(Counted a, Counted b) { return op(a.v / b.v); }
+Counted operator-(Counted a) { return Counted(-a.v); }  // a sign flip, not an operation
+Counted& operator+=(Counted& a, Counted b) { return a = a + b; }
+bool operator>=(Counted a, Counted b) { return a.v >= b.v; }
+Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
+Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
+Counted rounded(Counted x) { return x; }
+int to_int(Counted x) { return int(x.v); }
+
+// A particle in the middle of a cell with a generic state (no zeros to skip: the count does
+// not depend on values, but a realistic state keeps it honest).
+ParticleState<Counted> sample_particle() {
+  ParticleState<Counted> p;
+  for (int d = 0; d < 3; ++d) {
+    p.x[d] = Counted(0.5 + 0.0013 * d);
+    p.v[d] = Counted(0.1 * (d + 1));
+  }
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      p.C(r, c) = Counted(0.01 * (r + 2 * c + 1));
+      p.F(r, c) = Counted((r == c ? 1.0 : 0.0) + 0.001 * (r - c));
+    }
+  p.mass = Counted(1e-4);
+  p.volume = Counted(6.4e-8);
+  return p;
+}
+
+template <Scheme S, int Order>
+FlopCounts count() {
+  const SimParams params = benchmark_params();
+  const StepConstants<Counted, Order> k(params);
+  FlopCounts f;
+  Counted node[4];
+  Counted coef[kPolyExtra];  // PolyPIC's higher modes
+  for (auto& c : coef) c = Counted(0.01);
+  const auto scatter = [&](int, int, int, const Counted dmv[3], Counted dm) {
+    for (int r = 0; r < 3; ++r) node[r] += dmv[r];
+    node[3] += dm;
+  };
+  g_flops = 0;
+  if constexpr (S == Scheme::polypic)
+    p2g_polypic_particle<Order>(sample_particle(), coef, k, scatter);
+  else
+    p2g_particle<S, Order>(sample_particle(), k, scatter);
+  f.p2g = double(g_flops);
+  for (auto& n : node) n = Counted(0.25);
+  ParticleState<Counted> p = sample_particle();
+  g_flops = 0;
+  if constexpr (S == Scheme::polypic)
+    g2p_polypic_particle<Order>(p, coef, k, [&](int, int, int) { return node; });
+  else
+    g2p_particle<S, Order>(p, k, [&](int, int, int) { return node; });
+  f.g2p = double(g_flops);
+  const Counted dt(params.dt), g[3] = {Counted(0.0), Counted(-9.8), Counted(0.0)};
+  node[3] = Counted(1.0);
+  g_flops = 0;
+  normalize_node<Effects<true, Boundary::none>>(node, dt, g);
+  f.grid_node = double(g_flops);
+  return f;
+}
+
+}  // namespace
+
+FlopCounts count_flops(Scheme s, int order) {
+  const auto of_order = [&]<int Order>() {
+    switch (s) {
+      case Scheme::mls: return count<Scheme::mls, Order>();
+      case Scheme::apic: return count<Scheme::apic, Order>();
+      case Scheme::pic: return count<Scheme::pic, Order>();
+      case Scheme::polypic: return count<Scheme::polypic, Order>();
+    }
+    return FlopCounts{};
+  };
+  return order == 3 ? of_order.template operator()<3>() : of_order.template operator()<2>();
+}
+
+std::string flop_convention() {
+  return "useful FLOPs counted by running the reference kernels on a counting type: + - * / = 1, FMA = 2, "
+         "comparisons 0";
+}
+
+}  // namespace mpm

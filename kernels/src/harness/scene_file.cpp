@@ -1,0 +1,237 @@
+#include "mpm/harness/scene_file.hpp"
+
+#include <limits>
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <initializer_list>
+#include <toml++/toml.h>
+
+#include "mpm/harness/errors.hpp"
+
+namespace mpm {
+
+namespace {
+
+std::string type_name(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a number";
+    case toml::node_type::boolean: return "a boolean";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::table: return "a table";
+    default: return "a date or time";
+  }
+}
+
+class Reader {
+ public:
+  explicit Reader(std::filesystem::path file) : file_(std::move(file)) {}
+
+  [[noreturn]] void fail(const toml::node* at, const std::string& msg) const {
+    if (at && at->source().begin.line > 0)
+      throw UsageError(fmt::format("{}:{}: {}", file_.string(), at->source().begin.line, msg));
+    throw UsageError(fmt::format("{}: {}", file_.string(), msg));
+  }
+
+  // Every key of the table must be one of `allowed`.
+  void only(const toml::table& t, const std::string& where, std::initializer_list<std::string_view> allowed) const {
+    for (auto&& [k, v] : t) {
+      bool ok = false;
+      for (auto a : allowed) ok = ok || k.str() == a;
+      if (!ok) {
+        std::string list;
+        for (auto a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+        fail(&v, fmt::format("unknown key '{}' in {}; valid keys: {}", k.str(), where, list));
+      }
+    }
+  }
+
+  const toml::table* table(const toml::table& root, std::string_view name, bool required) const {
+    const toml::node* n = root.get(name);
+    if (!n) {
+      if (required) fail(nullptr, fmt::format("missing table [{}]", name));
+      return nullptr;
+    }
+    if (!n->is_table()) fail(n, fmt::format("'{}' must be a table, got {}", name, type_name(*n)));
+    return n->as_table();
+  }
+
+  std::optional<double> number(const toml::table& t, const std::string& where, std::string_view key,
+                               bool required) const {
+    const toml::node* n = t.get(key);
+    if (!n) {
+      if (required) fail(&t, fmt::format("{} {}: missing (a number is required)", where, key));
+      return std::nullopt;
+    }
+    if (!n->is_number()) fail(n, fmt::format("{} {}: expected a number, got {}", where, key, type_name(*n)));
+    const double v = n->value<double>().value();
+    if (!std::isfinite(v)) fail(n, fmt::format("{} {}: must be finite", where, key));
+    return v;
+  }
+
+  std::optional<std::array<double, 3>> vec3(const toml::table& t, const std::string& where, std::string_view key) const {
+    const toml::node* n = t.get(key);
+    if (!n) return std::nullopt;
+    const toml::array* a = n->as_array();
+    if (!a || a->size() != 3)
+      fail(n, fmt::format("{} {}: expected an array of 3 numbers, got {}", where, key, a ? fmt::format("{} values", a->size()) : type_name(*n)));
+    std::array<double, 3> out{};
+    for (int i = 0; i < 3; ++i) {
+      const toml::node& e = *a->get(i);
+      if (!e.is_number()) fail(n, fmt::format("{} {}[{}]: expected a number, got {}", where, key, i, type_name(e)));
+      out[i] = e.value<double>().value();
+    }
+    return out;
+  }
+
+  std::optional<std::string> string(const toml::table& t, const std::string& where, std::string_view key) const {
+    const toml::node* n = t.get(key);
+    if (!n) return std::nullopt;
+    if (!n->is_string()) fail(n, fmt::format("{} {}: expected a string, got {}", where, key, type_name(*n)));
+    return std::string(n->as_string()->get());
+  }
+
+  std::optional<std::int64_t> integer(const toml::table& t, const std::string& where, std::string_view key) const {
+    const toml::node* n = t.get(key);
+    if (!n) return std::nullopt;
+    if (!n->is_integer()) fail(n, fmt::format("{} {}: expected an integer, got {}", where, key, type_name(*n)));
+    return n->as_integer()->get();
+  }
+
+ private:
+  std::filesystem::path file_;
+};
+
+}  // namespace
+
+SceneFile read_scene_file(const std::filesystem::path& file) {
+  Reader r(file);
+  if (!std::filesystem::exists(file)) throw UsageError(file.string() + ": no such scene file");
+  toml::table root;
+  try {
+    root = toml::parse_file(file.string());
+  } catch (const toml::parse_error& e) {
+    throw UsageError(fmt::format("{}:{}: {}", file.string(), e.source().begin.line, e.description()));
+  }
+  r.only(root, "the scene", {"grid", "time", "material", "effects", "particles"});
+  SceneFile s;
+  SimParams& p = s.params;
+  p.gravity = {0, 0, 0};
+  p.effects = {false, Boundary::none};
+
+  const toml::table& grid = *r.table(root, "grid", true);
+  r.only(grid, "[grid]", {"dx", "origin", "size"});
+  p.dx = *r.number(grid, "[grid]", "dx", true);
+  if (p.dx <= 0) r.fail(grid.get("dx"), "[grid] dx: must be positive");
+  if (auto o = r.vec3(grid, "[grid]", "origin")) p.domain.origin = *o;
+  if (auto sz = r.vec3(grid, "[grid]", "size")) {
+    p.domain.size = *sz;
+    for (double v : *sz)
+      if (v <= 0) r.fail(grid.get("size"), "[grid] size: every extent must be positive");
+  }
+
+  const toml::table& time = *r.table(root, "time", true);
+  r.only(time, "[time]", {"dt", "steps"});
+  p.dt = *r.number(time, "[time]", "dt", true);
+  if (p.dt <= 0) r.fail(time.get("dt"), "[time] dt: must be positive");
+  if (auto st = r.integer(time, "[time]", "steps")) {
+    if (*st < 0) r.fail(time.get("steps"), "[time] steps: must be >= 0");
+    s.steps = int(*st);
+  }
+
+  const toml::table& mat = *r.table(root, "material", true);
+  r.only(mat, "[material]", {"model", "E", "nu", "density"});
+  if (auto model = r.string(mat, "[material]", "model"); model && *model != "linear")
+    r.fail(mat.get("model"), fmt::format("[material] model: unknown model '{}'; valid: linear", *model));
+  p.E = *r.number(mat, "[material]", "E", true);
+  p.nu = *r.number(mat, "[material]", "nu", true);
+  if (p.E < 0) r.fail(mat.get("E"), "[material] E: must be >= 0");
+  if (p.nu < 0 || p.nu >= 0.5) r.fail(mat.get("nu"), "[material] nu: must be in [0, 0.5)");
+  if (auto d = r.number(mat, "[material]", "density", false)) {
+    if (*d <= 0) r.fail(mat.get("density"), "[material] density: must be positive");
+    s.density = *d;
+  }
+
+  if (const toml::table* fx = r.table(root, "effects", false)) {
+    r.only(*fx, "[effects]", {"gravity", "boundary"});
+    if (auto g = r.vec3(*fx, "[effects]", "gravity")) p.gravity = *g;
+    if (auto b = r.string(*fx, "[effects]", "boundary")) {
+      if (*b == "none") p.effects.boundary = Boundary::none;
+      else if (*b == "slip") p.effects.boundary = Boundary::slip;
+      else if (*b == "sticky") p.effects.boundary = Boundary::sticky;
+      else r.fail(fx->get("boundary"), fmt::format("[effects] boundary: unknown value '{}'; valid: slip, sticky, none", *b));
+    }
+  }
+  p.effects.gravity = p.gravity[0] != 0 || p.gravity[1] != 0 || p.gravity[2] != 0;
+
+  const toml::table& parts = *r.table(root, "particles", true);
+  r.only(parts, "[particles]", {"file", "lattice"});
+  const bool has_file = parts.contains("file"), has_lattice = parts.contains("lattice");
+  if (has_file == has_lattice) r.fail(&parts, "[particles]: give exactly one of 'file' and 'lattice'");
+  if (has_file) {
+    const std::filesystem::path rel = *r.string(parts, "[particles]", "file");
+    s.particle_file = rel.is_absolute() ? rel : file.parent_path() / rel;
+  } else {
+    const toml::node* ln = parts.get("lattice");
+    if (!ln->is_table()) r.fail(ln, fmt::format("[particles] lattice: expected a table, got {}", type_name(*ln)));
+    const toml::table& lt = *ln->as_table();
+    const std::string where = "[particles] lattice";
+    r.only(lt, where, {"lower", "upper", "per_cell", "arrangement", "seed"});
+    const auto lower = r.vec3(lt, where, "lower"), upper = r.vec3(lt, where, "upper");
+    if (!lower || !upper) r.fail(ln, where + ": 'lower' and 'upper' are required");
+    LatticeSpec spec;
+    const auto per_cell = r.integer(lt, where, "per_cell").value_or(8);
+    spec.per_axis = int(std::lround(std::cbrt(double(per_cell))));
+    if (per_cell < 1 || std::int64_t(spec.per_axis) * spec.per_axis * spec.per_axis != per_cell)
+      r.fail(ln, fmt::format("{} per_cell: must be a cube (1, 8, 27, ...), got {}", where, per_cell));
+    for (int a = 0; a < 3; ++a) {
+      spec.cell_lo[a] = int(std::lround((*lower)[a] / p.dx));
+      spec.cell_hi[a] = int(std::lround((*upper)[a] / p.dx));
+      if (spec.cell_hi[a] <= spec.cell_lo[a])
+        r.fail(ln, fmt::format("{}: upper must exceed lower by at least one cell (dx = {}) on every axis", where, p.dx));
+    }
+    if (auto arr = r.string(lt, where, "arrangement")) {
+      try {
+        spec.arrangement = parse_arrangement(*arr);
+      } catch (const UsageError& e) {
+        r.fail(ln, where + " arrangement: " + e.what());
+      }
+    }
+    if (auto seed = r.integer(lt, where, "seed")) spec.seed = std::uint64_t(*seed);
+    spec.density = s.density;
+    s.lattice = spec;
+  }
+  return s;
+}
+
+std::optional<std::string> float_range_problem(const SimParams& p, Precision precision) {
+  if (precision != Precision::f32) return std::nullopt;
+  const double inv_dx = p.inv_dx();
+  const std::pair<const char*, double> values[] = {
+      {"[grid] dx", p.dx}, {"1 / dx", inv_dx}, {"M_p^-1 = 4 / dx^2", 4 * inv_dx * inv_dx}, {"[time] dt", p.dt},
+      {"[material] E", p.E}, {"mu", p.mu()}, {"lambda", p.lambda()}, {"[effects] gravity x", p.gravity[0]},
+      {"[effects] gravity y", p.gravity[1]}, {"[effects] gravity z", p.gravity[2]},
+      {"[grid] origin x", p.domain.origin[0]}, {"[grid] origin y", p.domain.origin[1]},
+      {"[grid] origin z", p.domain.origin[2]}, {"upper corner x", p.domain.origin[0] + p.domain.size[0]},
+      {"upper corner y", p.domain.origin[1] + p.domain.size[1]}, {"upper corner z", p.domain.origin[2] + p.domain.size[2]}};
+  for (const auto& [name, v] : values) {
+    const double a = std::abs(v);
+    if (a != 0 && (a > std::numeric_limits<float>::max() || a < std::numeric_limits<float>::min()))
+      return fmt::format("{} = {:g} is outside float's normal range [{:g}, {:g}]", name, v,
+                         double(std::numeric_limits<float>::min()), double(std::numeric_limits<float>::max()));
+  }
+  return std::nullopt;
+}
+
+double dense_grid_nodes(const SimParams& p) {
+  double n = 1;
+  for (int a = 0; a < 3; ++a)
+    n *= std::ceil((p.domain.origin[a] + p.domain.size[a]) / p.dx) - std::floor(p.domain.origin[a] / p.dx) + 1 +
+         2 * kGridPadding;
+  return n;
+}
+
+}  // namespace mpm
