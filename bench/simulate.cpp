@@ -194,6 +194,7 @@ int run(const Options& o) {
   const std::string date = mpm::utc_now();
   transfer->set_up(params, particles);
 
+  const bool with_jp = mpm::is_plastic(params.material.model);  // DESIGN 9: jp is written for the plastic models
   std::vector<double> step_s;
   step_s.reserve(std::size_t(scene.steps));
   const auto start = std::chrono::steady_clock::now();
@@ -206,14 +207,14 @@ int run(const Options& o) {
     if (auto bad = mpm::find_bad_particle(particles, params.domain))
       throw mpm::SimulationError(fmt::format("step {}: particle {}: {}", s, bad->index, bad->what));
     if (o.every > 0 && s % o.every == 0)
-      mpm::write_particle_csv(std::filesystem::path(o.frames) / fmt::format("frame_{:06d}.csv", s), particles);
+      mpm::write_particle_csv(std::filesystem::path(o.frames) / fmt::format("frame_{:06d}.csv", s), particles, with_jp);
     const auto now = std::chrono::steady_clock::now();
     if (!o.quiet && now - last_report > std::chrono::seconds(2)) {
       fmt::print(stderr, "simulate: step {}/{} ({:.1f} s)\n", s, scene.steps, std::chrono::duration<double>(now - start).count());
       last_report = now;
     }
   }
-  if (!o.out.empty()) mpm::write_particle_csv(o.out, particles);
+  if (!o.out.empty()) mpm::write_particle_csv(o.out, particles, with_jp);
   if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date);
   if (!o.quiet)
     fmt::print(stderr, "simulate: done in {:.2f} s{}{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),

@@ -26,7 +26,23 @@ struct Particle {
   Vec3 x, v;
   Mat3 C, F;
   float mass, volume;
+  float jp = 1.0f;
 };
+
+// The shared material code (kernels/mpm/physics/materials) on Eigen's matrices, through
+// mpm::Mat3.
+mpm::Mat3<float> to_mpm(const Mat3& m) {
+  mpm::Mat3<float> r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = m(i, j);
+  return r;
+}
+Mat3 to_eigen(const mpm::Mat3<float>& m) {
+  Mat3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = m(i, j);
+  return r;
+}
 
 class BaselineApic final : public mpm::Transfer {
  public:
@@ -46,16 +62,27 @@ class BaselineApic final : public mpm::Transfer {
         }
       p.mass = float(in.mass()[i]);
       p.volume = float(in.volume()[i]);
+      p.jp = float(in.jp()[i]);
     }
     grid_.allocate(params.domain, params.dx);
+    time_ = 0.0;
   }
 
   void p2g() override {
+    mpm::with_model(params_.material.model, [&]<mpm::Model Md>() { p2g_with<Md>(); });
+  }
+  void g2p() override {
+    mpm::with_model(params_.material.model, [&]<mpm::Model Md>() { g2p_with<Md>(); });
+  }
+
+  template <mpm::Model Md>
+  void p2g_with() {
     grid_.clear();
-    const mpm::StepConstants<float> k(params_);
+    const mpm::StepConstants<float, 2, Md> k(params_);
     for (const Particle& p : particles_) {
       const mpm::Stencil<float, 2> s = mpm::stencil_at<2>(p.x.data(), k.inv_dx);
-      const Mat3 tau = mpm::linear_kirchhoff(p.F, k.mu, k.lambda);
+      const Mat3 tau = Md == mpm::Model::linear ? mpm::linear_kirchhoff(p.F, k.mu, k.lambda)
+                                                : to_eigen(mpm::kirchhoff<Md>(k.mat, to_mpm(p.F), p.jp));
       const Mat3 affine = p.mass * p.C;
       const Mat3 stress = -k.dt * p.volume * tau;
       const Vec3 mv = p.mass * p.v;
@@ -68,11 +95,13 @@ class BaselineApic final : public mpm::Transfer {
   }
 
   void grid_update() override {
-    mpm::with_effects(params_.effects, [&]<class Fx>() { mpm::grid_update_dense<Fx>(grid_, params_); });
+    mpm::update_grid(grid_, params_, time_, &paths_);
+    time_ += params_.dt;
   }
 
-  void g2p() override {
-    const mpm::StepConstants<float> k(params_);
+  template <mpm::Model Md>
+  void g2p_with() {
+    const mpm::StepConstants<float, 2, Md> k(params_);
     for (Particle& p : particles_) {
       const mpm::Stencil<float, 2> s = mpm::stencil_at<2>(p.x.data(), k.inv_dx);
       Vec3 v = Vec3::Zero();
@@ -86,6 +115,11 @@ class BaselineApic final : public mpm::Transfer {
       p.v = v;
       p.C = k.m_inv * B;
       p.F = (Mat3::Identity() + k.dt * G) * p.F;
+      if constexpr (mpm::projects(Md)) {
+        mpm::Mat3<float> F = to_mpm(p.F);
+        mpm::plastic_project<Md>(k.mat, F, p.jp);
+        p.F = to_eigen(F);
+      }
       p.x += k.dt * v;
     }
   }
@@ -105,6 +139,7 @@ class BaselineApic final : public mpm::Transfer {
         }
       out.mass()[i] = p.mass;
       out.volume()[i] = p.volume;
+      out.jp()[i] = p.jp;
     }
   }
   void read_grid(mpm::DenseGrid<double>& out) const override { out.assign_from(grid_); }

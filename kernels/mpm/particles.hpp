@@ -1,9 +1,10 @@
 // Particle state as an aligned structure of arrays (DESIGN 2 notation):
-// x (3), v (3), C (3x3, row-major), F (3x3, row-major), mass, volume: 26 arrays of n values,
-// 104 bytes per particle in float. The field order is the column order of the particle CSV
+// x (3), v (3), C (3x3, row-major), F (3x3, row-major), mass, volume, jp: 27 arrays of n
+// values, 108 bytes per particle in float (jp, the plastic volume ratio, is touched only by
+// the plastic models). The field order is the column order of the particle CSV
 // (DESIGN 6).
 //
-// All 26 arrays live in one 64-byte aligned allocation, and array k starts k * 128 bytes
+// All 27 arrays live in one 64-byte aligned allocation, and array k starts k * 128 bytes
 // past a 4 KiB boundary: same-sized arrays that all start on a page boundary alias in the
 // L1 cache's 4 KiB set index, which was seen to make a G2P loop three times slower.
 #pragma once
@@ -21,10 +22,13 @@ enum Field : int {
   kF = 15,   // f00 .. f22
   kMass = 24,
   kVolume = 25,
-  kNumFields = 26
+  kCsvFields = 26,  // the required CSV columns (DESIGN 6) are the fields before this one
+  kJp = 26,         // plastic volume ratio (DESIGN 9): optional column, default 1, only the
+                    // plastic models (snow, sand) read or write it
+  kNumFields = 27
 };
 
-// CSV column names, in field order (DESIGN 6).
+// CSV column names, in field order (DESIGN 6; jp last, optional).
 extern const std::array<std::string_view, kNumFields> kFieldNames;
 
 template <class T>
@@ -38,7 +42,7 @@ class Particles {
   Particles(Particles&&) noexcept;
   Particles& operator=(Particles&&) noexcept;
 
-  void resize(std::size_t n);  // contents are zeroed
+  void resize(std::size_t n);  // contents are zeroed, jp is 1
   std::size_t size() const { return n_; }
   std::size_t bytes() const { return bytes_; }
 
@@ -56,6 +60,8 @@ class Particles {
   const T* mass() const { return fields_[kMass]; }
   T* volume() { return fields_[kVolume]; }
   const T* volume() const { return fields_[kVolume]; }
+  T* jp() { return fields_[kJp]; }
+  const T* jp() const { return fields_[kJp]; }
 
   // Copies (converting) from a particle set of another precision, resizing this one.
   template <class U>

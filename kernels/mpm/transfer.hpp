@@ -48,6 +48,15 @@ class Transfer {
   virtual void write_grid(const DenseGrid<double>& in) = 0;
   // Bytes the variant holds for particles, grid and buffers.
   virtual std::size_t state_bytes() const = 0;
+
+  // The grid update's tiles on each path in the last grid_update (physics/grid_update.hpp).
+  const GridPathCounts& grid_paths() const { return paths_; }
+  // Simulated time since set_up: colliders move with it.
+  double time() const { return time_; }
+
+ protected:
+  double time_ = 0.0;  // set_up resets it, grid_update advances it by dt
+  GridPathCounts paths_{};
 };
 
 // A variant's registry entry. Constant-initialized (no constructor runs), so that a file

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string_view>
+#include <vector>
 
 namespace mpm {
 
@@ -31,12 +32,58 @@ std::string_view to_string(Precision);
 std::string_view to_string(Isa);
 std::string_view to_string(Threading);
 
-// Which optional effects a scene uses. Kernels receive them as the compile-time type
-// `Effects<gravity, boundary>` (grid_update.hpp), so a kernel for a scene without gravity or
-// boundary holds no code for them; this runtime value only selects the instantiation.
+// The constitutive models of DESIGN 9 (kernels/mpm/physics/materials/materials.hpp).
+enum class Model : std::uint8_t { linear, corotated, neohookean, fluid, snow, sand };
+inline constexpr int kNumModels = 6;
+// Plastic models carry the plastic volume ratio jp per particle (the CSV's jp column).
+constexpr bool is_plastic(Model m) { return m == Model::snow || m == Model::sand; }
+std::string_view to_string(Model);
+
+// A material: the model and its keys (DESIGN 11). E and nu live in SimParams.
+struct MaterialKeys {
+  Model model = Model::linear;
+  double theta_c = 2.5e-2;       // snow: critical compression
+  double theta_s = 7.5e-3;       // snow: critical stretch
+  double hardening = 10.0;       // snow: xi
+  double friction_angle = 30.0;  // sand: degrees
+};
+
+// Colliders (DESIGN 9, 11): analytic shapes moving rigidly with a kinematic velocity and
+// angular velocity, acting on grid nodes inside or on them.
+enum class Shape : std::uint8_t { plane, sphere, box };
+enum class Surface : std::uint8_t { slip, sticky };
+std::string_view to_string(Shape);
+std::string_view to_string(Surface);
+struct Collider {
+  Shape shape = Shape::plane;
+  std::array<double, 3> center{0.0, 0.0, 0.0};  // plane: a point on it; sphere, box: centre
+  std::array<double, 3> normal{0.0, 1.0, 0.0};  // plane: unit normal pointing out of the solid
+  std::array<double, 3> half{0.0, 0.0, 0.0};    // box: half extents
+  double radius = 0.0;                          // sphere
+  std::array<double, 3> velocity{0.0, 0.0, 0.0};
+  std::array<double, 3> angular_velocity{0.0, 0.0, 0.0};  // rad/s, about center
+  Surface surface = Surface::slip;
+  double friction = 0.0;  // Coulomb coefficient (slip only)
+};
+
+// Which optional effects a scene uses. Kernels receive them as compile-time types
+// (physics/grid_update.hpp), so a kernel for a scene without an effect holds no code for it;
+// this runtime value only selects the instantiation.
 struct EffectSet {
   bool gravity = true;
   Boundary boundary = Boundary::none;
+  double damping = 0.0;  // 1/s: node velocities decay as exp(-damping t)
+  std::vector<Collider> colliders;
+  // The lazy way, for measuring what compiling effects out saves: one grid-update kernel
+  // that tests every effect's flag at run time, node by node (bench --lazy-effects).
+  bool lazy = false;
+};
+
+// Tiles of the grid update (4 x 4 x 8 nodes, the blocked variants' block) holding mass, by
+// the path they took: `plain` (normalize, gravity, damping) or `edge` (also the boundary or
+// a collider, for tiles that touch them: seed 3.2's per-block kernel choice).
+struct GridPathCounts {
+  std::uint64_t plain = 0, edge = 0;
 };
 
 // The simulated box [origin, origin + size]. Particles must stay inside it.
@@ -56,6 +103,7 @@ struct SimParams {
   double dt = 1e-2;
   double E = 100.0;
   double nu = 0.3;
+  MaterialKeys material{};
   std::array<double, 3> gravity{0.0, -9.8, 0.0};
   EffectSet effects{};
   Domain domain{};

@@ -14,12 +14,13 @@
 namespace mpm {
 
 // Reads a particle CSV; throws UsageError "FILE:LINE: what is wrong" on a missing or unknown
-// column, a short or long row, a value that is not a finite number, or a mass or volume
-// that is not positive.
+// column, a short or long row, a value that is not a finite number, or a mass, volume or jp
+// that is not positive. The jp column is optional (default 1).
 Particles<double> read_particle_csv(const std::filesystem::path& file);
 
-// Writes the particles as CSV, numbers in shortest round-trip form, rows in input order.
-void write_particle_csv(const std::filesystem::path& file, const Particles<double>& ps);
+// Writes the particles as CSV, numbers in shortest round-trip form, rows in input order;
+// with_jp adds the jp column (for the plastic models, DESIGN 9).
+void write_particle_csv(const std::filesystem::path& file, const Particles<double>& ps, bool with_jp = false);
 
 // Writes through a temporary file in the same directory and renames it into place, so the
 // target is either complete or untouched. Throws UsageError when the file cannot be written.

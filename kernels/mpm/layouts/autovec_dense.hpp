@@ -28,7 +28,8 @@ class AutovecDense final : public SoaDenseBase<float> {
     int m = 0;  // particles in the batch; lanes m..L-1 repeat the last one
   };
 
-  void fill_stencils(std::size_t start, Batch& bt, const StepConstants<float>& k) const {
+  template <class K>
+  void fill_stencils(std::size_t start, Batch& bt, const K& k) const {
     for (int ax = 0; ax < 3; ++ax) {
       const float* x = particles_.x(ax);
       for (int l = 0; l < L; ++l) {
@@ -50,8 +51,17 @@ class AutovecDense final : public SoaDenseBase<float> {
 
  public:
   void p2g() override {
+    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
+  }
+  void g2p() override {
+    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
+  }
+
+ private:
+  template <Model Md>
+  void p2g_with() {
     grid_.clear();
-    const StepConstants<float> k(params_);
+    const StepConstants<float, 2, Md> k(params_);
     const std::size_t n = particles_.size();
     const std::ptrdiff_t sx = std::ptrdiff_t(grid_.n()[1]) * grid_.n()[2], sy = grid_.n()[2];
     for (std::size_t start = 0; start < n; start += L) {
@@ -60,7 +70,7 @@ class AutovecDense final : public SoaDenseBase<float> {
       fill_stencils(start, bt, k);
       float A[9][L], Sf[9][L], mv[4][L];
       for (int l = 0; l < L; ++l) {
-        const P2GTerms<float> t = p2g_terms<S>(load_particle(particles_, std::min(start + l, n - 1)), k);
+        const P2GTerms<float> t = p2g_terms<S>(load_particle<k.plastic>(particles_, std::min(start + l, n - 1)), k);
         for (int e = 0; e < 9; ++e) {
           A[e][l] = t.A(e / 3, e % 3);
           if constexpr (uses_grad_n(S)) Sf[e][l] = t.Sf(e / 3, e % 3);
@@ -99,8 +109,9 @@ class AutovecDense final : public SoaDenseBase<float> {
     }
   }
 
-  void g2p() override {
-    const StepConstants<float> k(params_);
+  template <Model Md>
+  void g2p_with() {
+    const StepConstants<float, 2, Md> k(params_);
     const std::size_t n = particles_.size();
     const std::ptrdiff_t sx = std::ptrdiff_t(grid_.n()[1]) * grid_.n()[2], sy = grid_.n()[2];
     for (std::size_t start = 0; start < n; start += L) {
@@ -131,7 +142,7 @@ class AutovecDense final : public SoaDenseBase<float> {
               }
             }
       for (int l = 0; l < bt.m; ++l) {
-        ParticleState<float> p = load_particle(particles_, start + l);
+        ParticleState<float> p = load_particle<k.plastic>(particles_, start + l);
         Mat3<float> Bl, Gl;
         for (int e = 0; e < 9; ++e) {
           Bl(e / 3, e % 3) = B[e][l];
@@ -139,7 +150,7 @@ class AutovecDense final : public SoaDenseBase<float> {
         }
         const float vl[3] = {v[0][l], v[1][l], v[2][l]};
         g2p_finish<S>(p, k, vl, Bl, Gl);
-        store_particle(particles_, start + l, p);
+        store_particle<k.plastic>(particles_, start + l, p);
       }
     }
   }

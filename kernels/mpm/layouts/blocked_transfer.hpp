@@ -21,7 +21,8 @@
 #include "mpm/physics/grid_update.hpp"
 #include "mpm/layouts/scalar_dense.hpp"
 #include "mpm/simd/simd_d4.hpp"
-#include "mpm/simd/simd_f8.hpp"
+#include "mpm/simd/simd_f8_ops.hpp"
+#include "mpm/simd/simd_d4_ops.hpp"
 
 namespace mpm {
 inline namespace MPM_TARGET_NS {
@@ -54,11 +55,13 @@ struct BatchOf<float> {
   using Batch = Batch8;
   using Lane = BatchLane;
   [[gnu::always_inline]] static __m256i mask(int m) { return lane_mask(m); }
+  template <bool Plastic>
   [[gnu::always_inline]] static ParticleState<F8> load(const Particles<float>& ps, std::size_t i, __m256i mask) {
-    return load_particles8(ps, i, mask);
+    return load_particles8<Plastic>(ps, i, mask);
   }
+  template <bool Plastic>
   [[gnu::always_inline]] static void store(Particles<float>& ps, std::size_t i, __m256i mask, const ParticleState<F8>& p) {
-    store_particles8(ps, i, mask, p);
+    store_particles8<Plastic>(ps, i, mask, p);
   }
   [[gnu::always_inline]] static F8 load_aligned(const float* p) { return _mm256_load_ps(p); }
 };
@@ -70,11 +73,13 @@ struct BatchOf<double> {
   using Batch = Batch4;
   using Lane = BatchLane4;
   [[gnu::always_inline]] static __m256i mask(int m) { return lane_mask4(m); }
+  template <bool Plastic>
   [[gnu::always_inline]] static ParticleState<D4> load(const Particles<double>& ps, std::size_t i, __m256i mask) {
-    return load_particles4(ps, i, mask);
+    return load_particles4<Plastic>(ps, i, mask);
   }
+  template <bool Plastic>
   [[gnu::always_inline]] static void store(Particles<double>& ps, std::size_t i, __m256i mask, const ParticleState<D4>& p) {
-    store_particles4(ps, i, mask, p);
+    store_particles4<Plastic>(ps, i, mask, p);
   }
   [[gnu::always_inline]] static D4 load_aligned(const double* p) { return _mm256_load_pd(p); }
 };
@@ -87,33 +92,41 @@ class BlockedTransfer final : public Transfer {
   static constexpr int kWidth = BT::width;
 
  public:
-  void set_up(const SimParams& params, const Particles<double>& initial) override { st_.set_up(params, initial); }
+  void set_up(const SimParams& params, const Particles<double>& initial) override {
+    st_.set_up(params, initial);
+    time_ = 0.0;
+  }
   void sort() override { st_.sort(); }
   bool has_sort() const override { return true; }
 
   void p2g() override {
     st_.sort();  // a no-op when the particles are binned already (bench and step() sort first)
     st_.grid().clear();
-    for (int c = 0; c < 8; ++c)
-      BlockedStateT<T>::for_each_block(st_.colour(c), [&](std::uint32_t b) {
-        alignas(64) T arena[kArenaValues] = {};
-        p2g_block(b, arena);
-        st_.add_arena(b, arena);
-      });
+    with_model(st_.params().material.model, [&]<Model Md>() {
+      for (int c = 0; c < 8; ++c)
+        BlockedStateT<T>::for_each_block(st_.colour(c), [&](std::uint32_t b) {
+          alignas(64) T arena[kArenaValues] = {};
+          p2g_block<Md>(b, arena);
+          st_.add_arena(b, arena);
+        });
+    });
   }
 
   void g2p() override {
     st_.sort();  // a no-op after p2g; bins the particles when a test calls g2p alone
-    BlockedStateT<T>::for_each_block(st_.active_blocks(), [&](std::uint32_t b) {
-      alignas(64) T arena[kArenaValues];
-      st_.load_arena(b, arena);
-      g2p_block(b, arena);
+    with_model(st_.params().material.model, [&]<Model Md>() {
+      BlockedStateT<T>::for_each_block(st_.active_blocks(), [&](std::uint32_t b) {
+        alignas(64) T arena[kArenaValues];
+        st_.load_arena(b, arena);
+        g2p_block<Md>(b, arena);
+      });
     });
     st_.mark_moved();
   }
 
   void grid_update() override {
-    with_effects(st_.params().effects, [&]<class Fx>() { grid_update_dense<Fx>(st_.grid(), st_.params()); });
+    update_grid(st_.grid(), st_.params(), time_, &paths_);
+    time_ += st_.params().dt;
   }
 
   void read_particles(Particles<double>& out) const override { st_.read_particles(out); }
@@ -127,23 +140,24 @@ class BlockedTransfer final : public Transfer {
     return ((std::ptrdiff_t(i - o[0]) * kArena[1] + (j - o[1])) * kArena[2] + (k - o[2])) * 4;
   }
 
+  template <Model Md>
   void p2g_block(std::uint32_t b, T* arena) const {
     const Particles<T>& ps = st_.particles();
     const auto o = st_.block_origin(b);
     const std::uint32_t end = st_.end_particle(b);
     if constexpr (Batched) {
-      const StepConstants<V> k(st_.params());
+      const StepConstants<V, 2, Md> k(st_.params());
       for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
         const int m = int(std::min<std::uint32_t>(kWidth, end - i));
         typename BT::Batch bt;
-        bt.template fill_p2g<S>(BT::load(ps, i, BT::mask(m)), k);
+        bt.template fill_p2g<S>(BT::template load<k.plastic>(ps, i, BT::mask(m)), k);
         for (int l = 0; l < m; ++l)
           Kernel::template p2g<S>(typename BT::Lane{bt, l}, arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o));
       }
     } else {
-      const StepConstants<float> k(st_.params());
+      const StepConstants<float, 2, Md> k(st_.params());
       for (std::uint32_t i = st_.first_particle(b); i < end; ++i) {
-        const ParticleState<float> p = load_particle(ps, i);
+        const ParticleState<float> p = load_particle<k.plastic>(ps, i);
         const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
         const P2GTerms<float> t = p2g_terms<S>(p, k);
         const AxisTables<2> tab(s, k.dx, k.inv_dx);
@@ -152,16 +166,17 @@ class BlockedTransfer final : public Transfer {
     }
   }
 
+  template <Model Md>
   void g2p_block(std::uint32_t b, const T* arena) {
     Particles<T>& ps = st_.particles();
     const auto o = st_.block_origin(b);
     const std::uint32_t end = st_.end_particle(b);
     if constexpr (Batched) {
-      const StepConstants<V> k(st_.params());
+      const StepConstants<V, 2, Md> k(st_.params());
       for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
         const int m = int(std::min<std::uint32_t>(kWidth, end - i));
         const __m256i mask = BT::mask(m);
-        ParticleState<V> p = BT::load(ps, i, mask);
+        ParticleState<V> p = BT::template load<k.plastic>(ps, i, mask);
         typename BT::Batch bt;
         bt.template fill<S>(p, k);
         if constexpr (std::is_same_v<T, double>) {
@@ -204,19 +219,19 @@ class BlockedTransfer final : public Transfer {
           }
           g2p_finish<S>(p, k, vs, Bs, Gs);
         }
-        BT::store(ps, i, mask, p);
+        BT::template store<k.plastic>(ps, i, mask, p);
       }
     } else {
-      const StepConstants<float> k(st_.params());
+      const StepConstants<float, 2, Md> k(st_.params());
       for (std::uint32_t i = st_.first_particle(b); i < end; ++i) {
-        ParticleState<float> p = load_particle(ps, i);
+        ParticleState<float> p = load_particle<k.plastic>(ps, i);
         const Stencil<float, 2> s = stencil_at<2>(p.x, k.inv_dx);
         const AxisTables<2> tab(s, k.dx, k.inv_dx);
         float v[3];
         Mat3<float> B, G;
         unpack(Kernel::template g2p<S>(ScalarFactors<2>{s, tab}, arena + arena_offset(s.base[0], s.base[1], s.base[2], o)), v, B, G);
         g2p_finish<S>(p, k, v, B, G);
-        store_particle(ps, i, p);
+        store_particle<k.plastic>(ps, i, p);
       }
     }
   }

@@ -17,15 +17,16 @@
 namespace mpm {
 inline namespace MPM_TARGET_NS {
 
-template <class T>
+// Plastic: with jp (the plastic models; StepConstants::plastic says).
+template <bool Plastic = false, class T>
 inline ParticleState<T> load_particle(const Particles<T>& ps, std::size_t i) {
-  return load_state<T>(ps, [i](const T* f) { return f[i]; });
+  return load_state<T, Plastic>(ps, [i](const T* f) { return f[i]; });
 }
 
-// Writes back what G2P changes: x, v, C, F.
-template <class T>
+// Writes back what G2P changes: x, v, C, F (and jp).
+template <bool Plastic = false, class T>
 inline void store_particle(Particles<T>& ps, std::size_t i, const ParticleState<T>& p) {
-  store_state(ps, p, [i](T* f, T v) { f[i] = v; });
+  store_state<Plastic>(ps, p, [i](T* f, T v) { f[i] = v; });
 }
 
 // State and plumbing shared by the variants that keep particles as SoA in precision T and
@@ -36,11 +37,13 @@ class SoaDenseBase : public Transfer {
  public:
   void set_up(const SimParams& params, const Particles<double>& initial) override {
     params_ = params;
+    time_ = 0.0;
     particles_.assign_from(initial);
     grid_.allocate(params.domain, params.dx);
   }
   void grid_update() override {
-    with_effects(params_.effects, [&]<class Fx>() { grid_update_dense<Fx>(grid_, params_); });
+    update_grid(grid_, params_, time_, &paths_);
+    time_ += params_.dt;
   }
   void read_particles(Particles<double>& out) const override { out.assign_from(particles_); }
   void read_grid(DenseGrid<double>& out) const override { out.assign_from(grid_); }
@@ -61,11 +64,20 @@ class ScalarDense final : public SoaDenseBase<T> {
 
  public:
   void p2g() override {
+    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
+  }
+  void g2p() override {
+    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
+  }
+
+ private:
+  template <Model Md>
+  void p2g_with() {
     grid_.clear();
-    const StepConstants<T, Order> k(params_);
+    const StepConstants<T, Order, Md> k(params_);
     const std::size_t n = particles_.size();
     for (std::size_t i = 0; i < n; ++i) {
-      const ParticleState<T> p = load_particle(particles_, i);
+      const ParticleState<T> p = load_particle<k.plastic>(particles_, i);
       p2g_particle<S, Order>(p, k, [&](int gi, int gj, int gk, const T dmv[3], T dm) {
         T* node = grid_.node(grid_.id(gi, gj, gk));
         node[0] += dmv[0];
@@ -76,13 +88,14 @@ class ScalarDense final : public SoaDenseBase<T> {
     }
   }
 
-  void g2p() override {
-    const StepConstants<T, Order> k(params_);
+  template <Model Md>
+  void g2p_with() {
+    const StepConstants<T, Order, Md> k(params_);
     const std::size_t n = particles_.size();
     for (std::size_t i = 0; i < n; ++i) {
-      ParticleState<T> p = load_particle(particles_, i);
+      ParticleState<T> p = load_particle<k.plastic>(particles_, i);
       g2p_particle<S, Order>(p, k, [&](int gi, int gj, int gk) { return grid_.node(grid_.id(gi, gj, gk)); });
-      store_particle(particles_, i, p);
+      store_particle<k.plastic>(particles_, i, p);
     }
   }
 };

@@ -111,5 +111,14 @@ void grid_update_dense(DenseGrid<T>& grid, const SimParams& p) {
   }
 }
 
+// The grid update of a step at time t (the colliders' positions), with the scene's effects
+// compiled in: the one entry point every variant's grid_update() calls.
+template <class T>
+void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr) {
+  (void)t;
+  if (counts) *counts = GridPathCounts{};
+  with_effects(p.effects, [&]<class Fx>() { grid_update_dense<Fx>(grid, p); });
+}
+
 }  // namespace MPM_TARGET_NS
 }  // namespace mpm

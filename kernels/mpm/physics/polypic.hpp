@@ -79,8 +79,8 @@ struct PolyAxes {
 
 // P2G of one particle: MLS-MPM's transfer (linear modes and stress) plus the higher modes.
 // coef: the particle's 69 higher-mode coefficients, [slot][component].
-template <int Order, class T, class Scatter>
-inline void p2g_polypic_particle(const ParticleState<T>& p, const T* coef, const StepConstants<T, Order>& k,
+template <int Order, class T, Model Md, class Scatter>
+inline void p2g_polypic_particle(const ParticleState<T>& p, const T* coef, const StepConstants<T, Order, Md>& k,
                                  Scatter&& scatter) {
   constexpr int W = BSpline<Order>::width;
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
@@ -119,8 +119,8 @@ inline void p2g_polypic_particle(const ParticleState<T>& p, const T* coef, const
 
 // G2P of one particle: MLS-MPM's gather and finish (v_p, C_p, F, x), plus the projections
 // onto the higher modes, written to coef.
-template <int Order, class T, class Gather>
-inline void g2p_polypic_particle(ParticleState<T>& p, T* coef, const StepConstants<T, Order>& k, Gather&& gather) {
+template <int Order, class T, Model Md, class Gather>
+inline void g2p_polypic_particle(ParticleState<T>& p, T* coef, const StepConstants<T, Order, Md>& k, Gather&& gather) {
   constexpr int W = BSpline<Order>::width;
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
   const PolyAxes<T, Order> ax(s, k.dx);
@@ -176,28 +176,36 @@ class PolyPicDense final : public SoaDenseBase<T> {
     coef_.assign(initial.size() * kPolyExtra, T(0));
   }
   void p2g() override {
+    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
+  }
+  void g2p() override {
+    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
+  }
+  std::size_t state_bytes() const override { return SoaDenseBase<T>::state_bytes() + coef_.size() * sizeof(T); }
+
+ private:
+  template <Model Md>
+  void p2g_with() {
     grid_.clear();
-    const StepConstants<T, Order> k(params_);
+    const StepConstants<T, Order, Md> k(params_);
     for (std::size_t i = 0; i < particles_.size(); ++i)
-      p2g_polypic_particle<Order>(load_particle(particles_, i), &coef_[i * kPolyExtra], k,
+      p2g_polypic_particle<Order>(load_particle<k.plastic>(particles_, i), &coef_[i * kPolyExtra], k,
                                   [&](int gi, int gj, int gk, const T dmv[3], T dm) {
                                     T* node = grid_.node(grid_.id(gi, gj, gk));
                                     for (int e = 0; e < 3; ++e) node[e] += dmv[e];
                                     node[3] += dm;
                                   });
   }
-  void g2p() override {
-    const StepConstants<T, Order> k(params_);
+  template <Model Md>
+  void g2p_with() {
+    const StepConstants<T, Order, Md> k(params_);
     for (std::size_t i = 0; i < particles_.size(); ++i) {
-      ParticleState<T> p = load_particle(particles_, i);
+      ParticleState<T> p = load_particle<k.plastic>(particles_, i);
       g2p_polypic_particle<Order>(p, &coef_[i * kPolyExtra], k,
                                   [&](int gi, int gj, int gk) { return grid_.node(grid_.id(gi, gj, gk)); });
-      store_particle(particles_, i, p);
+      store_particle<k.plastic>(particles_, i, p);
     }
   }
-  std::size_t state_bytes() const override { return SoaDenseBase<T>::state_bytes() + coef_.size() * sizeof(T); }
-
- private:
   std::vector<T> coef_;
 };
 

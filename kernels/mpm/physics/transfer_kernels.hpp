@@ -20,7 +20,7 @@
 #pragma once
 
 #include "mpm/physics/bspline.hpp"
-#include "mpm/physics/materials/elasticity.hpp"
+#include "mpm/physics/materials/model.hpp"
 #include "mpm/math.hpp"
 #include "mpm/particles.hpp"
 #include "mpm/target.hpp"
@@ -29,31 +29,40 @@
 namespace mpm {
 inline namespace MPM_TARGET_NS {
 
-// The step's constants in the kernel's scalar type.
-template <class T, int Order = 2>
+// The step's constants in the kernel's scalar type, and its material (model Md, DESIGN 9):
+// the kernels below take the stress and the plastic projection from k.mat, so the model is
+// part of the kernel's type and a scene's kernel holds its own material's code only.
+template <class T, int Order = 2, Model Md = Model::linear>
 struct StepConstants {
+  static constexpr Model model = Md;
+  static constexpr bool plastic = is_plastic(Md);  // the particles' jp is read and written
   T dx, inv_dx, dt, mu, lambda;
   T m_inv;  // M_p^-1 = D_p^-1 as a scalar: 4 inv_dx^2 (quadratic), 3 inv_dx^2 (cubic)
+  Material<Md, T> mat;
   explicit StepConstants(const SimParams& p)
       : dx(T(p.dx)),
         inv_dx(T(p.inv_dx())),
         dt(T(p.dt)),
         mu(T(p.mu())),
         lambda(T(p.lambda())),
-        m_inv(T(BSpline<Order>::kMInvFactor * p.inv_dx() * p.inv_dx())) {}
+        m_inv(T(BSpline<Order>::kMInvFactor * p.inv_dx() * p.inv_dx())),
+        mat(make_material<Md, T>(p)) {}
 };
 
-// One particle's state, as the kernels see it.
+// One particle's state, as the kernels see it. jp (the plastic volume ratio) is loaded and
+// stored only for the plastic models; elsewhere it is 1 and unused.
 template <class T>
 struct ParticleState {
   T x[3], v[3];
   Mat3<T> C, F;
   T mass, volume;
+  T jp = T(1);
 };
 
 // One particle's state, or a batch of particles as SIMD lanes, read from SoA storage field
 // by field: load(const T* field) returns the value (or lanes) of the particle(s) wanted.
-template <class V, class T, class Load>
+// Plastic: also jp.
+template <class V, bool Plastic = false, class T, class Load>
 [[gnu::always_inline]] inline ParticleState<V> load_state(const Particles<T>& ps, Load&& load) {
   ParticleState<V> p;
   for (int d = 0; d < 3; ++d) {
@@ -67,11 +76,13 @@ template <class V, class T, class Load>
     }
   p.mass = load(ps.mass());
   p.volume = load(ps.volume());
+  if constexpr (Plastic) p.jp = load(ps.jp());
   return p;
 }
 
-// Writes back what G2P changes: x, v, C, F; store(T* field, value) writes the particle(s).
-template <class V, class T, class Store>
+// Writes back what G2P changes: x, v, C, F (and, Plastic, jp); store(T* field, value)
+// writes the particle(s).
+template <bool Plastic = false, class V, class T, class Store>
 [[gnu::always_inline]] inline void store_state(Particles<T>& ps, const ParticleState<V>& p, Store&& store) {
   for (int d = 0; d < 3; ++d) {
     store(ps.x(d), p.x[d]);
@@ -82,6 +93,7 @@ template <class V, class T, class Store>
       store(ps.C(r, c), p.C(r, c));
       store(ps.F(r, c), p.F(r, c));
     }
+  if constexpr (Plastic) store(ps.jp(), p.jp);
 }
 
 // The per-particle factors of P2G, before the node loop:
@@ -95,10 +107,10 @@ struct P2GTerms {
   Mat3<T> A, Sf;
 };
 
-template <Scheme S, int Order, class T>
-inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, Order>& k) {
+template <Scheme S, int Order, class T, Model Md>
+inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k) {
   P2GTerms<T> t;
-  const Mat3<T> tau = linear_kirchhoff(p.F, k.mu, k.lambda);
+  const Mat3<T> tau = kirchhoff<Md>(k.mat, p.F, p.jp);
   for (int d = 0; d < 3; ++d) t.mv[d] = p.mass * p.v[d];
   if constexpr (!uses_grad_n(S)) {  // mls, polypic: the stress fused into the affine term
     const T stress_scale = -k.dt * p.volume * k.m_inv;
@@ -126,9 +138,10 @@ inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
 }
 
 // The end of G2P, shared by every variant: given v_p and B = sum N_i v_i (x_i - x_p)^T
-// (and, for APIC, G = sum v_i gradN_i^T), set C_p = M_p^-1 B, update F and advect.
-template <Scheme S, int Order, class T>
-inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order>& k, const T v[3], const Mat3<T>& B,
+// (and, for APIC, G = sum v_i gradN_i^T), set C_p = M_p^-1 B, update F, project it (the
+// fluid's and the plastic models' step after the F update, DESIGN 9) and advect.
+template <Scheme S, int Order, class T, Model Md>
+inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const T v[3], const Mat3<T>& B,
                        const Mat3<T>& G) {
   for (int d = 0; d < 3; ++d) p.v[d] = v[d];
   for (int r = 0; r < 3; ++r)
@@ -141,6 +154,7 @@ inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order>& k, co
   const Mat3<T> dFF = matmul(dF, p.F);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
+  plastic_project<Md>(k.mat, p.F, p.jp);
   for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
 }
 
@@ -156,8 +170,8 @@ struct StencilNode {
 // Calls f(node) for the W^3 nodes of the stencil; with Grad, gradN_i is computed too:
 // gradN_i = inv_dx (dw_a w_b w_c, w_a dw_b w_c, w_a w_b dw_c); without Offsets, x_i - x_p
 // is not (PIC needs none).
-template <bool Grad, bool Offsets = true, int Order, class T, class F>
-inline void for_each_node(const Stencil<T, Order>& s, const StepConstants<T, Order>& k, F&& f) {
+template <bool Grad, bool Offsets = true, int Order, class T, Model Md, class F>
+inline void for_each_node(const Stencil<T, Order>& s, const StepConstants<T, Order, Md>& k, F&& f) {
   constexpr int W = BSpline<Order>::width;
   StencilNode<T> n;
   for (int a = 0; a < W; ++a) {
@@ -183,8 +197,8 @@ inline void for_each_node(const Stencil<T, Order>& s, const StepConstants<T, Ord
 }
 
 // P2G of one particle. scatter(i, j, k, const T dmv[3], T dm) adds to node (i, j, k).
-template <Scheme S, int Order, class T, class Scatter>
-inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order>& k,
+template <Scheme S, int Order, class T, Model Md, class Scatter>
+inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k,
                          Scatter&& scatter) {
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
   const P2GTerms<T> t = p2g_terms<S>(p, k);
@@ -203,8 +217,8 @@ inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order
 }
 
 // G2P of one particle, in place. gather(i, j, k) returns the node velocity (3 values).
-template <Scheme S, int Order, class T, class Gather>
-inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order>& k, Gather&& gather) {
+template <Scheme S, int Order, class T, Model Md, class Gather>
+inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order, Md>& k, Gather&& gather) {
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
   T v[3] = {T(0), T(0), T(0)};
   Mat3<T> B = Mat3<T>::zero();  // sum N_i v_i (x_i - x_p)^T

@@ -58,13 +58,15 @@ struct I4 {
 }
 
 // Particles i .. i+3 (the first m of them) as one ParticleState<D4>.
+template <bool Plastic = false>
 inline ParticleState<D4> load_particles4(const Particles<double>& ps, std::size_t i, __m256i mask) {
-  return load_state<D4>(ps, [&](const double* f) { return load4(f + i, mask); });
+  return load_state<D4, Plastic>(ps, [&](const double* f) { return load4(f + i, mask); });
 }
 
 // Writes back what G2P changes: x, v, C, F.
+template <bool Plastic = false>
 inline void store_particles4(Particles<double>& ps, std::size_t i, __m256i mask, const ParticleState<D4>& p) {
-  store_state(ps, p, [&](double* f, D4 v) { store4(f + i, mask, v); });
+  store_state<Plastic>(ps, p, [&](double* f, D4 v) { store4(f + i, mask, v); });
 }
 
 // The per-particle factors of four particles, laid out for the node loops: scalars as
@@ -76,8 +78,8 @@ struct Batch4 {
   alignas(32) double Sf[4][3][4];  // APIC only
   alignas(32) double mv[4][4];     // per lane: (m vx, m vy, m vz, m)
 
-  template <Scheme S>
-  void fill(const ParticleState<D4>& p, const StepConstants<D4>& k) {
+  template <Scheme S, class K>
+  void fill(const ParticleState<D4>& p, const K& k) {
     const Stencil<D4, 2> s = stencil_at<2>(p.x, k.inv_dx);  // rounds X before the floor (math.hpp)
     for (int ax = 0; ax < 3; ++ax) {
       _mm_store_si128(reinterpret_cast<__m128i*>(base[ax]), s.base[ax].v);
@@ -90,8 +92,8 @@ struct Batch4 {
   }
 
   // The P2G factors (p2g_terms), transposed to one column register per lane.
-  template <Scheme S>
-  void fill_p2g(const ParticleState<D4>& p, const StepConstants<D4>& k) {
+  template <Scheme S, class K>
+  void fill_p2g(const ParticleState<D4>& p, const K& k) {
     fill<S>(p, k);
     const P2GTerms<D4> t = p2g_terms<S>(p, k);
     const __m256d zero = _mm256_setzero_pd();

@@ -43,13 +43,15 @@ struct I8 {
 [[gnu::always_inline]] inline void store8(float* p, __m256i mask, F8 x) { _mm256_maskstore_ps(p, mask, x.v); }
 
 // Particles i .. i+7 (the first m of them) as one ParticleState<F8>.
+template <bool Plastic = false>
 inline ParticleState<F8> load_particles8(const Particles<float>& ps, std::size_t i, __m256i mask) {
-  return load_state<F8>(ps, [&](const float* f) { return load8(f + i, mask); });
+  return load_state<F8, Plastic>(ps, [&](const float* f) { return load8(f + i, mask); });
 }
 
 // Writes back what G2P changes: x, v, C, F.
+template <bool Plastic = false>
 inline void store_particles8(Particles<float>& ps, std::size_t i, __m256i mask, const ParticleState<F8>& p) {
-  store_state(ps, p, [&](float* f, F8 v) { store8(f + i, mask, v); });
+  store_state<Plastic>(ps, p, [&](float* f, F8 v) { store8(f + i, mask, v); });
 }
 
 // The per-particle factors of eight particles, laid out for the node loops: scalars as
@@ -61,8 +63,8 @@ struct Batch8 {
   alignas(16) float Sf[8][3][4];  // APIC only
   alignas(16) float mv[8][4];     // per lane: (m vx, m vy, m vz, m)
 
-  template <Scheme S>
-  void fill(const ParticleState<F8>& p, const StepConstants<F8>& k) {
+  template <Scheme S, class K>
+  void fill(const ParticleState<F8>& p, const K& k) {
     const Stencil<F8, 2> s = stencil_at<2>(p.x, k.inv_dx);
     for (int ax = 0; ax < 3; ++ax) {
       _mm256_store_si256(reinterpret_cast<__m256i*>(base[ax]), s.base[ax].v);
@@ -75,8 +77,8 @@ struct Batch8 {
   }
 
   // The P2G factors (p2g_terms), transposed to one column register per lane.
-  template <Scheme S>
-  void fill_p2g(const ParticleState<F8>& p, const StepConstants<F8>& k) {
+  template <Scheme S, class K>
+  void fill_p2g(const ParticleState<F8>& p, const K& k) {
     fill<S>(p, k);
     const P2GTerms<F8> t = p2g_terms<S>(p, k);
     alignas(32) float tmp[13][8];

@@ -9,7 +9,7 @@ namespace mpm {
 
 const std::array<std::string_view, kNumFields> kFieldNames = {
     "x",   "y",   "z",   "vx",  "vy",  "vz",  "c00", "c01", "c02",  "c10",    "c11", "c12", "c20",
-    "c21", "c22", "f00", "f01", "f02", "f10", "f11", "f12", "f20",  "f21",    "f22", "mass", "volume"};
+    "c21", "c22", "f00", "f01", "f02", "f10", "f11", "f12", "f20",  "f21",    "f22", "mass", "volume", "jp"};
 
 namespace {
 constexpr std::size_t kPage = 4096;
@@ -43,6 +43,7 @@ void Particles<T>::resize(std::size_t n) {
   auto* base = static_cast<unsigned char*>(block_);
   for (int f = 0; f < kNumFields; ++f)
     fields_[f] = reinterpret_cast<T*>(base + f * stride + f * kStagger);
+  for (std::size_t i = 0; i < n; ++i) fields_[kJp][i] = T(1);
   n_ = n;
   bytes_ = total;
 }

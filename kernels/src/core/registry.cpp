@@ -35,6 +35,26 @@ std::string_view to_string(Isa i) {
   return "?";
 }
 std::string_view to_string(Threading t) { return t == Threading::serial ? "serial" : "tbb"; }
+std::string_view to_string(Model m) {
+  switch (m) {
+    case Model::linear: return "linear";
+    case Model::corotated: return "corotated";
+    case Model::neohookean: return "neohookean";
+    case Model::fluid: return "fluid";
+    case Model::snow: return "snow";
+    case Model::sand: return "sand";
+  }
+  return "?";
+}
+std::string_view to_string(Shape s) {
+  switch (s) {
+    case Shape::plane: return "plane";
+    case Shape::sphere: return "sphere";
+    case Shape::box: return "box";
+  }
+  return "?";
+}
+std::string_view to_string(Surface s) { return s == Surface::slip ? "slip" : "sticky"; }
 
 namespace {
 // A function-local static, so that registration from any file's static initializer finds

@@ -36,14 +36,16 @@ std::vector<std::string_view> split(std::string_view line) {
   return out;
 }
 
-std::string expected_header() {
+// The required columns, then (with_jp) the optional jp.
+std::string header_line(bool with_jp) {
   std::string h;
-  for (auto n : kFieldNames) {
+  for (int k = 0; k < (with_jp ? kNumFields : kCsvFields); ++k) {
     if (!h.empty()) h += ',';
-    h += n;
+    h += kFieldNames[k];
   }
   return h;
 }
+std::string expected_header() { return header_line(false) + " (and optionally jp, the plastic volume ratio, default 1)"; }
 
 }  // namespace
 
@@ -81,7 +83,7 @@ Particles<double> read_particle_csv(const std::filesystem::path& file) {
     if (column_of[f] >= 0) throw UsageError(fmt::format("{}:1: column '{}' appears twice", where, header[c]));
     column_of[f] = int(c);
   }
-  for (int k = 0; k < kNumFields; ++k)
+  for (int k = 0; k < kCsvFields; ++k)
     if (column_of[k] < 0)
       throw UsageError(fmt::format("{}:1: missing column '{}'; the columns are {}", where, kFieldNames[k], expected_header()));
 
@@ -98,13 +100,14 @@ Particles<double> read_particle_csv(const std::filesystem::path& file) {
       throw UsageError(fmt::format("{}:{}: {} row: {} values, expected {}", where, line_no,
                                    cells.size() < header.size() ? "short" : "long", cells.size(), header.size()));
     for (int k = 0; k < kNumFields; ++k) {
+      if (column_of[k] < 0) continue;  // jp, optional: 1 (Particles' default)
       const std::string_view cell = cells[column_of[k]];
       double value = 0;
       const auto [ptr, ec] = std::from_chars(cell.data(), cell.data() + cell.size(), value);
       if (cell.empty() || ec != std::errc() || ptr != cell.data() + cell.size() || !std::isfinite(value))
         throw UsageError(fmt::format("{}:{}: column '{}': '{}' is not a finite number", where, line_no,
                                      kFieldNames[k], cell));
-      if ((k == kMass || k == kVolume) && !(value > 0))
+      if ((k == kMass || k == kVolume || k == kJp) && !(value > 0))
         throw UsageError(fmt::format("{}:{}: column '{}': {} must be positive", where, line_no, kFieldNames[k], cell));
       ps.field(k)[p] = value;
     }
@@ -136,14 +139,15 @@ void write_file_atomically(const std::filesystem::path& file, const std::functio
   }
 }
 
-void write_particle_csv(const std::filesystem::path& file, const Particles<double>& ps) {
+void write_particle_csv(const std::filesystem::path& file, const Particles<double>& ps, bool with_jp) {
+  const int columns = with_jp ? kNumFields : kCsvFields;
   write_file_atomically(file, [&](std::FILE* f) {
-    const std::string header = expected_header() + "\n";
+    const std::string header = header_line(with_jp) + "\n";
     std::fwrite(header.data(), 1, header.size(), f);
     fmt::memory_buffer buf;
     for (std::size_t i = 0; i < ps.size(); ++i) {
       buf.clear();
-      for (int k = 0; k < kNumFields; ++k) {
+      for (int k = 0; k < columns; ++k) {
         if (k) buf.push_back(',');
         fmt::format_to(std::back_inserter(buf), "{}", ps.field(k)[i]);
       }

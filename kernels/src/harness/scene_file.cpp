@@ -9,6 +9,7 @@
 #include <toml++/toml.h>
 
 #include "mpm/harness/errors.hpp"
+#include "mpm/physics/materials/model.hpp"
 
 namespace mpm {
 
@@ -116,11 +117,12 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
   } catch (const toml::parse_error& e) {
     throw UsageError(fmt::format("{}:{}: {}", file.string(), e.source().begin.line, e.description()));
   }
-  r.only(root, "the scene", {"grid", "time", "material", "effects", "particles"});
+  r.only(root, "the scene", {"grid", "time", "material", "effects", "collider", "particles"});
   SceneFile s;
   SimParams& p = s.params;
   p.gravity = {0, 0, 0};
-  p.effects = {false, Boundary::none};
+  p.effects = EffectSet{};
+  p.effects.gravity = false;
 
   const toml::table& grid = *r.table(root, "grid", true);
   r.only(grid, "[grid]", {"dx", "origin", "size"});
@@ -143,9 +145,22 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
   }
 
   const toml::table& mat = *r.table(root, "material", true);
-  r.only(mat, "[material]", {"model", "E", "nu", "density"});
-  if (auto model = r.string(mat, "[material]", "model"); model && *model != "linear")
-    r.fail(mat.get("model"), fmt::format("[material] model: unknown model '{}'; valid: linear", *model));
+  r.only(mat, "[material]", {"model", "E", "nu", "density", "theta_c", "theta_s", "hardening", "friction_angle"});
+  if (auto model = r.string(mat, "[material]", "model")) {
+    bool found = false;
+    for (int i = 0; i < kNumModels; ++i)
+      if (*model == to_string(Model(i))) {
+        p.material.model = Model(i);
+        found = true;
+      }
+    if (!found)
+      r.fail(mat.get("model"), fmt::format("[material] model: unknown model '{}'; valid: linear, corotated, neohookean, "
+                                           "fluid, snow, sand", *model));
+  }
+  const Model model = p.material.model;
+  if (!model_built(model))
+    r.fail(mat.get("model"), fmt::format("[material] model: '{}' is not in this build (it holds: {}); configure with "
+                                         "-DMPM_MODELS=\"...\" to add it", to_string(model), built_model_names()));
   p.E = *r.number(mat, "[material]", "E", true);
   p.nu = *r.number(mat, "[material]", "nu", true);
   if (p.E < 0) r.fail(mat.get("E"), "[material] E: must be >= 0");
@@ -154,9 +169,25 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
     if (*d <= 0) r.fail(mat.get("density"), "[material] density: must be positive");
     s.density = *d;
   }
+  // The model's own keys (DESIGN 11); a key of another model is an error naming its model.
+  const auto model_key = [&](std::string_view key, Model owner, double lo, double hi, bool hi_open, double& out) {
+    const toml::node* n = mat.get(key);
+    if (!n) return;
+    if (model != owner)
+      r.fail(n, fmt::format("[material] {}: used by model '{}' only, and this scene's model is '{}'", key,
+                            to_string(owner), to_string(model)));
+    const double v = *r.number(mat, "[material]", key, true);
+    if (v < lo || (hi_open ? v >= hi : v > hi))
+      r.fail(n, fmt::format("[material] {}: must be in [{}, {}{}, got {}", key, lo, hi, hi_open ? ")" : "]", v));
+    out = v;
+  };
+  model_key("theta_c", Model::snow, 0.0, 1.0, true, p.material.theta_c);
+  model_key("theta_s", Model::snow, 0.0, 1e3, false, p.material.theta_s);
+  model_key("hardening", Model::snow, 0.0, 1e3, false, p.material.hardening);
+  model_key("friction_angle", Model::sand, 0.0, 90.0, true, p.material.friction_angle);
 
   if (const toml::table* fx = r.table(root, "effects", false)) {
-    r.only(*fx, "[effects]", {"gravity", "boundary"});
+    r.only(*fx, "[effects]", {"gravity", "boundary", "damping"});
     if (auto g = r.vec3(*fx, "[effects]", "gravity")) p.gravity = *g;
     if (auto b = r.string(*fx, "[effects]", "boundary")) {
       if (*b == "none") p.effects.boundary = Boundary::none;
@@ -164,8 +195,91 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
       else if (*b == "sticky") p.effects.boundary = Boundary::sticky;
       else r.fail(fx->get("boundary"), fmt::format("[effects] boundary: unknown value '{}'; valid: slip, sticky, none", *b));
     }
+    if (auto d = r.number(*fx, "[effects]", "damping", false)) {
+      if (*d < 0) r.fail(fx->get("damping"), fmt::format("[effects] damping: must be >= 0 (1/s), got {}", *d));
+      p.effects.damping = *d;
+    }
   }
   p.effects.gravity = p.gravity[0] != 0 || p.gravity[1] != 0 || p.gravity[2] != 0;
+
+  if (const toml::node* cn = root.get("collider")) {
+    const toml::array* arr = cn->as_array();
+    if (!arr || !arr->is_array_of_tables())
+      r.fail(cn, fmt::format("'collider' must be an array of tables ([[collider]]), got {}", type_name(*cn)));
+    for (std::size_t ci = 0; ci < arr->size(); ++ci) {
+      const toml::table& ct = *arr->get(ci)->as_table();
+      const std::string where = fmt::format("[[collider]] #{}", ci + 1);
+      Collider c;
+      const auto shape = r.string(ct, where, "shape");
+      if (!shape) r.fail(&ct, where + " shape: missing (plane, sphere or box)");
+      if (*shape == "plane") c.shape = Shape::plane;
+      else if (*shape == "sphere") c.shape = Shape::sphere;
+      else if (*shape == "box") c.shape = Shape::box;
+      else r.fail(ct.get("shape"), fmt::format("{} shape: unknown shape '{}'; valid: plane, sphere, box", where, *shape));
+      // Which shapes use which key.
+      const auto used_by = [](std::string_view key) -> std::string_view {
+        if (key == "point" || key == "normal") return "plane";
+        if (key == "radius") return "sphere";
+        if (key == "half") return "box";
+        if (key == "center") return "sphere and box";
+        return "";
+      };
+      for (auto&& [k, v] : ct) {
+        const std::string_view key = k.str();
+        const bool common = key == "shape" || key == "velocity" || key == "angular_velocity" || key == "surface" ||
+                            key == "friction";
+        if (common) continue;
+        const std::string_view users = used_by(key);
+        if (users.empty())
+          r.fail(&v, fmt::format("unknown key '{}' in {}; valid keys: shape, point, normal (plane), center (sphere, box), "
+                                 "radius (sphere), half (box), velocity, angular_velocity, surface, friction",
+                                 key, where));
+        if (users.find(to_string(c.shape)) == std::string_view::npos)
+          r.fail(&v, fmt::format("{} {}: used by shape {} only, and this collider is a {}", where, key, users,
+                                 to_string(c.shape)));
+      }
+      const auto need = [&](std::string_view key) {
+        if (!ct.contains(key)) r.fail(&ct, fmt::format("{} {}: missing (a {} needs it)", where, key, to_string(c.shape)));
+      };
+      if (c.shape == Shape::plane) {
+        need("point");
+        need("normal");
+        c.center = *r.vec3(ct, where, "point");
+        const auto nrm = *r.vec3(ct, where, "normal");
+        const double len = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+        if (!(len > 0)) r.fail(ct.get("normal"), where + " normal: must not be zero");
+        for (int a = 0; a < 3; ++a) c.normal[a] = nrm[a] / len;
+      } else {
+        need("center");
+        c.center = *r.vec3(ct, where, "center");
+        if (c.shape == Shape::sphere) {
+          need("radius");
+          c.radius = *r.number(ct, where, "radius", true);
+          if (!(c.radius > 0)) r.fail(ct.get("radius"), fmt::format("{} radius: must be positive, got {}", where, c.radius));
+        } else {
+          need("half");
+          c.half = *r.vec3(ct, where, "half");
+          for (double h : c.half)
+            if (!(h > 0)) r.fail(ct.get("half"), fmt::format("{} half: every half extent must be positive", where));
+        }
+      }
+      if (auto v = r.vec3(ct, where, "velocity")) c.velocity = *v;
+      if (auto w = r.vec3(ct, where, "angular_velocity")) c.angular_velocity = *w;
+      if (auto sf = r.string(ct, where, "surface")) {
+        if (*sf == "slip") c.surface = Surface::slip;
+        else if (*sf == "sticky") c.surface = Surface::sticky;
+        else r.fail(ct.get("surface"), fmt::format("{} surface: unknown value '{}'; valid: slip, sticky", where, *sf));
+      }
+      if (auto f = r.number(ct, where, "friction", false)) {
+        if (c.surface != Surface::slip)
+          r.fail(ct.get("friction"), fmt::format("{} friction: used by surface 'slip' only (a sticky collider has no "
+                                                 "sliding to resist)", where));
+        if (*f < 0) r.fail(ct.get("friction"), fmt::format("{} friction: must be >= 0, got {}", where, *f));
+        c.friction = *f;
+      }
+      p.effects.colliders.push_back(c);
+    }
+  }
 
   const toml::table& parts = *r.table(root, "particles", true);
   r.only(parts, "[particles]", {"file", "lattice"});

@@ -97,9 +97,11 @@ void BlockedStateT<T>::sort() {
       for (std::size_t i = c * per; i < end; ++i) dest[i] = next[key_[i]]++;
     });
     Particles<T>& out = parts_[1 - cur_];
-    // One field at a time (streaming reads, scattered writes), fields in parallel.
-    tbb::parallel_for(0, kNumFields + 1, [&](int f) {
-      if (f == kNumFields) {
+    // One field at a time (streaming reads, scattered writes), fields in parallel. jp moves
+    // only for the plastic models; elsewhere it is 1 in both buffers and never read.
+    const int nf = is_plastic(params_.material.model) ? kNumFields : kCsvFields;
+    tbb::parallel_for(0, nf + 1, [&](int f) {
+      if (f == nf) {
         for (std::size_t i = 0; i < n; ++i) order_[1 - cur_][dest[i]] = order_[cur_][i];
         return;
       }

@@ -1,0 +1,121 @@
+// The material of a step as a compile-time choice. A scene's model (Model, types.hpp) selects
+// one instantiation of each variant's P2G and G2P through with_model; inside it the stress
+// and the plastic projection are plain calls on the model's struct (materials.hpp), so a
+// linear scene runs exactly the code it ran before there were materials, and a snow scene
+// holds no sand code.
+//
+//   Material<Md, T>           the struct of model Md on number type T (float, double, F8, D4,
+//                             the FLOP counter's Counted)
+//   make_material<Md, T>(p)   from SimParams (E, nu and the model's keys)
+//   kirchhoff(m, F, jp)       tau, for every model (jp is read by snow only)
+//   plastic_project(m, F, jp) after the F update: the fluid's F = J^(1/3) I, the return
+//                             mappings of snow and sand; nothing for the elastic models
+//   with_model(model, fn)     fn.template operator()<Md>() for the runtime model; a model the
+//                             build leaves out (MPM_MODELS, CMake) throws ModelNotBuilt
+#pragma once
+
+#include <stdexcept>
+#include <string>
+
+#include "mpm/physics/materials/materials.hpp"
+#include "mpm/target.hpp"
+#include "mpm/types.hpp"
+
+// The models this build holds, as a bit mask over Model (set by CMake from MPM_MODELS).
+#ifndef MPM_MODEL_MASK
+#define MPM_MODEL_MASK 0x3f
+#endif
+
+namespace mpm {
+
+constexpr bool model_built(Model m) { return (MPM_MODEL_MASK >> int(m)) & 1; }
+// "linear, corotated, ..." : the models this build holds, for error messages.
+inline std::string built_model_names() {
+  std::string s;
+  for (int i = 0; i < kNumModels; ++i)
+    if (model_built(Model(i))) {
+      if (!s.empty()) s += ", ";
+      s += to_string(Model(i));
+    }
+  return s;
+}
+// Thrown for a model the build does not hold.
+struct ModelNotBuilt : std::runtime_error {
+  explicit ModelNotBuilt(Model m)
+      : std::runtime_error("material model '" + std::string(to_string(m)) + "' is not in this build (it holds: " +
+                           built_model_names() + "); configure with -DMPM_MODELS=\"...\" to add it") {}
+};
+
+inline namespace MPM_TARGET_NS {
+
+template <Model Md, class T>
+struct MaterialOf;
+template <class T>
+struct MaterialOf<Model::linear, T> { using type = LinearMaterial<T>; };
+template <class T>
+struct MaterialOf<Model::corotated, T> { using type = CorotatedMaterial<T>; };
+template <class T>
+struct MaterialOf<Model::neohookean, T> { using type = NeoHookeanMaterial<T>; };
+template <class T>
+struct MaterialOf<Model::fluid, T> { using type = FluidMaterial<T>; };
+template <class T>
+struct MaterialOf<Model::snow, T> { using type = SnowMaterial<T>; };
+template <class T>
+struct MaterialOf<Model::sand, T> { using type = SandMaterial<T>; };
+template <Model Md, class T>
+using Material = typename MaterialOf<Md, T>::type;
+
+template <Model Md, class T>
+inline Material<Md, T> make_material(const SimParams& p) {
+  const MaterialKeys& m = p.material;
+  if constexpr (Md == Model::snow)
+    return Material<Md, T>(p.E, p.nu, m.theta_c, m.theta_s, m.hardening);
+  else if constexpr (Md == Model::sand)
+    return Material<Md, T>(p.E, p.nu, m.friction_angle);
+  else
+    return Material<Md, T>(p.E, p.nu);
+}
+
+template <Model Md, class T>
+[[gnu::always_inline]] inline Mat3<T> kirchhoff(const Material<Md, T>& m, const Mat3<T>& F, [[maybe_unused]] T jp) {
+  if constexpr (Md == Model::snow)
+    return m.tau(F, jp);
+  else
+    return m.tau(F);
+}
+
+// Whether the model changes F (and jp) after the F update.
+constexpr bool projects(Model m) { return m == Model::fluid || is_plastic(m); }
+
+template <Model Md, class T>
+[[gnu::always_inline]] inline void plastic_project([[maybe_unused]] const Material<Md, T>& m,
+                                                   [[maybe_unused]] Mat3<T>& F, [[maybe_unused]] T& jp) {
+  if constexpr (Md == Model::fluid) {
+    F = m.project(F);
+  } else if constexpr (is_plastic(Md)) {
+    const PlasticState<T> s = m.project(F, jp);
+    F = s.F;
+    jp = s.jp;
+  }
+}
+
+template <class Fn>
+inline void with_model(Model m, Fn&& f) {
+  const auto one = [&]<Model Md>() {
+    if constexpr (model_built(Md))
+      f.template operator()<Md>();
+    else
+      throw ModelNotBuilt(Md);
+  };
+  switch (m) {
+    case Model::linear: one.template operator()<Model::linear>(); return;
+    case Model::corotated: one.template operator()<Model::corotated>(); return;
+    case Model::neohookean: one.template operator()<Model::neohookean>(); return;
+    case Model::fluid: one.template operator()<Model::fluid>(); return;
+    case Model::snow: one.template operator()<Model::snow>(); return;
+    case Model::sand: one.template operator()<Model::sand>(); return;
+  }
+}
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm
