@@ -23,6 +23,27 @@ if(MPM_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# The material models compiled into every variant's P2G and G2P (DESIGN 9): each model is
+# one more instantiation of every variant's transfer loops (results/NOTES.md measures the
+# price in build time and binary size). A scene asking for a model left out is refused with
+# the list of those built.
+set(MPM_MODELS "linear;corotated;neohookean;fluid;snow;sand" CACHE STRING
+    "Material models to compile in (any of: linear corotated neohookean fluid snow sand)")
+set(_mpm_all_models linear corotated neohookean fluid snow sand)
+set(_mpm_mask 0)
+foreach(_m IN LISTS MPM_MODELS)
+  list(FIND _mpm_all_models "${_m}" _i)
+  if(_i LESS 0)
+    message(FATAL_ERROR "MPM_MODELS: unknown model '${_m}'; valid: ${_mpm_all_models}")
+  endif()
+  math(EXPR _mpm_mask "${_mpm_mask} | (1 << ${_i})")
+endforeach()
+if(_mpm_mask EQUAL 0)
+  message(FATAL_ERROR "MPM_MODELS is empty; give at least one of: ${_mpm_all_models}")
+endif()
+add_compile_definitions(MPM_MODEL_MASK=${_mpm_mask})
+message(STATUS "Material models: ${MPM_MODELS} (mask ${_mpm_mask})")
+
 find_package(benchmark REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
