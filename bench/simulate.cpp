@@ -73,7 +73,8 @@ double median(std::vector<double> v) {
 }
 
 void write_report(const std::string& file, const mpm::VariantInfo& info, const Options& o, std::size_t particles,
-                  int steps, double dt, const std::vector<double>& step_s, const std::string& date) {
+                  int steps, double dt, const std::vector<double>& step_s, const std::string& date,
+                  const mpm::SimParams& params, const mpm::GridPathCounts& tiles) {
   double wall = 0;
   std::vector<double> per_particle;
   for (double s : step_s) {  // the wall time of each transfer->step()
@@ -99,6 +100,13 @@ void write_report(const std::string& file, const mpm::VariantInfo& info, const O
   field("ns_per_particle_step_median", json_number(median(per_particle)));
   field("ns_per_particle_step_min", json_number(min));
   field("threads", std::to_string(threads));
+  field("model", json_string(mpm::to_string(params.material.model)));
+  field("colliders", std::to_string(params.effects.colliders.size()));
+  // The grid update's tiles holding mass, summed over the steps, by path (seed 3.2's
+  // per-block choice): plain normalization, or the version with boundary/collider code.
+  field("grid_tiles_plain", std::to_string(tiles.plain));
+  field("grid_tiles_edge", std::to_string(tiles.edge));
+  field("grid_edge_fraction", json_number(tiles.plain + tiles.edge > 0 ? double(tiles.edge) / double(tiles.plain + tiles.edge) : NAN));
   field("cpu", json_string(mpm::cpu_model()));
   field("compiler", json_string(mpm::compiler_id()));
   field("flags", json_string(flags));
@@ -188,8 +196,9 @@ int run(const Options& o) {
 
   auto transfer = mpm::make_variant(info);
   if (!o.quiet)
-    fmt::print(stderr, "simulate: {} particles, {} steps of dt = {:g}, variant {}{}\n", particles.size(), scene.steps,
-               params.dt, info.name,
+    fmt::print(stderr, "simulate: {} particles, {} steps of dt = {:g}, variant {}, material {}{}{}\n", particles.size(),
+               scene.steps, params.dt, info.name, mpm::to_string(params.material.model),
+               params.effects.colliders.empty() ? "" : fmt::format(", {} collider(s)", params.effects.colliders.size()),
                info.threading == mpm::Threading::serial && o.threads > 1 ? " (single-threaded: --threads has no effect)" : "");
   const std::string date = mpm::utc_now();
   transfer->set_up(params, particles);
@@ -199,10 +208,13 @@ int run(const Options& o) {
   step_s.reserve(std::size_t(scene.steps));
   const auto start = std::chrono::steady_clock::now();
   auto last_report = start;
+  mpm::GridPathCounts tiles;
   for (int s = 1; s <= scene.steps; ++s) {
     const auto t0 = std::chrono::steady_clock::now();
     transfer->step();
     step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    tiles.plain += transfer->grid_paths().plain;
+    tiles.edge += transfer->grid_paths().edge;
     transfer->read_particles(particles);
     if (auto bad = mpm::find_bad_particle(particles, params.domain))
       throw mpm::SimulationError(fmt::format("step {}: particle {}: {}", s, bad->index, bad->what));
@@ -215,7 +227,7 @@ int run(const Options& o) {
     }
   }
   if (!o.out.empty()) mpm::write_particle_csv(o.out, particles, with_jp);
-  if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date);
+  if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date, params, tiles);
   if (!o.quiet)
     fmt::print(stderr, "simulate: done in {:.2f} s{}{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
                o.out.empty() ? "" : ", wrote " + o.out, o.report.empty() ? "" : ", report " + o.report);
