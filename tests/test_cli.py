@@ -201,6 +201,130 @@ class Cli(unittest.TestCase):
         self.assert_fails(run(SIMULATE, self.scene(), f"--out={self.out}"), 2, "cannot open particle file")
         self.assert_fails(run(SIMULATE, f"--out={self.out}"), 2)
 
+    # --- simulate: bad [material] keys, damping and [[collider]] tables ---
+    def material_scene(self, material='model = "linear"', effects="", colliders="", top=""):
+        """The scene with its model line replaced by `material`, `effects` lines added to
+        [effects], `colliders` appended and `top` put before [grid]; returns its path."""
+        text = SCENE.format(particles='file = "p.csv"')
+        text = text.replace('model = "linear"', material, 1)
+        text = text.replace('boundary = "slip"\n', 'boundary = "slip"\n' + effects, 1)
+        return self.write("scene.toml", top + text + colliders)
+
+    def line_of(self, path, fragment):
+        """The 1-based line of the scene file on which `fragment` first appears."""
+        with open(path) as f:
+            for n, line in enumerate(f, 1):
+                if fragment in line:
+                    return n
+        self.fail(f"{fragment!r} not in {path}")
+
+    def assert_scene_error(self, path, at, *fragments):
+        """simulate refuses the scene: exit 2, the file and the line of `at` in the message,
+        the fragments too, and no --out written."""
+        self.write("p.csv", f"{HEADER}\n{ROW}\n")
+        r = run(SIMULATE, path, f"--out={self.out}")
+        self.assert_fails(r, 2, f"{path}:{self.line_of(path, at)}:", *fragments)
+
+    def test_simulate_material_key_wrong_type_or_range(self):
+        cases = [
+            ('model = "snow"\ntheta_c = "a"', "theta_c", "[material] theta_c: expected a number, got a string"),
+            ('model = "snow"\ntheta_c = 1.5', "theta_c", "[material] theta_c: must be in [0, 1), got 1.5"),
+            ('model = "snow"\ntheta_c = -0.1', "theta_c", "[material] theta_c: must be in [0, 1)"),
+            ('model = "snow"\ntheta_s = [1]', "theta_s", "[material] theta_s: expected a number, got an array"),
+            ('model = "snow"\nhardening = -1', "hardening", "[material] hardening: must be in [0, 1000], got -1"),
+            ('model = "sand"\nfriction_angle = 95', "friction_angle", "[material] friction_angle: must be in [0, 90), got 95"),
+            ('model = "sand"\nfriction_angle = 90', "friction_angle", "[material] friction_angle: must be in [0, 90)"),
+            ('model = "sand"\nfriction_angle = true', "friction_angle", "expected a number, got a boolean"),
+            ('model = 3', "model", "[material] model: expected a string, got an integer"),
+        ]
+        for material, at, message in cases:
+            with self.subTest(material=material):
+                self.assert_scene_error(self.material_scene(material), at, message)
+
+    def test_simulate_material_key_of_another_model(self):
+        # The message names the model that uses the key, and the scene's model.
+        cases = [
+            ('model = "sand"\ntheta_c = 0.02', "theta_c", "[material] theta_c: used by model 'snow' only", "'sand'"),
+            ('model = "linear"\nfriction_angle = 30', "friction_angle", "[material] friction_angle: used by model 'sand' only",
+             "'linear'"),
+            ('model = "fluid"\nhardening = 10', "hardening", "used by model 'snow' only", "'fluid'"),
+            ('model = "snow"\nfriction_angle = 30', "friction_angle", "used by model 'sand' only", "'snow'"),
+            # No model line: the default is linear, and a snow key is still refused.
+            ('theta_s = 0.01', "theta_s", "used by model 'snow' only", "'linear'"),
+        ]
+        for material, at, *fragments in cases:
+            with self.subTest(material=material):
+                self.assert_scene_error(self.material_scene(material), at, *fragments)
+
+    def test_simulate_unknown_model_lists_valid_ones(self):
+        path = self.material_scene('model = "jelly"')
+        self.assert_scene_error(path, "jelly", "unknown model 'jelly'", "linear, corotated, neohookean, fluid, snow, sand")
+
+    def test_simulate_negative_damping(self):
+        path = self.material_scene(effects="damping = -0.5\n")
+        self.assert_scene_error(path, "damping", "[effects] damping: must be >= 0", "-0.5")
+        path = self.material_scene(effects='damping = "some"\n')
+        self.assert_scene_error(path, "damping", "[effects] damping: expected a number, got a string")
+
+    def test_simulate_collider_errors(self):
+        sphere = '\n[[collider]]\nshape = "sphere"\ncenter = [0.5, 0.2, 0.5]\nradius = 0.1\n'
+        plane = '\n[[collider]]\nshape = "plane"\npoint = [0.0, 0.1, 0.0]\nnormal = [0.0, 1.0, 0.0]\n'
+        cases = [
+            # (the [[collider]] text, the fragment on the line the error is about, message fragments)
+            ('\n[[collider]]\ncenter = [0.5, 0.2, 0.5]\nradius = 0.1\n', "[[collider]]",
+             "[[collider]] #1 shape: missing (plane, sphere or box)"),
+            (sphere.replace('"sphere"', '"cone"'), "cone", "unknown shape 'cone'", "valid: plane, sphere, box"),
+            (plane + "radius = 0.1\n", "radius", "[[collider]] #1 radius: used by shape sphere only", "a plane"),
+            (sphere + "normal = [0.0, 1.0, 0.0]\n", "normal", "normal: used by shape plane only", "a sphere"),
+            (sphere.replace("radius = 0.1\n", ""), "[[collider]]", "[[collider]] #1 radius: missing (a sphere needs it)"),
+            (sphere.replace("radius = 0.1", "radius = 0.0"), "radius", "radius: must be positive"),
+            (plane.replace("normal = [0.0, 1.0, 0.0]", "normal = [0.0, 0.0, 0.0]"), "normal",
+             "[[collider]] #1 normal: must not be zero"),
+            (sphere + 'surface = "sticky"\nfriction = 0.3\n', "friction", "friction: used by surface 'slip' only"),
+            (sphere + "friction = -0.1\n", "friction", "[[collider]] #1 friction: must be >= 0, got -0.1"),
+            (sphere + 'surface = "glue"\n', "glue", "unknown value 'glue'", "valid: slip, sticky"),
+            (sphere + "colour = 1\n", "colour", "unknown key 'colour' in [[collider]] #1", "valid keys"),
+            (sphere + "velocity = [1.0, 2.0]\n", "velocity", "velocity: expected an array of 3 numbers"),
+            # The error names the collider by its place in the file.
+            (plane + sphere + "friction = -1.0\n", "friction", "[[collider]] #2 friction: must be >= 0"),
+            ('\n[[collider]]\nshape = "box"\ncenter = [0.5, 0.5, 0.5]\n', "[[collider]]", "half: missing (a box needs it)"),
+            ('\n[[collider]]\nshape = "box"\ncenter = [0.5, 0.5, 0.5]\nhalf = [0.1, 0.0, 0.1]\n', "half",
+             "every half extent must be positive"),
+        ]
+        for colliders, at, *fragments in cases:
+            with self.subTest(colliders=colliders):
+                path = self.material_scene(colliders=colliders)
+                self.assert_scene_error(path, at, *fragments)
+
+    def test_simulate_collider_not_an_array_of_tables(self):
+        for top in ("collider = 3\n", 'collider = ["plane"]\n', "collider = {shape = \"plane\"}\n"):
+            with self.subTest(top=top):
+                path = self.material_scene(top=top)
+                self.assert_scene_error(path, "collider =", "'collider' must be an array of tables ([[collider]])")
+
+    def test_simulate_bad_jp_column(self):
+        self.write("p.csv", f"{HEADER},jp\n{ROW},1\n{ROW},0\n")
+        path = self.material_scene('model = "snow"')
+        self.assert_fails(run(SIMULATE, path, f"--out={self.out}"), 2, "p.csv:3:", "'jp'", "must be positive")
+        self.write("p.csv", f"{HEADER},jp\n{ROW},nan\n")
+        self.assert_fails(run(SIMULATE, path, f"--out={self.out}"), 2, "p.csv:2:", "'jp'", "not a finite number")
+
+    def test_simulate_writes_jp_for_the_plastic_models_only(self):
+        # snow and sand write the jp column (read from the input when given); the elastic
+        # models and the fluid keep DESIGN 6's columns exactly.
+        self.write("p.csv", f"{HEADER},jp\n{ROW},0.875\n")
+        for model, with_jp in (("snow", True), ("sand", True), ("linear", False), ("corotated", False),
+                               ("neohookean", False), ("fluid", False)):
+            with self.subTest(model=model):
+                r = run(SIMULATE, self.material_scene(f'model = "{model}"'), "--steps=0", f"--out={self.out}")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                with open(self.out) as f:
+                    lines = f.read().splitlines()
+                os.remove(self.out)
+                self.assertEqual(lines[0], HEADER + (",jp" if with_jp else ""))
+                if with_jp:
+                    self.assertEqual(float(lines[1].split(",")[-1]), 0.875)
+
     # --- simulate: runs ---
     def test_simulate_zero_steps_round_trips(self):
         self.write("p.csv", f"{HEADER}\n{ROW}\n{ROW.replace('0.5,0.5,0.5', '0.25,0.5,0.75', 1)}\n")
