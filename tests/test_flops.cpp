@@ -5,6 +5,8 @@
 // "FLOPs"); MLS needs a bit over half the FLOPs of APIC + gradN, as the paper says.
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "mpm/harness/flop_count.hpp"
 
 namespace {
@@ -41,6 +43,59 @@ TEST(Flops, PinnedCountsOfTheAccuracyKnobs) {
   EXPECT_EQ(poly.g2p, 3498);
   EXPECT_EQ(pic.grid_node, 10);
   EXPECT_EQ(poly.grid_node, 10);
+}
+
+// The material models (DESIGN 9) on the same kernels: the stress in P2G, and in G2P the
+// projection after the F update (fluid, snow, sand). Pinned as the counter gives them
+// (flop_convention(): sqrt, 1/sqrt, log, exp, cbrt 1 each; select, min, max, abs 0), from
+// a run at the commit that added them; linear is the pin above, unchanged.
+//   corotated: + 1280 in P2G (the branch-free SVD and polar of F, svd3.hpp), G2P as linear;
+//   neohookean: + 31 in P2G (F F^T, det, one log); fluid: - 41 in P2G (J and K J (J - 1)
+//   only), + 34 in G2P (det F and its cbrt); snow: corotated's stress with the hardening
+//   exp (+ 1285), G2P + 1209 (an SVD, the clamp, F_E and F_P rebuilt); sand: Hencky StVK
+//   in P2G (+ 1140: SVD and 3 logs), the return mapping in G2P (+ 1233).
+struct ModelPin {
+  mpm::Model model;
+  double mls_p2g, mls_g2p, apic_p2g, apic_g2p;
+};
+constexpr ModelPin kModelPins[] = {
+    {mpm::Model::linear, 963, 879, 1655, 1581},      {mpm::Model::corotated, 2243, 879, 2935, 1581},
+    {mpm::Model::neohookean, 994, 879, 1686, 1581},  {mpm::Model::fluid, 922, 913, 1614, 1615},
+    {mpm::Model::snow, 2248, 2088, 2940, 2790},      {mpm::Model::sand, 2103, 2112, 2795, 2814},
+};
+
+TEST(Flops, PinnedCountsPerModel) {
+  for (const ModelPin& pin : kModelPins) {
+    SCOPED_TRACE(std::string(mpm::to_string(pin.model)));
+    const mpm::FlopCounts mls = mpm::count_flops(mpm::Scheme::mls, 2, pin.model);
+    const mpm::FlopCounts apic = mpm::count_flops(mpm::Scheme::apic, 2, pin.model);
+    EXPECT_EQ(mls.p2g, pin.mls_p2g);
+    EXPECT_EQ(mls.g2p, pin.mls_g2p);
+    EXPECT_EQ(apic.p2g, pin.apic_p2g);
+    EXPECT_EQ(apic.g2p, pin.apic_g2p);
+    EXPECT_EQ(mls.grid_node, 10);  // the grid update does not depend on the model
+  }
+}
+
+// A model's work is per particle, outside the node loops: what it adds over linear is the
+// same in every scheme and B-spline order.
+TEST(Flops, ModelCostIsTheSameInEveryScheme) {
+  for (int m = 1; m < mpm::kNumModels; ++m) {
+    const mpm::Model model = mpm::Model(m);
+    SCOPED_TRACE(std::string(mpm::to_string(model)));
+    const mpm::FlopCounts lin = mpm::count_flops(mpm::Scheme::mls, 2), mine = mpm::count_flops(mpm::Scheme::mls, 2, model);
+    for (mpm::Scheme s : {mpm::Scheme::mls, mpm::Scheme::apic, mpm::Scheme::pic, mpm::Scheme::polypic})
+      for (int order : {2, 3}) {
+        const mpm::FlopCounts l = mpm::count_flops(s, order), c = mpm::count_flops(s, order, model);
+        EXPECT_EQ(c.p2g - l.p2g, mine.p2g - lin.p2g) << mpm::to_string(s) << " order " << order;
+        EXPECT_EQ(c.g2p - l.g2p, mine.g2p - lin.g2p) << mpm::to_string(s) << " order " << order;
+      }
+  }
+}
+
+TEST(Flops, ConventionNamesTheTranscendentals) {
+  const std::string c = mpm::flop_convention();
+  for (const char* word : {"FMA = 2", "sqrt", "log", "exp", "cbrt", "comparisons"}) EXPECT_NE(c.find(word), std::string::npos) << word;
 }
 
 TEST(Flops, MlsRoughlyHalvesTheWork) {

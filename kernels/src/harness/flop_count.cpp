@@ -1,5 +1,6 @@
 #include "mpm/harness/flop_count.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -31,7 +32,22 @@ Counted operator*(Counted a, Counted b) { return op(a.v * b.v); }
 Counted operator/(Counted a, Counted b) { return op(a.v / b.v); }
 Counted operator-(Counted a) { return Counted(-a.v); }  // a sign flip, not an operation
 Counted& operator+=(Counted& a, Counted b) { return a = a + b; }
+// The number_ops.hpp set (the materials' code), under flop_convention(): comparisons,
+// select, abs, min and max are free (sign and compare operations, no arithmetic result);
+// sqrt, 1/sqrt, log, exp and cbrt count 1 each, like a division.
+bool operator<(Counted a, Counted b) { return a.v < b.v; }
+bool operator<=(Counted a, Counted b) { return a.v <= b.v; }
+bool operator>(Counted a, Counted b) { return a.v > b.v; }
 bool operator>=(Counted a, Counted b) { return a.v >= b.v; }
+Counted select(bool m, Counted a, Counted b) { return m ? a : b; }
+Counted abs_of(Counted x) { return Counted(std::fabs(x.v)); }
+Counted max_of(Counted a, Counted b) { return Counted(std::max(a.v, b.v)); }
+Counted min_of(Counted a, Counted b) { return Counted(std::min(a.v, b.v)); }
+Counted sqrt_of(Counted x) { return op(std::sqrt(x.v)); }
+Counted rsqrt_of(Counted x) { return op(1.0 / std::sqrt(x.v)); }
+Counted log_of(Counted x) { return op(std::log(x.v)); }
+Counted exp_of(Counted x) { return op(std::exp(x.v)); }
+Counted cbrt_of(Counted x) { return op(std::cbrt(x.v)); }
 Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
 Counted rounded(Counted x) { return x; }
@@ -55,10 +71,11 @@ ParticleState<Counted> sample_particle() {
   return p;
 }
 
-template <Scheme S, int Order>
+template <Scheme S, int Order, Model Md>
 FlopCounts count() {
-  const SimParams params = benchmark_params();
-  const StepConstants<Counted, Order> k(params);
+  SimParams params = benchmark_params();
+  params.material.model = Md;
+  const StepConstants<Counted, Order, Md> k(params);
   FlopCounts f;
   Counted node[4];
   Counted coef[kPolyExtra];  // PolyPIC's higher modes
@@ -91,22 +108,28 @@ FlopCounts count() {
 
 }  // namespace
 
-FlopCounts count_flops(Scheme s, int order) {
-  const auto of_order = [&]<int Order>() {
-    switch (s) {
-      case Scheme::mls: return count<Scheme::mls, Order>();
-      case Scheme::apic: return count<Scheme::apic, Order>();
-      case Scheme::pic: return count<Scheme::pic, Order>();
-      case Scheme::polypic: return count<Scheme::polypic, Order>();
-    }
-    return FlopCounts{};
-  };
-  return order == 3 ? of_order.template operator()<3>() : of_order.template operator()<2>();
+FlopCounts count_flops(Scheme s, int order, Model model) {
+  FlopCounts f;
+  // with_model: the model's instantiation, as a variant picks it (a model the build leaves
+  // out throws ModelNotBuilt, naming the models it holds).
+  with_model(model, [&]<Model Md>() {
+    const auto of_order = [&]<int Order>() {
+      switch (s) {
+        case Scheme::mls: return count<Scheme::mls, Order, Md>();
+        case Scheme::apic: return count<Scheme::apic, Order, Md>();
+        case Scheme::pic: return count<Scheme::pic, Order, Md>();
+        case Scheme::polypic: return count<Scheme::polypic, Order, Md>();
+      }
+      return FlopCounts{};
+    };
+    f = order == 3 ? of_order.template operator()<3>() : of_order.template operator()<2>();
+  });
+  return f;
 }
 
 std::string flop_convention() {
   return "useful FLOPs counted by running the reference kernels on a counting type: + - * / = 1, FMA = 2, "
-         "comparisons 0";
+         "sqrt, 1/sqrt, log, exp, cbrt = 1 each; comparisons, select, abs, min, max = 0";
 }
 
 }  // namespace mpm
