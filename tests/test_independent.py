@@ -1,22 +1,56 @@
 #!/usr/bin/env python3
 """simulate's output for every variant, compared with mpm_reference.py (an independent
-implementation of DESIGN 2 and 8) of the variant's scheme (mls, apic, pic, polypic) and
+implementation of DESIGN 2, 8 and 9) of the variant's scheme (mls, apic, pic, polypic) and
 kernel order (2 quadratic, 3 cubic), as `bench --list --csv` names them (where bench has no
 --csv, the `bench --list` table, its variants quadratic unless it has an order column); a
-scheme or order the Python model lacks is skipped with a line that says so. 1 and 5 steps,
-dt 1e-4, E 1e4, nu 0.3, gravity on, a slip boundary. Two particle sets:
-  random   random interior particles, some touching the slip boundary (dx 0.05);
-  special  lone particles at and within 1-3 ulps (of the double, or of its float
-           rounding) of nodes, cell centres and the points half-way between, dx 0.008, with
-           random v, C and F != I; the first is the particle of issue 8, at (40.5, 43.5,
-           58.5) dx, which every float variant with FMA turned into inf.
-The double references must agree to 1e-9 relative, float variants to 1e-4 (the measure of
-kernels/mpm/harness/compare.hpp), except float APIC + gradN on the special set: its F update jumps
-where the far weight of a cell-centre particle goes from e^2 / 2 to exactly 0, and float
-and double round e to zero at different positions (tests/test_stability.cpp, case 1), so
-it gets 5e-2 there; so does float PIC, which has the same gradN F update.
+scheme or order the Python model lacks is skipped with a line that says so, and so is a
+model that this build of simulate leaves out (MPM_MODELS). New variants are picked up from
+the list without edits here. Each case is one simulate run that writes every step
+(--every=1 --frames), compared step by step. Three parts:
+
+1. linear (DESIGN 2), every variant, 1 and 5 steps, dt 1e-4, E 1e4, nu 0.3, gravity on, a
+   slip boundary, on two particle sets:
+     random   random interior particles, some touching the slip boundary (dx 0.05);
+     special  lone particles at and within 1-3 ulps (of the double, or of its float
+              rounding) of nodes, cell centres and the points half-way between, dx 0.008,
+              with random v, C and F != I; the first is the particle of issue 8, at (40.5,
+              43.5, 58.5) dx, which every float variant with FMA turned into inf.
+2. materials (DESIGN 9), every variant x every model (linear, corotated, neohookean,
+   fluid, snow, sand), 3 steps (compared after each) at dx 1/16, a few hundred particles
+   (jittered, a few exactly on cell centres, some near the slip boundary) with random v and
+   C and F a random rotation times I + a random strain up to 0.15; snow's and sand's F_E
+   are built from chosen singular values, a quarter each clearly inside the yield surface,
+   clearly outside, at it (crossing within a step), and (snow) compressed / (sand) expanding
+   to the cone's tip; snow's particles carry a jp column (0.85 .. 1.15, so the hardening
+   matters), sand's have none (the default 1). The test checks, in the reference, that the
+   kinds do what they claim at step 1 (inside: F and jp unchanged by the projection;
+   outside: changed). jp is compared too.
+3. effects (DESIGN 9, the collider contract of grid_update in mpm_reference.py): damping
+   alone, and one scene per collider shape x surface (plane, sphere, box; slip with
+   Coulomb friction or without, sticky), moving and rotating, and one with two overlapping
+   colliders and damping (scene order), with a slip domain boundary under them (applied
+   last); 4 steps of dt 1e-3 so that the colliders move and turn. Run on a few variants of
+   each layout: ref-mls, avx2-mls, avx2-mls-dense, avx2-apic, avx2-mls-f64 and, from the
+   list, the first variant of every (layout, precision, isa) the list has. Every node with
+   mass in the reference is checked to lie at least 1e-5 dx (MARGIN) from every collider
+   surface (and from the box's normal switch), so that float rounding of a node position
+   cannot move it across: a scene that fails this is an error of the test, said so.
+
+Tolerances: the double variants must agree to 1e-9 relative, float variants to 1e-4 (the
+measure of kernels/mpm/harness/compare.hpp: per quantity x, v, C, F (and jp), the largest
+difference over the particles relative to that quantity's largest value), except float
+APIC + gradN on the special set: its F update jumps where the far weight of a cell-centre
+particle goes from e^2 / 2 to exactly 0, and float and double round e to zero at different
+positions (tests/test_stability.cpp, case 1), so it gets 5e-2 there; so does float PIC,
+which has the same gradN F update. The materials keep 1e-4 in float: the stresses are
+well-conditioned functions of F near I (F - R, ln sigma, the clamp: a float SVD's error of
+some 1e-7 moves them by as much), measured below 1e-5.
+
+simulate runs two at a time (the references are computed meanwhile); the whole file takes
+well under a minute on a quiet 2-core machine.
 """
 import argparse
+import concurrent.futures
 import csv
 import math
 import os
@@ -26,6 +60,8 @@ import subprocess
 import sys
 import tempfile
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mpm_reference as ref  # noqa: E402
 
@@ -33,6 +69,18 @@ GROUPS = {"x": ["x", "y", "z"], "v": ["vx", "vy", "vz"],
           "C": [f"c{r}{c}" for r in range(3) for c in range(3)],
           "F": [f"f{r}{c}" for r in range(3) for c in range(3)]}
 
+DT_LINEAR, E, NU, GRAVITY = 1e-4, 1e4, 0.3, [0.0, -9.8, 0.0]
+MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS = 1.0 / 16, 1e-4, 3
+EFFECT_DX, EFFECT_DT, EFFECT_STEPS = 1.0 / 16, 1e-3, 4
+EFFECT_VARIANTS = ("ref-mls", "avx2-mls", "avx2-mls-dense", "avx2-apic", "avx2-mls-f64")
+# In dx: the least distance of a node with mass from a collider's surface (and from a box's
+# normal switch). A float variant's node position i dx, collider pose and R^T (x - c) are
+# each off by some 1e-7 relative, 1e-6 dx at most on this domain: 1e-5 dx keeps every node
+# on the side the double reference puts it.
+MARGIN = 1e-5
+
+
+# ---- particle sets ---------------------------------------------------------------------------
 
 def random_particles(n, dx, seed):
     rng = random.Random(seed)
@@ -86,12 +134,219 @@ def special_particles(dx, seed):
     return rows
 
 
-def write_csv(path, rows):
+def random_rotation(rng, max_angle=math.pi):
+    axis = np.array([rng.gauss(0, 1) for _ in range(3)])
+    return ref.rodrigues(axis / np.linalg.norm(axis), rng.uniform(0.0, max_angle))
+
+
+# The kinds of a plastic particle's F_E, by index k % 4 (see set_plastic_state).
+KINDS = ("inside", "outside", "crossing", "other")
+
+
+def set_plastic_state(row, model, kind, rng):
+    """F_E = U diag(sigma) V^T with random rotations U, V and sigma chosen by kind:
+    snow (defaults: [1 - theta_c, 1 + theta_s] = [0.975, 1.0075])
+      inside    every sigma in [0.98, 1.005] (a step changes sigma by < 1e-3 here)
+      outside   one sigma stretched to 1.02 .. 1.06, one compressed to 0.90 .. 0.96
+      crossing  one sigma within 2e-4 of a bound (either side), the others inside
+      other     every sigma below the interval (0.85 .. 0.95), a compressed particle
+    sand (friction angle 30: alpha (1 + nu) / (1 - 2 nu) = 1.0614; eps = ln sigma, yield
+    where |eps^| = -1.0614 tr eps)
+      inside    tr eps in [-0.06, -0.02], |eps^| < 0.5 (1.0614 |tr eps|)
+      outside   tr eps in [-0.03, -0.01], |eps^| 2 .. 4 times the yield value
+      crossing  tr eps -0.02, |eps^| within 1e-4 of the yield value (either side)
+      other     tr eps in [0.005, 0.03] (expanding: to the tip)"""
+    if model == "snow":
+        if kind == "inside":
+            s = [rng.uniform(0.98, 1.005) for _ in range(3)]
+        elif kind == "outside":
+            s = [rng.uniform(1.02, 1.06), rng.uniform(0.90, 0.96), rng.uniform(0.98, 1.005)]
+        elif kind == "crossing":
+            bound = rng.choice([0.975, 1.0075])
+            s = [bound + rng.uniform(-2e-4, 2e-4), rng.uniform(0.98, 1.005), rng.uniform(0.98, 1.005)]
+        else:
+            s = [rng.uniform(0.85, 0.95) for _ in range(3)]
+        row["jp"] = rng.uniform(0.85, 1.15)
+        eps = np.log(s)
+    else:
+        yield_ratio = math.sqrt(2.0 / 3.0) * 2.0 * 0.5 / 2.5 * (1.0 + NU) / (1.0 - 2.0 * NU)
+        if kind == "inside":
+            tr, dev = rng.uniform(-0.06, -0.02), rng.uniform(0.0, 0.5)
+        elif kind == "outside":
+            tr, dev = rng.uniform(-0.03, -0.01), rng.uniform(2.0, 4.0)
+        elif kind == "crossing":
+            tr, dev = -0.02, 1.0 + rng.uniform(-1e-4, 1e-4) / (0.02 * yield_ratio)
+        else:
+            tr, dev = rng.uniform(0.005, 0.03), rng.uniform(0.0, 2.0)
+        # A traceless direction of unit norm, scaled to |eps^| = dev * yield_ratio * |tr|.
+        d = np.array([rng.gauss(0, 1) for _ in range(3)])
+        d -= d.mean()
+        d /= np.linalg.norm(d)
+        eps = tr / 3.0 + d * dev * yield_ratio * abs(tr)
+    U, V = random_rotation(rng), random_rotation(rng)
+    F = U @ np.diag(np.exp(eps)) @ V.T
+    for r in range(3):
+        for c in range(3):
+            row[f"f{r}{c}"] = float(F[r, c])
+
+
+def material_particles(model, n, dx, seed):
+    """n particles in [0.3, 0.7]^3 (every 10th near the lower y face, 8 exactly on cell
+    centres: dx = 1/16 makes (k + 1/2) dx exact in float and double), random v and C, and F
+    by model: elastic models a random rotation (up to 0.8 rad) times I + a random matrix
+    with entries up to 0.15; snow and sand as set_plastic_state, the kind by k % 4, with
+    smaller v (0.2) so that a step moves F_E less than the margins of the kinds."""
+    rng = random.Random(seed)
+    V = dx ** 3 / 8
+    vmax = 0.2 if model in ref.PLASTIC else 1.0
+    rows = []
+    for k in range(n):
+        if k < 8:
+            x = [(rng.randrange(6, 11) + 0.5) * dx for _ in range(3)]
+        else:
+            x = [rng.uniform(0.3, 0.7) for _ in range(3)]
+            if k % 10 == 0:
+                x[1] = rng.uniform(0.1, 0.2)
+        row = {"x": x[0], "y": x[1], "z": x[2], "mass": 400 * V, "volume": V}
+        for a, name in enumerate(("vx", "vy", "vz")):
+            row[name] = rng.uniform(-vmax, vmax)
+        for r in range(3):
+            for c in range(3):
+                row[f"c{r}{c}"] = rng.uniform(-2, 2)
+        if model in ref.PLASTIC:
+            set_plastic_state(row, model, KINDS[k % 4], rng)
+        else:
+            F = random_rotation(rng, 0.8) @ (np.eye(3) + np.array([[rng.uniform(-0.15, 0.15) for _ in range(3)]
+                                                                    for _ in range(3)]))
+            for r in range(3):
+                for c in range(3):
+                    row[f"f{r}{c}"] = float(F[r, c])
+        rows.append(row)
+    return rows
+
+
+def effect_particles(n, dx, seed):
+    """A block [0.25, 0.7]^3 with some particles near the lower y face (the slip boundary
+    under the colliders), 8 exactly on cell centres, v up to 1, C up to 2, F = I +- 0.05."""
+    rng = random.Random(seed)
+    V = dx ** 3 / 8
+    rows = []
+    for k in range(n):
+        if k < 8:
+            x = [(rng.randrange(5, 11) + 0.5) * dx for _ in range(3)]
+        else:
+            x = [rng.uniform(0.25, 0.7) for _ in range(3)]
+            if k % 8 == 0:
+                x[1] = rng.uniform(0.12, 0.22)
+        row = {"x": x[0], "y": x[1], "z": x[2], "vx": rng.uniform(-1, 1), "vy": rng.uniform(-1, 1),
+               "vz": rng.uniform(-1, 1), "mass": 400 * V, "volume": V}
+        for r in range(3):
+            for c in range(3):
+                row[f"c{r}{c}"] = rng.uniform(-2, 2)
+                row[f"f{r}{c}"] = (1.0 if r == c else 0.0) + rng.uniform(-0.05, 0.05)
+        rows.append(row)
+    return rows
+
+
+# ---- effect scenes -------------------------------------------------------------------------
+
+# name -> (damping, [collider keys as in the scene file]). Centres, planes and extents are
+# placed off the nodes' lattice (see MARGIN); the velocities move a collider by up to a third
+# of a cell per step and the angular velocities turn it by up to 0.1 rad over the run.
+EFFECT_SCENES = {
+    "damping": (8.0, []),
+    "plane-slip-friction": (0.0, [dict(shape="plane", point=[0.4, 0.3711, 0.5], normal=[0.3, 1.0, -0.2],
+                                       velocity=[0.5, 3.0, 0.0], angular_velocity=[0.0, 0.0, 20.0],
+                                       surface="slip", friction=0.5)]),
+    "plane-sticky": (0.0, [dict(shape="plane", point=[0.5, 0.4423, 0.5], normal=[-0.2, 1.0, 0.1],
+                                velocity=[0.0, -2.0, 1.0], angular_velocity=[10.0, 0.0, 5.0],
+                                surface="sticky")]),
+    "sphere-slip": (0.0, [dict(shape="sphere", center=[0.4731, 0.5117, 0.4923], radius=0.1533,
+                               velocity=[-2.0, 1.0, 3.0], angular_velocity=[0.0, 15.0, 0.0],
+                               surface="slip")]),
+    "sphere-sticky": (0.0, [dict(shape="sphere", center=[0.5213, 0.4417, 0.4589], radius=0.1271,
+                                 velocity=[1.0, -2.0, 0.5], angular_velocity=[10.0, 0.0, -5.0],
+                                 surface="sticky")]),
+    "box-slip-friction": (0.0, [dict(shape="box", center=[0.4613, 0.4771, 0.5137], half=[0.1213, 0.0817, 0.1419],
+                                     velocity=[1.0, 2.0, -1.5], angular_velocity=[5.0, 20.0, -10.0],
+                                     surface="slip", friction=0.3)]),
+    "box-sticky": (0.0, [dict(shape="box", center=[0.5311, 0.4419, 0.4717], half=[0.0913, 0.1317, 0.0719],
+                              velocity=[-1.0, 0.5, 2.0], angular_velocity=[0.0, -10.0, 25.0],
+                              surface="sticky")]),
+    # A sticky sphere first, then a slip plane with friction through it: nodes in both end
+    # with the plane's rule applied to the sphere's velocity; damping before both.
+    "overlap-damping": (5.0, [dict(shape="sphere", center=[0.4517, 0.3913, 0.5219], radius=0.1117,
+                                   velocity=[0.0, 1.5, 0.0], angular_velocity=[0.0, 0.0, 12.0], surface="sticky"),
+                              dict(shape="plane", point=[0.5, 0.4123, 0.5], normal=[0.1, 1.0, 0.3],
+                                   velocity=[0.0, 1.0, 0.0], angular_velocity=[8.0, 0.0, 0.0],
+                                   surface="slip", friction=0.4)]),
+}
+
+
+def colliders_of(keys):
+    out = []
+    for c in keys:
+        c = dict(c)
+        if c["shape"] == "plane":
+            c["center"] = c.pop("point")
+        out.append(ref.Collider(**c))
+    return out
+
+
+def collider_margin(colliders, mass, dx, t):
+    """The least distance, in dx, of a node with mass from any collider's surface at t, and
+    (boxes) from the switch of the normal's axis (two axes equally near) or of its sign."""
+    worst = math.inf
+    for i, m in mass.items():
+        if m <= 0:
+            continue
+        x = np.array(i, dtype=float) * dx
+        for col in colliders:
+            worst = min(worst, abs(col.signed_distance(x, t)) / dx)
+            if col.shape == "box" and col.inside(x, t):
+                c, R = col.pose(t)
+                d = R.T @ (x - c)
+                gaps = np.sort(col.half - np.abs(d))
+                k = int(np.argmin(col.half - np.abs(d)))
+                worst = min(worst, (gaps[1] - gaps[0]) / dx, abs(d[k]) / dx)
+    return worst
+
+
+def check_effect_scene(scene_name, variant, cols, masses, problems):
+    """The scene is well posed (no node with mass within MARGIN of a surface at any step)
+    and exercises what it is for: every collider acts on nodes, a slip one on nodes
+    approaching it and on nodes leaving it, one with friction both stops and slows. Prints
+    what the reference counted (for the MLS reference only, once per scene)."""
+    where = f"effect scene {scene_name} ({variant['scheme']}, order {variant['order']})"
+    margin = min(collider_margin(cols, m, EFFECT_DX, s * EFFECT_DT) for s, m in enumerate(masses))
+    if margin < MARGIN:
+        problems.append(f"{where}: a node with mass lies {margin:.2e} dx from a collider's surface or a box's "
+                        f"normal switch (< {MARGIN} dx): move the collider")
+    for k, col in enumerate(cols):
+        c = col.counts
+        need = ["sticky"] if col.surface == "sticky" else ["approaching", "leaving"]
+        if col.friction > 0:
+            need += ["stopped", "sliding"]
+        lacking = [n for n in need if c[n] == 0]
+        if lacking:
+            problems.append(f"{where}: collider {k + 1} ({col.shape}, {col.surface}) has no node "
+                            f"{' or '.join(lacking)} over the run: {c}")
+    if variant["scheme"] == "mls" and variant["order"] == 2:
+        counts = "; ".join(f"{col.shape} {col.surface}: " + ", ".join(f"{n} {v}" for n, v in col.counts.items() if v)
+                           for col in cols)
+        print(f"info {scene_name}: least node distance to a surface {margin:.1e} dx; nodes per branch over "
+              f"{EFFECT_STEPS} steps: {counts}")
+
+
+# ---- files ---------------------------------------------------------------------------------
+
+def write_csv(path, rows, with_jp=False):
+    columns = ref.COLUMNS + ([ref.JP] if with_jp else [])
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=ref.COLUMNS)
+        w = csv.DictWriter(f, fieldnames=columns)
         w.writeheader()
         for r in rows:
-            w.writerow({k: repr(float(r[k])) for k in ref.COLUMNS})
+            w.writerow({k: repr(float(r[k])) for k in columns})
 
 
 def read_csv(path):
@@ -99,27 +354,53 @@ def read_csv(path):
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
-def deviation(a, b):
+def toml_value(v):
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(repr(float(a)) for a in v) + "]"
+    return repr(float(v))
+
+
+def write_scene(path, dx, dt, steps, model="linear", damping=0.0, colliders=()):
+    lines = ["[grid]", f"dx = {dx!r}", "[time]", f"dt = {dt!r}", f"steps = {steps}", "[material]",
+             f'model = "{model}"', f"E = {E!r}", f"nu = {NU!r}", "[effects]",
+             f"gravity = {toml_value(GRAVITY)}", 'boundary = "slip"']
+    if damping:
+        lines.append(f"damping = {damping!r}")
+    for c in colliders:
+        lines.append("[[collider]]")
+        lines += [f"{k} = {toml_value(v)}" for k, v in c.items()]
+    lines += ["[particles]", 'file = "particles.csv"', ""]
+    with open(path, "w") as f:
+        f.write("\n".join(lines))
+
+
+def deviation(a, b, groups):
     worst = 0.0
-    for cols in GROUPS.values():
+    for cols in groups.values():
         diff = max(abs(ra[c] - rb[c]) for ra, rb in zip(a, b) for c in cols)
         scale = max(max(abs(rb[c]) for rb in b for c in cols), 1e-12)
         worst = max(worst, diff / scale)
     return worst
 
 
+# ---- variants ------------------------------------------------------------------------------
+
 CSV_HEADER = "name,scheme,order,impl,layout,precision,isa,threading,available,summary"
 
 
 def variants(bench):
-    """(name, scheme, kernel order, precision, available) for each variant: from
+    """One dict per variant (name, scheme, order, precision, available, layout, isa): from
     `bench --list --csv` where bench has it, else from the `bench --list` table (whose
-    variants are all quadratic)."""
+    variants are all quadratic, layout and isa unknown)."""
     r = subprocess.run([bench, "--list", "--csv"], capture_output=True, text=True)
     lines = r.stdout.splitlines()
     if r.returncode == 0 and lines and lines[0].strip() == CSV_HEADER:
-        return [(row["name"].strip(), row["scheme"].strip(), int(row["order"]), row["precision"].strip(),
-                 row["available"].strip() == "yes") for row in csv.DictReader(lines) if row["name"].strip()]
+        return [dict(name=row["name"].strip(), scheme=row["scheme"].strip(), order=int(row["order"]),
+                     precision=row["precision"].strip(), available=row["available"].strip() == "yes",
+                     layout=row["layout"].strip(), isa=row["isa"].strip())
+                for row in csv.DictReader(lines) if row["name"].strip()]
     table = subprocess.run([bench, "--list"], capture_output=True, text=True, check=True).stdout.splitlines()
     col = {name: k for k, name in enumerate(table[0].split())}  # the summary, last, has spaces
     out = []
@@ -127,80 +408,199 @@ def variants(bench):
         f = line.split()
         if f:
             order = int(f[col["order"]]) if "order" in col else 2
-            out.append((f[col["name"]], f[col["scheme"]], order, f[col["prec"]], f[col["available"]] == "yes"))
+            out.append(dict(name=f[col["name"]], scheme=f[col["scheme"]], order=order, precision=f[col["prec"]],
+                            available=f[col["available"]] == "yes", layout=None, isa=None))
     return out
 
 
-def scene(path, dx, dt, E, nu):
-    with open(path, "w") as f:
-        f.write(f"""[grid]
-dx = {dx}
-[time]
-dt = {dt}
-steps = 1
-[material]
-model = "linear"
-E = {E}
-nu = {nu}
-[effects]
-gravity = [0.0, -9.8, 0.0]
-boundary = "slip"
-[particles]
-file = "particles.csv"
-""")
+def effect_variants(vs):
+    """EFFECT_VARIANTS and the first variant of each (layout, precision, isa), in list order."""
+    chosen, seen = [], set()
+    for v in vs:
+        key = (v["layout"], v["precision"], v["isa"])
+        if v["name"] in EFFECT_VARIANTS or key not in seen:
+            chosen.append(v)
+        seen.add(key)
+    missing = sorted(set(EFFECT_VARIANTS) - {v["name"] for v in vs})
+    return chosen, missing
+
+
+# ---- running -------------------------------------------------------------------------------
+
+class Case:
+    """One simulate run (a scene, a variant, steps) and what its frames are compared with."""
+
+    def __init__(self, part, label, folder, variant, steps, compare_steps, reference, tol, groups):
+        self.part, self.label, self.folder, self.variant = part, label, folder, variant
+        self.steps, self.compare_steps, self.reference, self.tol, self.groups = steps, compare_steps, reference, tol, groups
+        self.frames = os.path.join(folder, f"frames-{variant['name']}")
+
+    def run(self, simulate):
+        os.makedirs(self.frames, exist_ok=True)
+        return subprocess.run([simulate, os.path.join(self.folder, "scene.toml"), f"--variant={self.variant['name']}",
+                               f"--steps={self.steps}", "--every=1", f"--frames={self.frames}", "--quiet"],
+                              capture_output=True, text=True)
+
+
+def reference_run(rows, scheme, order, dx, dt, steps, model="linear", damping=0.0, colliders=()):
+    """The reference's particles (as rows) after each step 1..steps, and each step's grid mass."""
+    ps = [ref.from_row(r) for r in rows]
+    out, masses = [], []
+    for s in range(steps):
+        mass, _ = ref.step(ps, scheme, dx, dt, E, NU, GRAVITY, "slip", [0, 0, 0], [1, 1, 1], order=order,
+                           model=model, damping=damping, colliders=colliders, t=s * dt)
+        out.append([ref.to_row(p) for p in ps])
+        masses.append(mass)
+    return out, masses
+
+
+def float_tolerance(variant, special=False):
+    if variant["precision"] == "f64":
+        return 1e-9
+    # Float APIC + gradN and PIC share the gradN jump at cell centres (see the top);
+    # quadratic only: cubic weights are C^2 and the far node's term vanishes.
+    if special and variant["scheme"] in ("apic", "pic") and variant["order"] == 2:
+        return 5e-2
+    return 1e-4
+
+
+def check_plastic_kinds(model, rows, failures):
+    """The reference's projection of the input F: 'inside' particles keep F and jp,
+    'outside' and 'other' (snow's compressed, sand's expanding) ones change ('crossing'
+    ones may do either). Returns the line that says how many of each did what."""
+    material = ref.Material(model, E, NU)
+    counts = {}
+    for k, row in enumerate(rows):
+        kind = KINDS[k % 4]
+        p = ref.from_row(row)
+        F, jp = material.project(p.F, p.jp)
+        changed = F != p.F or jp != p.jp
+        counts.setdefault(kind, [0, 0])[changed] += 1
+    bad = [kind for kind in ("inside",) if counts[kind][1]] + [k for k in ("outside", "other") if counts[k][0]]
+    if bad:
+        failures.append(f"{model}: the particle kinds {bad} do not do what set_plastic_state says: {counts}")
+    return ", ".join(f"{kind} {c[1]}/{c[0] + c[1]} projected" for kind, c in counts.items())
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--simulate", required=True)
     ap.add_argument("--bench", default=None)
+    ap.add_argument("--part", choices=("all", "linear", "materials", "effects"), default="all",
+                    help="run one part only (for debugging)")
     args = ap.parse_args()
     bench = args.bench or os.path.join(os.path.dirname(args.simulate), "bench")
-    dt, E, nu, g = 1e-4, 1e4, 0.3, [0.0, -9.8, 0.0]
-    sets = [("random", 0.05, random_particles(120, 0.05, seed=2024)),
-            ("special", 0.008, special_particles(0.008, seed=8))]
-    failures = 0
-    for set_name, dx, rows in sets:
-        with tempfile.TemporaryDirectory() as tmp:
-            write_csv(os.path.join(tmp, "particles.csv"), rows)
-            scene(os.path.join(tmp, "scene.toml"), dx, dt, E, nu)
-            expected = {}
+    all_variants = variants(bench)
+    runnable = []
+    for v in all_variants:
+        if not v["available"]:
+            print(f"skip {v['name']}: not available on this processor")
+        elif v["scheme"] not in ref.SCHEMES or v["order"] not in ref.ORDERS:
+            print(f"skip {v['name']}: mpm_reference.py has no scheme {v['scheme']!r} of kernel order {v['order']}")
+        else:
+            runnable.append(v)
+    with_jp = dict(GROUPS, jp=[ref.JP])
+    failures, problems = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        cases, refs = [], {}  # refs: key -> a function that computes the reference frames
 
-            def reference(scheme, order, steps):
-                """mpm_reference.py's particles after 1 and 5 steps, computed once per scheme and order."""
-                if (scheme, order, steps) not in expected:
-                    ps = [ref.from_row(r) for r in rows]
-                    for s in range(1, 6):
-                        ref.step(ps, scheme, dx, dt, E, nu, g, "slip", [0, 0, 0], [1, 1, 1], order=order)
-                        if s in (1, 5):
-                            expected[(scheme, order, s)] = [ref.to_row(p) for p in ps]
-                return expected[(scheme, order, steps)]
+        def add_reference(key, fn):
+            if key not in refs:
+                refs[key] = fn
 
-            for name, scheme, order, precision, available in variants(bench):
-                if not available:
-                    print(f"skip {name}: not available on this processor")
+        # 1. linear, the two sets of DESIGN 2
+        if args.part in ("all", "linear"):
+            for set_name, dx, rows in (("random", 0.05, random_particles(120, 0.05, seed=2024)),
+                                       ("special", 0.008, special_particles(0.008, seed=8))):
+                folder = os.path.join(tmp, f"linear-{set_name}")
+                os.makedirs(folder)
+                write_csv(os.path.join(folder, "particles.csv"), rows)
+                write_scene(os.path.join(folder, "scene.toml"), dx, DT_LINEAR, 5)
+                for v in runnable:
+                    key = ("linear", set_name, v["scheme"], v["order"])
+                    add_reference(key, lambda rows=rows, dx=dx, v=v: reference_run(rows, v["scheme"], v["order"], dx,
+                                                                                  DT_LINEAR, 5)[0])
+                    cases.append(Case("linear", set_name, folder, v, 5, (1, 5), key,
+                                      float_tolerance(v, special=set_name == "special"), GROUPS))
+
+        # 2. materials: every variant x every model
+        if args.part in ("all", "materials"):
+            for mi, model in enumerate(ref.MODELS):
+                rows = material_particles(model, 240, MATERIAL_DX, seed=900 + mi)
+                folder = os.path.join(tmp, f"material-{model}")
+                os.makedirs(folder)
+                jp_in = model == "snow"  # sand's particles leave the column out: the default 1
+                write_csv(os.path.join(folder, "particles.csv"), rows, with_jp=jp_in)
+                write_scene(os.path.join(folder, "scene.toml"), MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS, model=model)
+                if model in ref.PLASTIC:
+                    print(f"info {model}: particle kinds in the reference's projection of the input F: "
+                          f"{check_plastic_kinds(model, rows, problems)}")
+                for v in runnable:
+                    key = ("material", model, v["scheme"], v["order"])
+                    add_reference(key, lambda rows=rows, v=v, model=model: reference_run(
+                        rows, v["scheme"], v["order"], MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS, model=model)[0])
+                    cases.append(Case("material", model, folder, v, MATERIAL_STEPS, tuple(range(1, MATERIAL_STEPS + 1)),
+                                      key, float_tolerance(v), with_jp if model in ref.PLASTIC else GROUPS))
+
+        # 3. effects: damping and colliders on a few variants of each layout
+        if args.part in ("all", "effects"):
+            chosen, missing = effect_variants(runnable)
+            for name in missing:
+                print(f"note: effect variant {name} is not in the list (or not runnable here)")
+            rows = effect_particles(300, EFFECT_DX, seed=77)
+            for scene_name, (damping, keys) in EFFECT_SCENES.items():
+                folder = os.path.join(tmp, f"effect-{scene_name}")
+                os.makedirs(folder)
+                write_csv(os.path.join(folder, "particles.csv"), rows)
+                write_scene(os.path.join(folder, "scene.toml"), EFFECT_DX, EFFECT_DT, EFFECT_STEPS, damping=damping,
+                            colliders=keys)
+                for v in chosen:
+                    key = ("effect", scene_name, v["scheme"], v["order"])
+
+                    def compute(v=v, damping=damping, keys=keys, scene_name=scene_name):
+                        cols = colliders_of(keys)  # its own, for its own branch counts
+                        frames, masses = reference_run(rows, v["scheme"], v["order"], EFFECT_DX, EFFECT_DT,
+                                                       EFFECT_STEPS, damping=damping, colliders=cols)
+                        if cols:
+                            check_effect_scene(scene_name, v, cols, masses, problems)
+                        return frames
+                    add_reference(key, compute)
+                    cases.append(Case("effect", scene_name, folder, v, EFFECT_STEPS, tuple(range(1, EFFECT_STEPS + 1)),
+                                      key, float_tolerance(v), GROUPS))
+
+        # simulate two at a time; the references meanwhile, here
+        with concurrent.futures.ThreadPoolExecutor(max_workers=2) as pool:
+            futures = [pool.submit(c.run, args.simulate) for c in cases]
+            expected = {key: fn() for key, fn in refs.items()}
+            results = [f.result() for f in futures]
+
+        skipped_models = set()
+        for case, r in zip(cases, results):
+            name = case.variant["name"]
+            what = f"{case.part:<8} {case.label:<19} {name:<22}"
+            if r.returncode != 0:
+                if "is not in this build" in r.stderr and case.part == "material":
+                    if case.label not in skipped_models:
+                        print(f"skip material {case.label}: {r.stderr.strip()}")
+                    skipped_models.add(case.label)
                     continue
-                if scheme not in ref.SCHEMES or order not in ref.ORDERS:
-                    print(f"skip {name}: mpm_reference.py has no scheme {scheme!r} of kernel order {order}")
-                    continue
-                # Float APIC + gradN and PIC share the gradN jump at cell centres (see above);
-                # quadratic only: cubic weights are C^2 and the far node's term vanishes.
-                special_jump = scheme in ("apic", "pic") and order == 2 and set_name == "special"
-                tol = 1e-9 if precision == "f64" else 5e-2 if special_jump else 1e-4
-                for steps in (1, 5):
-                    out = os.path.join(tmp, f"{name}-{steps}.csv")
-                    r = subprocess.run([args.simulate, os.path.join(tmp, "scene.toml"), f"--variant={name}",
-                                        f"--steps={steps}", f"--out={out}", "--quiet"], capture_output=True, text=True)
-                    if r.returncode != 0:
-                        print(f"FAIL {set_name} {name} {steps} steps: exit {r.returncode}: {r.stderr.strip()}")
-                        failures += 1
-                        continue
-                    dev = deviation(read_csv(out), reference(scheme, order, steps))
-                    ok = dev <= tol
-                    failures += not ok
-                    print(f"{'ok  ' if ok else 'FAIL'} {set_name:<7} {name:<22} {steps} step(s): "
-                          f"max rel. deviation {dev:.2e} (tolerance {tol:.0e})")
-    return 1 if failures else 0
+                failures.append(f"{what}: exit {r.returncode}: {r.stderr.strip()}")
+                print(f"FAIL {what}: exit {r.returncode}: {r.stderr.strip()}")
+                continue
+            frames = expected[case.reference]
+            for s in case.compare_steps:
+                out = read_csv(os.path.join(case.frames, f"frame_{s:06d}.csv"))
+                dev = deviation(out, frames[s - 1], case.groups)
+                ok = dev <= case.tol
+                if not ok:
+                    failures.append(f"{what} step {s}: {dev:.2e} > {case.tol:.0e}")
+                print(f"{'ok  ' if ok else 'FAIL'} {what} step {s}: max rel. deviation {dev:.2e} "
+                      f"(tolerance {case.tol:.0e})")
+    for p in problems:
+        print(f"FAIL (test set-up) {p}")
+    n = sum(len(c.compare_steps) for c in cases)
+    print(f"{len(cases)} simulate runs, {n} comparisons: {len(failures)} failed; {len(problems)} set-up problems")
+    return 1 if failures or problems else 0
 
 
 if __name__ == "__main__":
