@@ -27,9 +27,11 @@ the list without edits here. Each case is one simulate run that writes every ste
    outside: changed). jp is compared too.
 3. effects (DESIGN 9, the collider contract of grid_update in mpm_reference.py): damping
    alone, and one scene per collider shape x surface (plane, sphere, box; slip with
-   Coulomb friction or without, sticky), moving and rotating, and one with two overlapping
-   colliders and damping (scene order), with a slip domain boundary under them (applied
-   last); 4 steps of dt 1e-3 so that the colliders move and turn. Run on a few variants of
+   Coulomb friction, the box's also without; sticky), each moving and rotating, and one
+   with two overlapping colliders and damping (scene order), with a slip domain boundary
+   under them (applied last); 4 steps of dt 1e-3 so that the colliders move and turn. The
+   reference counts the branches each collider took (check_effect_scene): a slip one must
+   see nodes approaching and leaving, one with friction nodes stopped and sliding. Run on a few variants of
    each layout: ref-mls, avx2-mls, avx2-mls-dense, avx2-apic, avx2-mls-f64 and, from the
    list, the first variant of every (layout, precision, isa) the list has. Every node with
    mass in the reference is checked to lie at least 1e-5 dx (MARGIN) from every collider
@@ -42,9 +44,13 @@ difference over the particles relative to that quantity's largest value), except
 APIC + gradN on the special set: its F update jumps where the far weight of a cell-centre
 particle goes from e^2 / 2 to exactly 0, and float and double round e to zero at different
 positions (tests/test_stability.cpp, case 1), so it gets 5e-2 there; so does float PIC,
-which has the same gradN F update. The materials keep 1e-4 in float: the stresses are
-well-conditioned functions of F near I (F - R, ln sigma, the clamp: a float SVD's error of
-some 1e-7 moves them by as much), measured below 1e-5.
+which has the same gradN F update. The materials and effects keep 1e-4 in float: the
+stresses are well-conditioned functions of F near I (F - R, ln sigma, the clamp: a float
+SVD's error of some 1e-7 moves them by as much), measured at most 1.3e-5 (snow, whose
+hardening exp(xi (1 - jp)) multiplies jp's rounding by xi = 10) and below 5e-6 otherwise;
+in double below 3e-14. For scale, the reference against itself with theta_s 7.5e-3 ->
+8e-3, or a friction angle of 29 degrees instead of 30, or damping 10 % off, deviates by
+5e-4 to 8e-4 after one step.
 
 simulate runs two at a time (the references are computed meanwhile); the whole file takes
 well under a minute on a quiet 2-core machine.
@@ -208,7 +214,7 @@ def material_particles(model, n, dx, seed):
             if k % 10 == 0:
                 x[1] = rng.uniform(0.1, 0.2)
         row = {"x": x[0], "y": x[1], "z": x[2], "mass": 400 * V, "volume": V}
-        for a, name in enumerate(("vx", "vy", "vz")):
+        for name in ("vx", "vy", "vz"):
             row[name] = rng.uniform(-vmax, vmax)
         for r in range(3):
             for c in range(3):
@@ -261,15 +267,19 @@ EFFECT_SCENES = {
     "plane-sticky": (0.0, [dict(shape="plane", point=[0.5, 0.4423, 0.5], normal=[-0.2, 1.0, 0.1],
                                 velocity=[0.0, -2.0, 1.0], angular_velocity=[10.0, 0.0, 5.0],
                                 surface="sticky")]),
-    "sphere-slip": (0.0, [dict(shape="sphere", center=[0.4731, 0.5117, 0.4923], radius=0.1533,
-                               velocity=[-2.0, 1.0, 3.0], angular_velocity=[0.0, 15.0, 0.0],
-                               surface="slip")]),
+    # With friction: a sphere's spin is tangential to it, so frictionless slip ignores it.
+    "sphere-slip-friction": (0.0, [dict(shape="sphere", center=[0.4731, 0.5117, 0.4923], radius=0.1533,
+                                        velocity=[-2.0, 1.0, 3.0], angular_velocity=[0.0, 15.0, 0.0],
+                                        surface="slip", friction=0.3)]),
     "sphere-sticky": (0.0, [dict(shape="sphere", center=[0.5213, 0.4417, 0.4589], radius=0.1271,
                                  velocity=[1.0, -2.0, 0.5], angular_velocity=[10.0, 0.0, -5.0],
                                  surface="sticky")]),
     "box-slip-friction": (0.0, [dict(shape="box", center=[0.4613, 0.4771, 0.5137], half=[0.1213, 0.0817, 0.1419],
                                      velocity=[1.0, 2.0, -1.5], angular_velocity=[5.0, 20.0, -10.0],
                                      surface="slip", friction=0.3)]),
+    # Frictionless: the turning box's normals still move the normal it removes.
+    "box-slip": (0.0, [dict(shape="box", center=[0.4419, 0.5213, 0.4837], half=[0.1417, 0.1119, 0.0913],
+                            velocity=[-1.5, 0.0, 2.0], angular_velocity=[15.0, -5.0, 10.0], surface="slip")]),
     "box-sticky": (0.0, [dict(shape="box", center=[0.5311, 0.4419, 0.4717], half=[0.0913, 0.1317, 0.0719],
                               velocity=[-1.0, 0.5, 2.0], angular_velocity=[0.0, -10.0, 25.0],
                               surface="sticky")]),
