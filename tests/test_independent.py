@@ -24,7 +24,8 @@ the list without edits here. Each case is one simulate run that writes every ste
    to the cone's tip; snow's particles carry a jp column (0.85 .. 1.15, so the hardening
    matters), sand's have none (the default 1). The test checks, in the reference, that the
    kinds do what they claim at step 1 (inside: F and jp unchanged by the projection;
-   outside: changed). jp is compared too.
+   outside: changed). jp is compared too. Snow and sand again with keys away from their
+   defaults (NON_DEFAULT_KEYS), on the variants of part 3.
 3. effects (DESIGN 9, the collider contract of grid_update in mpm_reference.py): damping
    alone, and one scene per collider shape x surface (plane, sphere, box; slip with
    Coulomb friction, the box's also without; sticky), each moving and rotating, and one
@@ -78,6 +79,8 @@ GROUPS = {"x": ["x", "y", "z"], "v": ["vx", "vy", "vz"],
 DT_LINEAR, E, NU, GRAVITY = 1e-4, 1e4, 0.3, [0.0, -9.8, 0.0]
 MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS = 1.0 / 16, 1e-4, 3
 EFFECT_DX, EFFECT_DT, EFFECT_STEPS = 1.0 / 16, 1e-3, 4
+# The plastic models' keys (DESIGN 11) away from their defaults, run on the effect variants.
+NON_DEFAULT_KEYS = {"snow": dict(theta_c=0.04, theta_s=0.012, hardening=6.0), "sand": dict(friction_angle=40.0)}
 EFFECT_VARIANTS = ("ref-mls", "avx2-mls", "avx2-mls-dense", "avx2-apic", "avx2-mls-f64")
 # In dx: the least distance of a node with mass from a collider's surface (and from a box's
 # normal switch). A float variant's node position i dx, collider pose and R^T (x - c) are
@@ -149,33 +152,38 @@ def random_rotation(rng, max_angle=math.pi):
 KINDS = ("inside", "outside", "crossing", "other")
 
 
-def set_plastic_state(row, model, kind, rng):
-    """F_E = U diag(sigma) V^T with random rotations U, V and sigma chosen by kind:
-    snow (defaults: [1 - theta_c, 1 + theta_s] = [0.975, 1.0075])
-      inside    every sigma in [0.98, 1.005] (a step changes sigma by < 1e-3 here)
-      outside   one sigma stretched to 1.02 .. 1.06, one compressed to 0.90 .. 0.96
+def set_plastic_state(row, material, kind, rng):
+    """F_E = U diag(sigma) V^T with random rotations U, V and sigma chosen by kind, for
+    material (a ref.Material, snow or sand, with its keys):
+    snow, with [lo, hi] = [1 - theta_c, 1 + theta_s] ([0.975, 1.0075] by default)
+      inside    every sigma in [lo + 0.005, hi - 0.0025] (a step changes sigma by < 1e-3 here)
+      outside   one sigma stretched to hi + 0.0125 .. 0.0525, one compressed to
+                lo - 0.075 .. 0.015
       crossing  one sigma within 2e-4 of a bound (either side), the others inside
-      other     every sigma below the interval (0.85 .. 0.95), a compressed particle
-    sand (friction angle 30: alpha (1 + nu) / (1 - 2 nu) = 1.0614; eps = ln sigma, yield
-    where |eps^| = -1.0614 tr eps)
-      inside    tr eps in [-0.06, -0.02], |eps^| < 0.5 (1.0614 |tr eps|)
+      other     every sigma compressed below the interval (lo - 0.125 .. 0.025)
+    sand, with eps = ln sigma and c = alpha (1 + nu) / (1 - 2 nu) (1.0614 for 30 degrees),
+    yield where |eps^| = -c tr eps:
+      inside    tr eps in [-0.06, -0.02], |eps^| < 0.5 c |tr eps|
       outside   tr eps in [-0.03, -0.01], |eps^| 2 .. 4 times the yield value
       crossing  tr eps -0.02, |eps^| within 1e-4 of the yield value (either side)
       other     tr eps in [0.005, 0.03] (expanding: to the tip)"""
-    if model == "snow":
+    if material.model == "snow":
+        lo, hi = 1.0 - material.theta_c, 1.0 + material.theta_s
+
+        def inside():
+            return rng.uniform(lo + 0.005, hi - 0.0025)
         if kind == "inside":
-            s = [rng.uniform(0.98, 1.005) for _ in range(3)]
+            s = [inside() for _ in range(3)]
         elif kind == "outside":
-            s = [rng.uniform(1.02, 1.06), rng.uniform(0.90, 0.96), rng.uniform(0.98, 1.005)]
+            s = [hi + rng.uniform(0.0125, 0.0525), lo - rng.uniform(0.015, 0.075), inside()]
         elif kind == "crossing":
-            bound = rng.choice([0.975, 1.0075])
-            s = [bound + rng.uniform(-2e-4, 2e-4), rng.uniform(0.98, 1.005), rng.uniform(0.98, 1.005)]
+            s = [rng.choice([lo, hi]) + rng.uniform(-2e-4, 2e-4), inside(), inside()]
         else:
-            s = [rng.uniform(0.85, 0.95) for _ in range(3)]
+            s = [lo - rng.uniform(0.025, 0.125) for _ in range(3)]
         row["jp"] = rng.uniform(0.85, 1.15)
         eps = np.log(s)
     else:
-        yield_ratio = math.sqrt(2.0 / 3.0) * 2.0 * 0.5 / 2.5 * (1.0 + NU) / (1.0 - 2.0 * NU)
+        yield_ratio = material.alpha * (1.0 + material.nu) / (1.0 - 2.0 * material.nu)
         if kind == "inside":
             tr, dev = rng.uniform(-0.06, -0.02), rng.uniform(0.0, 0.5)
         elif kind == "outside":
@@ -196,7 +204,7 @@ def set_plastic_state(row, model, kind, rng):
             row[f"f{r}{c}"] = float(F[r, c])
 
 
-def material_particles(model, n, dx, seed):
+def material_particles(model, keys, n, dx, seed):
     """n particles in [0.3, 0.7]^3 (every 10th near the lower y face, 8 exactly on cell
     centres: dx = 1/16 makes (k + 1/2) dx exact in float and double), random v and C, and F
     by model: elastic models a random rotation (up to 0.8 rad) times I + a random matrix
@@ -220,7 +228,7 @@ def material_particles(model, n, dx, seed):
             for c in range(3):
                 row[f"c{r}{c}"] = rng.uniform(-2, 2)
         if model in ref.PLASTIC:
-            set_plastic_state(row, model, KINDS[k % 4], rng)
+            set_plastic_state(row, ref.Material(model, E, NU, **keys), KINDS[k % 4], rng)
         else:
             F = random_rotation(rng, 0.8) @ (np.eye(3) + np.array([[rng.uniform(-0.15, 0.15) for _ in range(3)]
                                                                     for _ in range(3)]))
@@ -372,9 +380,11 @@ def toml_value(v):
     return repr(float(v))
 
 
-def write_scene(path, dx, dt, steps, model="linear", damping=0.0, colliders=()):
+def write_scene(path, dx, dt, steps, model="linear", model_keys=None, damping=0.0, colliders=()):
     lines = ["[grid]", f"dx = {dx!r}", "[time]", f"dt = {dt!r}", f"steps = {steps}", "[material]",
-             f'model = "{model}"', f"E = {E!r}", f"nu = {NU!r}", "[effects]",
+             f'model = "{model}"', f"E = {E!r}", f"nu = {NU!r}"]
+    lines += [f"{k} = {v!r}" for k, v in (model_keys or {}).items()]
+    lines += ["[effects]",
              f"gravity = {toml_value(GRAVITY)}", 'boundary = "slip"']
     if damping:
         lines.append(f"damping = {damping!r}")
@@ -452,13 +462,13 @@ class Case:
                               capture_output=True, text=True)
 
 
-def reference_run(rows, scheme, order, dx, dt, steps, model="linear", damping=0.0, colliders=()):
+def reference_run(rows, scheme, order, dx, dt, steps, model="linear", model_keys=None, damping=0.0, colliders=()):
     """The reference's particles (as rows) after each step 1..steps, and each step's grid mass."""
     ps = [ref.from_row(r) for r in rows]
     out, masses = [], []
     for s in range(steps):
         mass, _ = ref.step(ps, scheme, dx, dt, E, NU, GRAVITY, "slip", [0, 0, 0], [1, 1, 1], order=order,
-                           model=model, damping=damping, colliders=colliders, t=s * dt)
+                           model=model, model_keys=model_keys, damping=damping, colliders=colliders, t=s * dt)
         out.append([ref.to_row(p) for p in ps])
         masses.append(mass)
     return out, masses
@@ -474,11 +484,11 @@ def float_tolerance(variant, special=False):
     return 1e-4
 
 
-def check_plastic_kinds(model, rows, failures):
+def check_plastic_kinds(model, keys, rows, failures):
     """The reference's projection of the input F: 'inside' particles keep F and jp,
     'outside' and 'other' (snow's compressed, sand's expanding) ones change ('crossing'
     ones may do either). Returns the line that says how many of each did what."""
-    material = ref.Material(model, E, NU)
+    material = ref.Material(model, E, NU, **keys)
     counts = {}
     for k, row in enumerate(rows):
         kind = KINDS[k % 4]
@@ -533,23 +543,30 @@ def main():
                     cases.append(Case("linear", set_name, folder, v, 5, (1, 5), key,
                                       float_tolerance(v, special=set_name == "special"), GROUPS))
 
-        # 2. materials: every variant x every model
+        # 2. materials: every variant x every model with its default keys; the plastic
+        # models with other keys on the effect variants (the keys reach the physics)
         if args.part in ("all", "materials"):
-            for mi, model in enumerate(ref.MODELS):
-                rows = material_particles(model, 240, MATERIAL_DX, seed=900 + mi)
-                folder = os.path.join(tmp, f"material-{model}")
+            subset = effect_variants(runnable)[0]
+            material_cases = [(model, model, {}, runnable) for model in ref.MODELS]
+            material_cases += [("snow-keys", "snow", NON_DEFAULT_KEYS["snow"], subset),
+                               ("sand-keys", "sand", NON_DEFAULT_KEYS["sand"], subset)]
+            for mi, (label, model, keys, chosen) in enumerate(material_cases):
+                rows = material_particles(model, keys, 240, MATERIAL_DX, seed=900 + mi)
+                folder = os.path.join(tmp, f"material-{label}")
                 os.makedirs(folder)
                 jp_in = model == "snow"  # sand's particles leave the column out: the default 1
                 write_csv(os.path.join(folder, "particles.csv"), rows, with_jp=jp_in)
-                write_scene(os.path.join(folder, "scene.toml"), MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS, model=model)
+                write_scene(os.path.join(folder, "scene.toml"), MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS, model=model,
+                            model_keys=keys)
                 if model in ref.PLASTIC:
-                    print(f"info {model}: particle kinds in the reference's projection of the input F: "
-                          f"{check_plastic_kinds(model, rows, problems)}")
-                for v in runnable:
-                    key = ("material", model, v["scheme"], v["order"])
-                    add_reference(key, lambda rows=rows, v=v, model=model: reference_run(
-                        rows, v["scheme"], v["order"], MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS, model=model)[0])
-                    cases.append(Case("material", model, folder, v, MATERIAL_STEPS, tuple(range(1, MATERIAL_STEPS + 1)),
+                    print(f"info {label}: particle kinds in the reference's projection of the input F: "
+                          f"{check_plastic_kinds(model, keys, rows, problems)}")
+                for v in chosen:
+                    key = ("material", label, v["scheme"], v["order"])
+                    add_reference(key, lambda rows=rows, v=v, model=model, keys=keys: reference_run(
+                        rows, v["scheme"], v["order"], MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS, model=model,
+                        model_keys=keys)[0])
+                    cases.append(Case("material", label, folder, v, MATERIAL_STEPS, tuple(range(1, MATERIAL_STEPS + 1)),
                                       key, float_tolerance(v), with_jp if model in ref.PLASTIC else GROUPS))
 
         # 3. effects: damping and colliders on a few variants of each layout
