@@ -30,7 +30,8 @@ the list without edits here. Each case is one simulate run that writes every ste
    alone, and one scene per collider shape x surface (plane, sphere, box; slip with
    Coulomb friction, the box's also without; sticky), each moving and rotating, and one
    with two overlapping colliders and damping (scene order), with a slip domain boundary
-   under them (applied last); 4 steps of dt 1e-3 so that the colliders move and turn. The
+   under them (applied last), and a slip plane through the band of a sticky domain
+   boundary; 4 steps of dt 1e-3 so that the colliders move and turn. The
    reference counts the branches each collider took (check_effect_scene): a slip one must
    see nodes approaching and leaving, one with friction nodes stopped and sliding. Run on a few variants of
    each layout: ref-mls, avx2-mls, avx2-mls-dense, avx2-apic, avx2-mls-f64 and, from the
@@ -298,7 +299,13 @@ EFFECT_SCENES = {
                               dict(shape="plane", point=[0.5, 0.4123, 0.5], normal=[0.1, 1.0, 0.3],
                                    velocity=[0.0, 1.0, 0.0], angular_velocity=[8.0, 0.0, 0.0],
                                    surface="slip", friction=0.4)]),
+    # A slip plane through the band of the domain's lower y face, the boundary sticky there
+    # (EFFECT_BOUNDARY): the boundary, applied last, zeroes what the plane left.
+    "floor-sticky-boundary": (0.0, [dict(shape="plane", point=[0.5, 0.1617, 0.5], normal=[0.1, 1.0, 0.05],
+                                         velocity=[0.0, 0.5, 0.0], angular_velocity=[0.0, 3.0, 0.0],
+                                         surface="slip")]),
 }
+EFFECT_BOUNDARY = {"floor-sticky-boundary": "sticky"}  # the others: slip
 
 
 def colliders_of(keys):
@@ -380,12 +387,12 @@ def toml_value(v):
     return repr(float(v))
 
 
-def write_scene(path, dx, dt, steps, model="linear", model_keys=None, damping=0.0, colliders=()):
+def write_scene(path, dx, dt, steps, model="linear", model_keys=None, damping=0.0, colliders=(), boundary="slip"):
     lines = ["[grid]", f"dx = {dx!r}", "[time]", f"dt = {dt!r}", f"steps = {steps}", "[material]",
              f'model = "{model}"', f"E = {E!r}", f"nu = {NU!r}"]
     lines += [f"{k} = {v!r}" for k, v in (model_keys or {}).items()]
     lines += ["[effects]",
-             f"gravity = {toml_value(GRAVITY)}", 'boundary = "slip"']
+             f"gravity = {toml_value(GRAVITY)}", f'boundary = "{boundary}"']
     if damping:
         lines.append(f"damping = {damping!r}")
     for c in colliders:
@@ -462,12 +469,13 @@ class Case:
                               capture_output=True, text=True)
 
 
-def reference_run(rows, scheme, order, dx, dt, steps, model="linear", model_keys=None, damping=0.0, colliders=()):
+def reference_run(rows, scheme, order, dx, dt, steps, model="linear", model_keys=None, damping=0.0, colliders=(),
+                  boundary="slip"):
     """The reference's particles (as rows) after each step 1..steps, and each step's grid mass."""
     ps = [ref.from_row(r) for r in rows]
     out, masses = [], []
     for s in range(steps):
-        mass, _ = ref.step(ps, scheme, dx, dt, E, NU, GRAVITY, "slip", [0, 0, 0], [1, 1, 1], order=order,
+        mass, _ = ref.step(ps, scheme, dx, dt, E, NU, GRAVITY, boundary, [0, 0, 0], [1, 1, 1], order=order,
                            model=model, model_keys=model_keys, damping=damping, colliders=colliders, t=s * dt)
         out.append([ref.to_row(p) for p in ps])
         masses.append(mass)
@@ -576,18 +584,19 @@ def main():
                 print(f"note: effect variant {name} is not in the list (or not runnable here)")
             rows = effect_particles(300, EFFECT_DX, seed=77)
             for scene_name, (damping, keys) in EFFECT_SCENES.items():
+                boundary = EFFECT_BOUNDARY.get(scene_name, "slip")
                 folder = os.path.join(tmp, f"effect-{scene_name}")
                 os.makedirs(folder)
                 write_csv(os.path.join(folder, "particles.csv"), rows)
                 write_scene(os.path.join(folder, "scene.toml"), EFFECT_DX, EFFECT_DT, EFFECT_STEPS, damping=damping,
-                            colliders=keys)
+                            colliders=keys, boundary=boundary)
                 for v in chosen:
                     key = ("effect", scene_name, v["scheme"], v["order"])
 
-                    def compute(v=v, damping=damping, keys=keys, scene_name=scene_name):
+                    def compute(v=v, damping=damping, keys=keys, scene_name=scene_name, boundary=boundary):
                         cols = colliders_of(keys)  # its own, for its own branch counts
                         frames, masses = reference_run(rows, v["scheme"], v["order"], EFFECT_DX, EFFECT_DT,
-                                                       EFFECT_STEPS, damping=damping, colliders=cols)
+                                                       EFFECT_STEPS, damping=damping, colliders=cols, boundary=boundary)
                         if cols:
                             check_effect_scene(scene_name, v, cols, masses, problems)
                         return frames
@@ -604,7 +613,7 @@ def main():
         skipped_models = set()
         for case, r in zip(cases, results):
             name = case.variant["name"]
-            what = f"{case.part:<8} {case.label:<19} {name:<22}"
+            what = f"{case.part:<8} {case.label:<21} {name:<22}"
             if r.returncode != 0:
                 if "is not in this build" in r.stderr and case.part == "material":
                     if case.label not in skipped_models:
