@@ -1,0 +1,295 @@
+// Colliders (DESIGN 9, 11): analytic shapes moving rigidly, acting on the grid nodes inside
+// or on them. This header holds their geometry at a time t and the node rule; the grid
+// update (grid_update.hpp) decides which nodes see them. Everything acting on a node is
+// generic on the number type T, so the float and the double variants run the same code.
+//
+// The contract (pinned with the scene keys):
+// - Pose at t: centre (plane: its point) c(t) = c0 + velocity t; orientation R(t) = the
+//   rotation by |w| t about w / |w| (w = angular_velocity, Rodrigues), applied to the
+//   plane's normal and the box's axes (a sphere's shape does not change).
+// - Inside or on: plane (x - c).n <= 0 (n points out of the solid); sphere |x - c| <= r;
+//   box |(R^T (x - c))_k| <= half_k for every k.
+// - Outward normal at x: plane n; sphere (x - c) / |x - c| ((0, 1, 0) at x = c); box: with
+//   d = R^T (x - c), the axis k* of the smallest half_k - |d_k| (lowest index on ties),
+//   n = R e_k* sign(d_k*), sign(0) = +1.
+// - Collider velocity at x: v_c = velocity + w x (x - c(t)).
+// - sticky: v = v_c. slip: v_rel = v - v_c, vn = v_rel.n; only if vn < 0:
+//   v_t = v_rel - vn n, with friction mu > 0 v_t *= max(0, 1 + mu vn / |v_t|) (0 when
+//   |v_t| = 0), v = v_c + v_t.
+//
+// The pose is computed once per step in double and converted to T (poses_at); nodes then
+// only do the T arithmetic below.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "mpm/target.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+using Mat3d = std::array<std::array<double, 3>, 3>;
+
+// The rotation by angle |w| t about w / |w| (Rodrigues: R = I + sin(a) K + (1 - cos(a)) K^2
+// with K the cross-product matrix of the unit axis); the identity when w = 0.
+inline Mat3d rotation_at(const std::array<double, 3>& w, double t) {
+  Mat3d R{};
+  for (int a = 0; a < 3; ++a) R[a][a] = 1.0;
+  const double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  if (!(len > 0.0)) return R;
+  const double k[3] = {w[0] / len, w[1] / len, w[2] / len};
+  const double angle = len * t, s = std::sin(angle), c1 = 1.0 - std::cos(angle);
+  const double K[3][3] = {{0.0, -k[2], k[1]}, {k[2], 0.0, -k[0]}, {-k[1], k[0], 0.0}};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      double kk = 0.0;  // (K^2)_rc
+      for (int m = 0; m < 3; ++m) kk += K[r][m] * K[m][c];
+      R[r][c] += s * K[r][c] + c1 * kk;
+    }
+  return R;
+}
+
+// What every shape shares: the rigid motion at t and the surface.
+template <class T>
+struct RigidPose {
+  T c[3];  // centre (plane: its point) at t
+  T v[3];  // linear velocity
+  T w[3];  // angular velocity, about c
+  Surface surface = Surface::slip;
+  T mu = T(0);  // Coulomb friction (slip only)
+};
+template <class T>
+struct PlanePose {
+  RigidPose<T> body;
+  T n[3];  // unit outward normal at t
+};
+template <class T>
+struct SpherePose {
+  RigidPose<T> body;
+  T r2;  // radius squared
+};
+template <class T>
+struct BoxPose {
+  RigidPose<T> body;
+  T R[3][3];  // columns: the box's axes at t
+  T half[3];
+};
+
+// One collider's world-space bound at t, in double, for the grid update's conservative
+// per-tile test (may_touch).
+struct ColliderBound {
+  Shape shape;
+  std::array<double, 3> c;  // centre / point at t
+  std::array<double, 3> n;  // plane: normal at t
+  std::array<double, 3> e;  // box: half extents of its axis-aligned bounding box
+  double r = 0.0;           // sphere: radius
+};
+
+// The colliders of a scene at time t, converted to T once per step and grouped by shape:
+// each shape's list is looped with its own code, so no node switches on a shape. `order`
+// keeps the scene order ({shape, index into that shape's list}): a node inside two
+// colliders meets them in scene order, as the contract says.
+template <class T>
+struct ColliderSet {
+  struct Ref {
+    Shape shape;
+    Surface surface;
+    std::uint32_t index;
+  };
+  std::vector<PlanePose<T>> planes;
+  std::vector<SpherePose<T>> spheres;
+  std::vector<BoxPose<T>> boxes;
+  std::vector<Ref> order;           // scene order
+  std::vector<ColliderBound> bound;  // scene order, in double
+  bool empty() const { return order.empty(); }
+};
+
+template <class T>
+ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t) {
+  ColliderSet<T> set;
+  for (const Collider& col : colliders) {
+    RigidPose<T> body;
+    std::array<double, 3> c{};
+    for (int a = 0; a < 3; ++a) {
+      c[a] = col.center[a] + col.velocity[a] * t;
+      body.c[a] = T(c[a]);
+      body.v[a] = T(col.velocity[a]);
+      body.w[a] = T(col.angular_velocity[a]);
+    }
+    body.surface = col.surface;
+    body.mu = T(col.friction);
+    const Mat3d R = rotation_at(col.angular_velocity, t);
+    ColliderBound b{col.shape, c, {0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
+    switch (col.shape) {
+      case Shape::plane: {
+        PlanePose<T> pl{body, {}};
+        double n[3], len2 = 0.0;
+        for (int a = 0; a < 3; ++a) {
+          n[a] = R[a][0] * col.normal[0] + R[a][1] * col.normal[1] + R[a][2] * col.normal[2];
+          len2 += n[a] * n[a];
+        }
+        const double len = std::sqrt(len2);  // 1 up to rounding (the parser normalizes)
+        for (int a = 0; a < 3; ++a) {
+          b.n[a] = n[a] / len;
+          pl.n[a] = T(b.n[a]);
+        }
+        set.order.push_back({Shape::plane, col.surface, std::uint32_t(set.planes.size())});
+        set.planes.push_back(pl);
+        break;
+      }
+      case Shape::sphere: {
+        set.order.push_back({Shape::sphere, col.surface, std::uint32_t(set.spheres.size())});
+        set.spheres.push_back({body, T(col.radius * col.radius)});
+        b.r = col.radius;
+        break;
+      }
+      case Shape::box: {
+        BoxPose<T> bx{body, {}, {}};
+        for (int r = 0; r < 3; ++r) {
+          bx.half[r] = T(col.half[r]);
+          b.e[r] = 0.0;
+          for (int k = 0; k < 3; ++k) {
+            bx.R[r][k] = T(R[r][k]);
+            b.e[r] += std::fabs(R[r][k]) * col.half[k];
+          }
+        }
+        set.order.push_back({Shape::box, col.surface, std::uint32_t(set.boxes.size())});
+        set.boxes.push_back(bx);
+        break;
+      }
+    }
+    set.bound.push_back(b);
+  }
+  return set;
+}
+
+// Whether a collider may act on some node of the world box [lo, hi] (a tile's nodes): a
+// conservative test, true whenever a node in the box can be inside or on the collider.
+// `margin` widens the box for the rounding of T's positions and poses.
+inline bool may_touch(const ColliderBound& b, const double lo_in[3], const double hi_in[3], double margin) {
+  double lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = lo_in[a] - margin;
+    hi[a] = hi_in[a] + margin;
+  }
+  switch (b.shape) {
+    case Shape::plane: {  // the box corner farthest into the solid
+      double s = 0.0;
+      for (int a = 0; a < 3; ++a) s += ((b.n[a] > 0.0 ? lo[a] : hi[a]) - b.c[a]) * b.n[a];
+      return s <= 0.0;
+    }
+    case Shape::sphere: {  // box-to-centre distance
+      double d2 = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        const double d = b.c[a] < lo[a] ? lo[a] - b.c[a] : b.c[a] > hi[a] ? b.c[a] - hi[a] : 0.0;
+        d2 += d * d;
+      }
+      return d2 <= b.r * b.r;
+    }
+    case Shape::box:  // against the oriented box's axis-aligned bounding box
+      for (int a = 0; a < 3; ++a)
+        if (b.c[a] + b.e[a] < lo[a] || b.c[a] - b.e[a] > hi[a]) return false;
+      return true;
+  }
+  return true;
+}
+
+// The collider's velocity at x: v + w x (x - c).
+template <class T>
+inline void body_velocity(const RigidPose<T>& b, const T x[3], T vc[3]) {
+  const T r[3] = {x[0] - b.c[0], x[1] - b.c[1], x[2] - b.c[2]};
+  vc[0] = b.v[0] + (b.w[1] * r[2] - b.w[2] * r[1]);
+  vc[1] = b.v[1] + (b.w[2] * r[0] - b.w[0] * r[2]);
+  vc[2] = b.v[2] + (b.w[0] * r[1] - b.w[1] * r[0]);
+}
+
+// The surface rule on a node velocity v at x inside or on the collider, outward normal n.
+template <Surface S, class T>
+inline void collide(T v[3], const T x[3], const T n[3], const RigidPose<T>& b) {
+  using std::sqrt;
+  T vc[3];
+  body_velocity(b, x, vc);
+  if constexpr (S == Surface::sticky) {
+    v[0] = vc[0];
+    v[1] = vc[1];
+    v[2] = vc[2];
+  } else {
+    const T rel[3] = {v[0] - vc[0], v[1] - vc[1], v[2] - vc[2]};
+    const T vn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
+    if (!(vn < T(0))) return;  // separating or resting: unchanged
+    T vt[3] = {rel[0] - vn * n[0], rel[1] - vn * n[1], rel[2] - vn * n[2]};
+    if (b.mu > T(0)) {
+      const T len = sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
+      const T keep = T(1) + b.mu * vn / len;  // |v_t| - mu |vn|, relative to |v_t|
+      const T s = len > T(0) && keep > T(0) ? keep : T(0);
+      for (int a = 0; a < 3; ++a) vt[a] = vt[a] * s;
+    }
+    for (int a = 0; a < 3; ++a) v[a] = vc[a] + vt[a];
+  }
+}
+
+// The shapes' node rules: apply the collider to node velocity v at x if x is inside or on.
+template <Surface S, class T>
+inline void apply_plane(const PlanePose<T>& p, const T x[3], T v[3]) {
+  const T s = (x[0] - p.body.c[0]) * p.n[0] + (x[1] - p.body.c[1]) * p.n[1] + (x[2] - p.body.c[2]) * p.n[2];
+  if (s <= T(0)) collide<S>(v, x, p.n, p.body);
+}
+
+template <Surface S, class T>
+inline void apply_sphere(const SpherePose<T>& p, const T x[3], T v[3]) {
+  using std::sqrt;
+  const T d[3] = {x[0] - p.body.c[0], x[1] - p.body.c[1], x[2] - p.body.c[2]};
+  const T d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+  if (!(d2 <= p.r2)) return;
+  T n[3] = {T(0), T(1), T(0)};
+  if (d2 > T(0)) {
+    const T inv = T(1) / sqrt(d2);
+    for (int a = 0; a < 3; ++a) n[a] = d[a] * inv;
+  }
+  collide<S>(v, x, n, p.body);
+}
+
+template <Surface S, class T>
+inline void apply_box(const BoxPose<T>& p, const T x[3], T v[3]) {
+  const T r[3] = {x[0] - p.body.c[0], x[1] - p.body.c[1], x[2] - p.body.c[2]};
+  T d[3], gap[3];  // d = R^T r; gap_k = half_k - |d_k| (>= 0 inside)
+  for (int k = 0; k < 3; ++k) {
+    d[k] = p.R[0][k] * r[0] + p.R[1][k] * r[1] + p.R[2][k] * r[2];
+    gap[k] = p.half[k] - (d[k] < T(0) ? -d[k] : d[k]);
+    if (gap[k] < T(0)) return;
+  }
+  int kk = 0;  // the nearest face's axis, lowest index on ties
+  if (gap[1] < gap[kk]) kk = 1;
+  if (gap[2] < gap[kk]) kk = 2;
+  const T sign = d[kk] >= T(0) ? T(1) : T(-1);
+  const T n[3] = {p.R[0][kk] * sign, p.R[1][kk] * sign, p.R[2][kk] * sign};
+  collide<S>(v, x, n, p.body);
+}
+
+// One collider of the set on one node, by a runtime switch on its shape and surface: the
+// lazy grid update's way (the tiled one switches once per tile and collider instead).
+template <class T>
+inline void apply_collider(const ColliderSet<T>& set, const typename ColliderSet<T>::Ref& ref, const T x[3], T v[3]) {
+  const bool sticky = ref.surface == Surface::sticky;
+  switch (ref.shape) {
+    case Shape::plane:
+      if (sticky) apply_plane<Surface::sticky>(set.planes[ref.index], x, v);
+      else apply_plane<Surface::slip>(set.planes[ref.index], x, v);
+      break;
+    case Shape::sphere:
+      if (sticky) apply_sphere<Surface::sticky>(set.spheres[ref.index], x, v);
+      else apply_sphere<Surface::slip>(set.spheres[ref.index], x, v);
+      break;
+    case Shape::box:
+      if (sticky) apply_box<Surface::sticky>(set.boxes[ref.index], x, v);
+      else apply_box<Surface::slip>(set.boxes[ref.index], x, v);
+      break;
+  }
+}
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm
