@@ -8,6 +8,10 @@
 // state a real simulation gives it. Iterations per repetition are fixed from the warm-up
 // step: enough timed work for --benchmark_min_time, at most ~3 s of steps. The particle state is reset
 // (untimed) every kResetSteps steps so that the scene never drifts out of the domain.
+//
+// --scene=FILE.toml times a scene file instead (its particles, material and effects; the
+// same phases, the same verification, on the verification problem given the scene's
+// material and effects): what each effect and material costs (scripts/effects.py).
 #include <benchmark/benchmark.h>
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -15,13 +19,16 @@
 #include <tbb/info.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,6 +41,7 @@
 #include "mpm/harness/peak.hpp"
 #include "mpm/harness/particle_io.hpp"
 #include "mpm/harness/scene.hpp"
+#include "mpm/harness/scene_file.hpp"
 #include "mpm/harness/sysinfo.hpp"
 #include "mpm/transfer.hpp"
 #include "mpm/harness/verify.hpp"
@@ -93,6 +101,9 @@ struct Options {
   std::string arrangement = "lattice";
   int threads = 0;
   std::string csv;
+  std::string scene;          // a scene file to time instead of the benchmark scene
+  bool lazy_effects = false;  // EffectSet::lazy: the grid update tests each effect per node
+  bool no_peak = false;       // skip the peak and bandwidth measurements (sweeps that do not use them)
 };
 
 // One variant, set up on the benchmark scene, shared by its phase benchmarks.
@@ -106,6 +117,7 @@ struct VariantRun {
   std::size_t state_bytes = 0;
   double flops[5] = {0, 0, 0, 0, 0};  // useful FLOPs per particle, per Phase
   mpm::Peak peak;
+  mpm::GridPathCounts grid_paths;  // the grid update's tiles per path, after the warm-up step
   const Markers* markers = nullptr;
   std::string region[5];  // "VARIANT/PHASE"
 
@@ -164,7 +176,7 @@ void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
   if (run->flops[int(phase)] > 0) {
     const double gflops = run->flops[int(phase)] * n * it / total * 1e-9;
     st.counters["GFLOPS"] = benchmark::Counter(gflops);
-    st.counters["FPU_util"] = benchmark::Counter(gflops / run->peak.gflops);
+    if (run->peak.gflops > 0) st.counters["FPU_util"] = benchmark::Counter(gflops / run->peak.gflops);
   }
 }
 
@@ -186,15 +198,21 @@ struct PhaseKey {
 
 // Console output as Google Benchmark prints it, but with repetitions collected for the CSV
 // and only the median, min, max and cv aggregates shown.
+// With --benchmark_out=FILE, every run also goes to `file` (Google Benchmark's own file
+// output is reopened, and so emptied, by each RunSpecifiedBenchmarks call, one per variant:
+// it would keep the last variant only).
 class Reporter : public benchmark::ConsoleReporter {
  public:
-  explicit Reporter(std::map<PhaseKey, std::vector<double>>* samples) : samples_(samples) {}
+  explicit Reporter(std::map<PhaseKey, std::vector<double>>* samples, benchmark::BenchmarkReporter* file = nullptr)
+      : samples_(samples), file_(file) {}
   bool ReportContext(const Context& c) override {
     if (context_printed_) return true;
     context_printed_ = true;
+    if (file_) file_->ReportContext(c);
     return ConsoleReporter::ReportContext(c);
   }
   void ReportRuns(const std::vector<Run>& runs) override {
+    if (file_) file_->ReportRuns(runs);
     std::vector<Run> shown;
     for (const Run& r : runs) {
       if (r.run_type == Run::RT_Iteration && !r.error_occurred) {
@@ -220,7 +238,32 @@ class Reporter : public benchmark::ConsoleReporter {
     return Phase::step;
   }
   std::map<PhaseKey, std::vector<double>>* samples_;
+  benchmark::BenchmarkReporter* file_;
   bool context_printed_ = false;
+};
+
+// --benchmark_out=FILE and --benchmark_out_format=json|console|csv, kept from Google
+// Benchmark (see Reporter) and written by bench for the whole run.
+struct FileOutput {
+  std::string file;
+  std::string format = "json";
+  std::ofstream stream;
+  std::unique_ptr<benchmark::BenchmarkReporter> reporter;
+  void open() {
+    if (file.empty()) return;
+    if (format == "json")
+      reporter = std::make_unique<benchmark::JSONReporter>();
+    else if (format == "csv")
+      reporter = std::make_unique<benchmark::CSVReporter>();
+    else if (format == "console")
+      reporter = std::make_unique<benchmark::ConsoleReporter>(benchmark::ConsoleReporter::OO_Tabular);
+    else
+      throw mpm::UsageError("--benchmark_out_format: unknown format '" + format + "' (json, console or csv)");
+    stream.open(file);
+    if (!stream) throw mpm::UsageError("--benchmark_out: cannot open '" + file + "' for writing");
+    reporter->SetOutputStream(&stream);
+    reporter->SetErrorStream(&stream);
+  }
 };
 
 std::string csv_field(std::string_view s) {
@@ -263,6 +306,10 @@ double median(std::vector<double> v) {
 
 
 struct RunFacts {
+  std::string scene = "benchmark";  // the scene file's name, or "benchmark"
+  std::string model = "linear";
+  std::string effects;             // effects_summary()
+  std::string dispatch = "compiled";
   std::string hw_note;
   std::map<int, double> bandwidth;  // GB/s by thread count
   std::string arrangement;
@@ -284,7 +331,8 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                "variant,scheme,order,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
                "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
                "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
-               "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date\n");
+               "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date,"
+               "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction\n");
     for (const auto& [key, values] : samples) {
       const VariantRun& r = runs.at(key.variant);
       const mpm::VariantInfo& v = *r.info;
@@ -293,17 +341,26 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
       const std::string flags = fmt::format("{} {}", mpm::build_flags(), mpm::variant_flags(v));
       const double flops = r.flops[int(key.phase)];
       const double gflops = flops / med;  // FLOPs per particle / ns per particle
+      // The grid update's tiles with mass by path, as fractions; empty where the update
+      // reported none (a variant or build that does not count them).
+      const double tiles = double(r.grid_paths.plain + r.grid_paths.edge);
+      const auto fraction = [&](std::uint64_t n) { return tiles > 0 ? fmt::format("{:.4g}", double(n) / tiles) : std::string(); };
+      // The peak, utilization and bandwidth; empty when not measured (--no-peak).
+      const auto measured = [&](double x, const char* spec) {
+        return r.peak.gflops > 0 ? fmt::format(fmt::runtime(spec), x) : std::string();
+      };
       fmt::print(out,
-                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{:.6g},{},{:.4g},{:.4g},,{},{},{},"
-                 "{},{},{},{},{}\n",
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{},{},{},{},,{},{},{},"
+                 "{},{},{},{},{},{},{},{},{},{},{}\n",
                  v.name, mpm::to_string(v.scheme), v.order, v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
                  f.particles, f.grid_nodes, threads, values.size(), med,
                  *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()),
-                 1e9 / med, r.verify_error, flops, gflops, r.peak.gflops, csv_field(r.peak.source), gflops / r.peak.gflops,
-                 f.bandwidth.at(threads),
+                 1e9 / med, r.verify_error, flops, gflops, measured(r.peak.gflops, "{:.6g}"), csv_field(r.peak.source),
+                 measured(gflops / r.peak.gflops, "{:.4g}"), measured(f.bandwidth.count(threads) ? f.bandwidth.at(threads) : 0.0, "{:.4g}"),
                  csv_field(f.hw_note), r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
-                 csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date);
+                 csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date, csv_field(f.scene), f.model,
+                 csv_field(f.effects), f.dispatch, fraction(r.grid_paths.plain), fraction(r.grid_paths.edge));
     }
   });
 }
@@ -335,9 +392,120 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
       const auto base = samples.find(PhaseKey{first, p});
       fmt::print("{:<22} {:<5} {:>10.2f} {:>6.1f}% {:>7} {:>8}\n", v->name, phase_name(p), med,
                  x.size() > 1 ? 100 * std::sqrt(var) / mean : 0.0,
-                 flops > 0 ? fmt::format("{:.0f}%", 100 * flops / med / r.peak.gflops) : std::string("-"),
+                 flops > 0 && r.peak.gflops > 0 ? fmt::format("{:.0f}%", 100 * flops / med / r.peak.gflops)
+                                                : std::string("-"),
                  base != samples.end() ? fmt::format("{:.2f}x", med / median(base->second)) : std::string("-"));
     }
+}
+
+// The scene's effects as one CSV field, in the grid update's order: "gravity",
+// "damping", each collider "collider:SHAPE" (":sticky" for a sticky one), then
+// "boundary:slip|sticky"; joined by '+', "none" for none. The dispatch (compiled or lazy)
+// has its own column.
+std::string effects_summary(const mpm::EffectSet& e) {
+  std::vector<std::string> parts;
+  if (e.gravity) parts.push_back("gravity");
+  if (e.damping > 0) parts.push_back("damping");
+  for (const mpm::Collider& c : e.colliders)
+    parts.push_back(fmt::format("collider:{}{}", mpm::to_string(c.shape), c.surface == mpm::Surface::sticky ? ":sticky" : ""));
+  if (e.boundary != mpm::Boundary::none) parts.push_back(fmt::format("boundary:{}", mpm::to_string(e.boundary)));
+  if (parts.empty()) return "none";
+  std::string out = parts.front();
+  for (std::size_t i = 1; i < parts.size(); ++i) out += "+" + parts[i];
+  return out;
+}
+
+// What bench times: the benchmark scene (DESIGN 3, --cells, --arrangement) or a scene file.
+struct TimedScene {
+  mpm::SimParams params;
+  mpm::Particles<double> particles;  // a scene file's, read up front; the benchmark's, generated later
+  std::optional<mpm::LatticeSpec> benchmark;  // set for the benchmark scene
+  std::string name = "benchmark";
+  std::string arrangement;
+  int cells = 0;  // N of an N^3-cell lattice; 0 for a particle file or a lattice that is no cube
+};
+
+// Reads a scene file and its particles, with simulate's checks (particles inside the domain
+// and finite; for float variants, values and constants float holds). Throws UsageError
+// naming the file, line and key (the scene reader's errors).
+TimedScene read_timed_scene(const std::string& file, const std::vector<const mpm::VariantInfo*>& selected) {
+  TimedScene ts;
+  const mpm::SceneFile sf = mpm::read_scene_file(file);
+  ts.params = sf.params;
+  ts.name = std::filesystem::path(file).filename().string();
+  if (sf.particle_file) {
+    ts.particles = mpm::read_particle_csv(*sf.particle_file);
+    ts.arrangement = "file";
+  } else {
+    const mpm::LatticeSpec& l = *sf.lattice;
+    ts.particles = mpm::make_lattice(l, ts.params.dx);
+    ts.arrangement = std::string(mpm::to_string(l.arrangement));
+    const int n = l.cell_hi[0] - l.cell_lo[0];
+    if (l.cell_hi[1] - l.cell_lo[1] == n && l.cell_hi[2] - l.cell_lo[2] == n) ts.cells = n;
+  }
+  const std::string source = sf.particle_file ? sf.particle_file->string() : file + " [particles] lattice";
+  if (ts.particles.size() == 0) throw mpm::UsageError(source + ": no particles");
+  if (auto bad = mpm::find_bad_particle(ts.particles, ts.params.domain))
+    throw mpm::UsageError(fmt::format("{}: particle {} (data row {}): {}", source, bad->index, bad->index + 1, bad->what));
+  for (const mpm::VariantInfo* v : selected) {
+    if (auto bad = mpm::find_unrepresentable(ts.particles, v->precision))
+      throw mpm::UsageError(fmt::format("{}: particle {} (data row {}): {}; variant {} computes in float", source,
+                                        bad->index, bad->index + 1, bad->what, v->name));
+    if (auto problem = mpm::float_range_problem(ts.params, v->precision))
+      throw mpm::UsageError(fmt::format("{}: {}; variant {} computes in float", file, *problem, v->name));
+  }
+  return ts;
+}
+
+// The verification problem for a scene: verification_problem()'s small problem (6^3 cells
+// of shuffled particles with random v, C, F; its dx, dt, E and nu, so that its 3 steps are
+// stable whatever the scene's units) with the scene's material model and keys, gravity on
+// or off (along the scene's direction at the problem's 9.8), damping, dispatch and
+// colliders, and the scene's boundary (slip where the scene has none, as for the
+// benchmark). The colliders move with the body: the scene's particles' bounding box maps
+// onto the problem's (centre onto centre, one scale, from the largest extent), and a
+// collider's point or centre, radius, half extents and velocity scale with it. Then the
+// geometry is kept off the places where a collider's response jumps and float and double
+// may rightly disagree (a node at a sphere's centre, whose normal is then rounding; a node
+// on a plane, or on a box's faces or the diagonal planes where its normal switches axis):
+// each point or centre is moved to the nearest node plus (0.31, 0.17, 0.23) dx, and a
+// box's half extents to a whole number of cells plus 0.5, so that no node is nearer than
+// 0.14 dx to any of those.
+mpm::VerifyProblem verification_for_scene(const mpm::SimParams& scene, const mpm::Particles<double>& ps) {
+  mpm::VerifyProblem vp = mpm::verification_problem();
+  mpm::SimParams& p = vp.params;
+  p.material = scene.material;
+  p.effects.gravity = scene.effects.gravity;
+  const double g = std::hypot(scene.gravity[0], scene.gravity[1], scene.gravity[2]);
+  for (int a = 0; a < 3; ++a) p.gravity[a] = g > 0 ? 9.8 * scene.gravity[a] / g : 0.0;
+  p.effects.damping = scene.effects.damping;
+  p.effects.lazy = scene.effects.lazy;
+  if (scene.effects.boundary != mpm::Boundary::none) p.effects.boundary = scene.effects.boundary;
+  const auto box = [](const mpm::Particles<double>& q, std::array<double, 3>& centre) {
+    double extent = 0;
+    for (int a = 0; a < 3 && q.size() > 0; ++a) {
+      const auto [lo, hi] = std::minmax_element(q.x(a), q.x(a) + q.size());
+      centre[a] = 0.5 * (*lo + *hi);
+      extent = std::max(extent, *hi - *lo);
+    }
+    return extent;
+  };
+  std::array<double, 3> from{}, to{};
+  const double from_extent = box(ps, from), to_extent = box(vp.particles, to);
+  const double scale = from_extent > 0 ? to_extent / from_extent : 1.0;
+  p.effects.colliders = scene.effects.colliders;
+  constexpr double kOffNode[3] = {0.31, 0.17, 0.23};  // in cells; no sum or difference of two is a whole number
+  const double dx = p.dx;
+  for (mpm::Collider& c : p.effects.colliders) {
+    for (int a = 0; a < 3; ++a) {
+      const double mapped = to[a] + (c.center[a] - from[a]) * scale;
+      c.center[a] = (std::round(mapped / dx) + kOffNode[a]) * dx;
+      c.velocity[a] *= scale;
+      c.half[a] = (std::floor(c.half[a] * scale / dx) + 0.5) * dx;
+    }
+    c.radius *= scale;
+  }
+  return vp;
 }
 
 bool is_benchmark_flag(const char* a) { return std::strncmp(a, "--benchmark_", 12) == 0 || std::strncmp(a, "--v=", 4) == 0; }
@@ -348,7 +516,16 @@ int run(int argc, char** argv) {
   std::vector<std::string> gb_args = {argv[0], "--benchmark_repetitions=5", "--benchmark_counters_tabular=true"};
   std::vector<std::string> own_args = {argv[0]};
   double min_time = 0.5;  // Google Benchmark's default; bench turns it into iteration counts
+  FileOutput file_out;
   for (int i = 1; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--benchmark_out=", 16) == 0) {
+      file_out.file = argv[i] + 16;
+      continue;
+    }
+    if (std::strncmp(argv[i], "--benchmark_out_format=", 23) == 0) {
+      file_out.format = argv[i] + 23;
+      continue;
+    }
     (is_benchmark_flag(argv[i]) ? gb_args : own_args).push_back(argv[i]);
     if (std::strncmp(argv[i], "--benchmark_min_time=", 21) == 0) {
       char* end = nullptr;
@@ -368,7 +545,15 @@ int run(int argc, char** argv) {
       "Every variant is checked against the double reference of its scheme first; a FAIL is not timed (exit 1).\n"
       "Google Benchmark flags pass through, e.g. --benchmark_repetitions=9 --benchmark_filter=/p2g\n"
       "--benchmark_min_time=2 --benchmark_format=json --benchmark_out=FILE.\n"
-      "Exit status: 0 ok, 1 a variant failed verification, 2 bad input.");
+      "--scene=FILE.toml times a scene file (README 'File formats'; its particles from its file or lattice, its\n"
+      "material and effects) instead of the benchmark scene, phases as above. The check before timing runs the usual\n"
+      "small problem with the scene's model and effects (its colliders moved and scaled with the body). The particle\n"
+      "state is reset every 10 steps (and the clock of moving colliders with it). Without --scene: the benchmark.\n"
+      "CSV columns after date: scene (file name or benchmark), model, effects (e.g. gravity+damping+collider:plane+\n"
+      "boundary:slip, or none), dispatch (compiled, or lazy with --lazy-effects), grid_plain_tile_fraction and\n"
+      "grid_edge_tile_fraction (the grid update's 4x4x8-node tiles with mass on each path after one step; empty where\n"
+      "the update counts none). scripts/effects.sh sweeps one effect at a time from the benchmark scene.\n"
+      "Exit status: 0 ok, 1 a variant failed verification, 2 bad input (flags, scene or particle file).");
   Options o;
   o.variant = default_variant();
   app.add_option("--variant", o.variant, "one name, a comma list, or all")->capture_default_str();
@@ -386,6 +571,16 @@ int run(int argc, char** argv) {
   CLI::Option* csv_opt =
       app.add_option("--csv", o.csv, "write a tidy CSV, one row per variant and phase (with --list: the registry)")
           ->expected(0, 1);
+  CLI::Option* scene_opt =
+      app.add_option("--scene", o.scene,
+                     "time this scene file (TOML) instead of the benchmark scene: its particles (file or lattice), "
+                     "material and effects; its [time] steps are ignored (bench runs as many as timing needs)");
+  app.add_flag("--lazy-effects", o.lazy_effects,
+               "run the grid update the lazy way: one kernel that tests each effect's flag at every node, instead of the "
+               "instantiation compiled for the scene's effects (measures what compiling them in saves)");
+  app.add_flag("--no-peak", o.no_peak,
+               "skip measuring the FMA peak and the memory bandwidth (about 13 s here): the CSV's peak_gflops, "
+               "fpu_utilization and bandwidth_gbs are then empty (for sweeps that compare times only)");
   std::vector<char*> own_argv;
   for (auto& a : own_args) own_argv.push_back(a.data());
   try {
@@ -405,6 +600,12 @@ int run(int argc, char** argv) {
     return 0;
   }
   if (csv_opt->count() > 0 && o.csv.empty()) throw mpm::UsageError("--csv needs a file name: --csv=FILE");
+  if (scene_opt->count() > 0) {
+    if (o.scene.empty()) throw mpm::UsageError("--scene needs a file name: --scene=FILE.toml");
+    for (const char* flag : {"--cells", "--arrangement"})
+      if (app.get_option(flag)->count() > 0)
+        throw mpm::UsageError(std::string(flag) + " sets up the benchmark scene; with --scene the scene file gives the particles");
+  }
 
   std::vector<const mpm::VariantInfo*> selected = mpm::select_variants(o.variant);
   if (o.variant != "all") {
@@ -420,6 +621,22 @@ int run(int argc, char** argv) {
     if (!std::filesystem::is_directory(parent)) throw mpm::UsageError("--csv: folder '" + parent.string() + "' does not exist");
   }
 
+  file_out.open();  // before anything is measured: a bad --benchmark_out fails at once
+
+  // What is timed: the scene file, read (and checked) before anything is measured, or the
+  // benchmark scene, whose particles are generated after verification as before.
+  TimedScene ts;
+  if (!o.scene.empty()) {
+    ts = read_timed_scene(o.scene, selected);
+  } else {
+    ts.params = mpm::benchmark_params(o.cells);
+    ts.benchmark = mpm::benchmark_lattice(o.cells, mpm::parse_arrangement(o.arrangement));
+    ts.arrangement = o.arrangement;
+    ts.cells = o.cells;
+  }
+  ts.params.effects.lazy = o.lazy_effects;
+  const mpm::Model model = ts.params.material.model;
+
   std::vector<char*> gb_argv;
   for (auto& a : gb_args) gb_argv.push_back(a.data());
   int gb_argc = int(gb_argv.size());
@@ -430,8 +647,12 @@ int run(int argc, char** argv) {
   if (o.threads > 0) limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, o.threads);
   RunFacts facts;
   facts.threads = o.threads > 0 ? o.threads : tbb::info::default_concurrency();
-  facts.arrangement = o.arrangement;
-  facts.cells = o.cells;
+  facts.arrangement = ts.arrangement;
+  facts.cells = ts.cells;
+  facts.scene = ts.name;
+  facts.model = std::string(mpm::to_string(model));
+  facts.effects = effects_summary(ts.params.effects);
+  facts.dispatch = ts.params.effects.lazy ? "lazy" : "compiled";
   facts.date = mpm::utc_now();
 
   benchmark::AddCustomContext("cpu_model", mpm::cpu_model());
@@ -439,14 +660,23 @@ int run(int argc, char** argv) {
   benchmark::AddCustomContext("flags", mpm::build_flags());
   benchmark::AddCustomContext("git_revision", mpm::git_revision());
   benchmark::AddCustomContext("threads", std::to_string(facts.threads));
-  benchmark::AddCustomContext("scene", fmt::format("{}^3 cells, 8 per cell, {}", o.cells, o.arrangement));
+  benchmark::AddCustomContext(
+      "scene", ts.benchmark ? fmt::format("{}^3 cells, 8 per cell, {}", o.cells, o.arrangement)
+                            : fmt::format("{}: {} particles ({}), model {}, effects {}", ts.name, ts.particles.size(),
+                                          ts.arrangement, facts.model, facts.effects));
+  if (!ts.benchmark || ts.params.effects.lazy) benchmark::AddCustomContext("dispatch", facts.dispatch);
 
   // Verification first: a variant that fails is never timed.
   std::map<std::string, VariantRun> runs;
   std::vector<const mpm::VariantInfo*> timed;
   bool any_failed = false;
+  // A scene is checked on the verification problem with its material and effects; the
+  // benchmark scene on the problem itself (a slip boundary, gravity, linear).
+  std::optional<mpm::VerifyProblem> scene_problem;
+  if (!ts.benchmark || ts.params.effects.lazy) scene_problem = verification_for_scene(ts.params, ts.particles);
   for (const mpm::VariantInfo* v : selected) {
-    const mpm::VerifyResult r = mpm::verify_against_reference(*v);
+    const mpm::VerifyResult r =
+        scene_problem ? mpm::verify_against_reference(*v, *scene_problem) : mpm::verify_against_reference(*v);
     const bool is_ref = v == &mpm::reference_for(*v);
     fmt::print(stderr, "bench: verify {:<20} vs {:<9} max rel. error {:.2e} (tolerance {:.0e}) {}\n", v->name,
                mpm::reference_for(*v).name, r.deviation.max(), r.tolerance,
@@ -468,15 +698,21 @@ int run(int argc, char** argv) {
   for (const mpm::VariantInfo* v : timed) {
     const auto key = std::make_pair(v->scheme, v->order);
     if (counts.count(key)) continue;
-    const mpm::FlopCounts c = counts[key] = mpm::count_flops(v->scheme, v->order);
-    fmt::print(stderr, "bench:   {:<7} {:<9} p2g {:g} and g2p {:g} per particle, grid update {:g} per node with mass\n",
-               mpm::to_string(v->scheme), mpm::order_name(v->order), c.p2g, c.g2p, c.grid_node);
+    const mpm::FlopCounts c = counts[key] = mpm::count_flops(v->scheme, v->order, model);
+    fmt::print(stderr, "bench:   {:<7} {:<9} {}p2g {:g} and g2p {:g} per particle, grid update {:g} per node with mass\n",
+               mpm::to_string(v->scheme), mpm::order_name(v->order),
+               model == mpm::Model::linear ? std::string() : fmt::format("{} ", mpm::to_string(model)), c.p2g, c.g2p,
+               c.grid_node);
   }
   std::map<std::pair<mpm::Isa, int>, mpm::Peak> peaks;
   for (const mpm::VariantInfo* v : timed) {
     const int threads = threads_of(*v, facts);
     auto key = std::make_pair(v->isa, threads);
     if (peaks.count(key)) continue;
+    if (o.no_peak) {
+      peaks[key].source = "not measured (--no-peak)";
+      continue;
+    }
     const mpm::Peak pk = mpm::measure_peak(v->isa, threads);
     peaks[key] = pk;
     fmt::print(stderr, "bench: peak {} x {} thread(s): {:.1f} GFLOP/s from {} (built-in FMA chain {:.1f}{})\n", pk.kernel,
@@ -484,7 +720,7 @@ int run(int argc, char** argv) {
                pk.likwid_gflops ? fmt::format(", likwid-bench {:.1f}", *pk.likwid_gflops) : std::string(", no likwid-bench"));
   }
   for (const auto& [key, pk] : peaks)
-    if (!facts.bandwidth.count(key.second)) {
+    if (!o.no_peak && !facts.bandwidth.count(key.second)) {
       const mpm::Bandwidth bw = mpm::measure_bandwidth(key.second);
       facts.bandwidth[key.second] = bw.gbytes_per_s;
       fmt::print(stderr, "bench: memory bandwidth x {} thread(s): {:.1f} GB/s from {}\n", key.second, bw.gbytes_per_s, bw.source);
@@ -493,14 +729,18 @@ int run(int argc, char** argv) {
   fmt::print(stderr, "bench: hardware FLOPs: {}\n", facts.hw_note);
   const Markers markers;
 
-  const mpm::SimParams params = mpm::benchmark_params(o.cells);
-  const mpm::LatticeSpec spec = mpm::benchmark_lattice(o.cells, mpm::parse_arrangement(o.arrangement));
-  fmt::print(stderr, "bench: generating the scene: {}^3 cells x 8 = {} particles ({}) ...", o.cells,
-             std::size_t(o.cells) * o.cells * o.cells * 8, o.arrangement);
-  std::fflush(stderr);
-  mpm::Particles<double> scene;
-  const double gen_s = seconds_of([&] { scene = mpm::make_lattice(spec, params.dx); });
-  fmt::print(stderr, " {:.1f} s\n", gen_s);
+  const mpm::SimParams& params = ts.params;
+  mpm::Particles<double>& scene = ts.particles;
+  if (ts.benchmark) {
+    fmt::print(stderr, "bench: generating the scene: {}^3 cells x 8 = {} particles ({}) ...", o.cells,
+               std::size_t(o.cells) * o.cells * o.cells * 8, o.arrangement);
+    std::fflush(stderr);
+    const double gen_s = seconds_of([&] { scene = mpm::make_lattice(*ts.benchmark, params.dx); });
+    fmt::print(stderr, " {:.1f} s\n", gen_s);
+  } else {
+    fmt::print(stderr, "bench: scene {}: {} particles ({}), model {}, effects {}, {} dispatch\n", o.scene, scene.size(),
+               ts.arrangement, facts.model, facts.effects, facts.dispatch);
+  }
   facts.particles = scene.size();
   {
     mpm::DenseGrid<float> g;
@@ -510,7 +750,7 @@ int run(int argc, char** argv) {
 
   std::map<PhaseKey, std::vector<double>> samples;
   std::map<std::string, std::size_t> peak_rss;
-  Reporter reporter(&samples);
+  Reporter reporter(&samples, file_out.reporter.get());
   for (const mpm::VariantInfo* v : timed) {
     VariantRun& run = runs[v->name];
     run.params = &params;
@@ -529,6 +769,7 @@ int run(int argc, char** argv) {
     const StepTimes warm = timed_step(run);
     const double warm_s = warm.phase[int(Phase::step)];
     run.steps_since_reset = 1;
+    run.grid_paths = run.transfer->grid_paths();
     {
       // Useful FLOPs per particle of each phase; the grid update's are per node with mass.
       mpm::DenseGrid<double> g;
@@ -557,10 +798,20 @@ int run(int argc, char** argv) {
           ->ComputeStatistics("max", [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); });
     benchmark::RunSpecifiedBenchmarks(&reporter);
     benchmark::ClearRegisteredBenchmarks();
+    if (!ts.benchmark) {
+      // A scene file may be one that blows up or leaves its domain within the steps between
+      // resets: its times would be those of NaNs. Say so (the state after the last step).
+      mpm::Particles<double> now;
+      run.transfer->read_particles(now);
+      if (auto bad = mpm::find_bad_particle(now, params.domain))
+        fmt::print(stderr, "bench: warning: {} on {}: after the timed steps particle {}: {}; the times are not those of a "
+                   "sound simulation\n", v->name, ts.name, bad->index, bad->what);
+    }
     run.transfer.reset();
     peak_rss[v->name] = mpm::peak_rss_bytes();
   }
   benchmark::Shutdown();
+  if (file_out.reporter) file_out.reporter->Finalize();
   print_summary(timed, samples, runs);
 
   if (!o.csv.empty() && !samples.empty()) {

@@ -34,5 +34,8 @@ struct VerifyResult {
 
 // Runs `steps` steps of both and compares. Throws UsageError if the variant is unavailable.
 VerifyResult verify_against_reference(const VariantInfo& v, int steps = kVerifySteps, std::uint64_t seed = 7);
+// The same on a given problem (bench --scene: verification_problem() with the scene's
+// material and effects).
+VerifyResult verify_against_reference(const VariantInfo& v, const VerifyProblem& problem, int steps = kVerifySteps);
 
 }  // namespace mpm

@@ -27,7 +27,10 @@ VerifyProblem verification_problem(std::uint64_t seed) {
 }
 
 VerifyResult verify_against_reference(const VariantInfo& v, int steps, std::uint64_t seed) {
-  const VerifyProblem vp = verification_problem(seed);
+  return verify_against_reference(v, verification_problem(seed), steps);
+}
+
+VerifyResult verify_against_reference(const VariantInfo& v, const VerifyProblem& vp, int steps) {
   auto run = [&](const VariantInfo& info) {
     auto t = make_variant(info);
     t->set_up(vp.params, vp.particles);
