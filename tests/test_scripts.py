@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The result scripts on a small real run: make_table.py, plot_results.py and claims.py
 produce their outputs from bench CSVs and fail clearly (exit 2, file and line) on
-malformed ones."""
+malformed ones; effects.py (the effect sweep) runs on a tiny setup."""
 import argparse
 import os
 import subprocess
@@ -85,6 +85,104 @@ class Scripts(unittest.TestCase):
         self.assertIn("| 1.93 |", r.stdout)
         with open(out) as f:
             self.assertGreater(len(f.read().splitlines()), 10)
+
+
+class EffectSweep(unittest.TestCase):
+    """scripts/effects.py on a tiny setup (4^3 cells, 1 round, 1 repetition, every
+    configuration): it runs, writes a well-formed CSV with a row per variant, configuration
+    and phase, the differences from bare, the table and the README section; and its bare
+    scene file is the benchmark scene (bench gives the same particles, grid and check)."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.dir = cls.tmp.name
+        listed = run(BENCH, "--list", "--csv")
+        assert listed.returncode == 0, listed.stderr
+        import csv
+        avail = {r["name"] for r in csv.DictReader(listed.stdout.splitlines()) if r["available"] == "yes"}
+        cls.variants = [v for v in ("avx2-mls", "scalar-mls") if v in avail]
+        cls.readme = os.path.join(cls.dir, "README.md")
+        with open(cls.readme, "w") as f:
+            f.write("# title\n\n<!-- effects:begin -->\nold table\n<!-- effects:end -->\n\nafter\n")
+        cls.out = os.path.join(cls.dir, "effects.csv")
+        cls.keep = os.path.join(cls.dir, "scenes")
+        cls.result = run(PY, os.path.join(SCRIPTS, "effects.py"), f"--bench={BENCH}", "--cells=4", "--rounds=1",
+                         "--repetitions=1", "--min-time=0.002", "--variants=" + ",".join(cls.variants),
+                         f"--out={cls.out}", f"--readme={cls.readme}", f"--keep={cls.keep}", "--no-plot")
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_csv(self):
+        self.assertEqual(self.result.returncode, 0, self.result.stderr)
+        sys.path.insert(0, SCRIPTS)
+        import effects
+        rows = effects.read_csv(self.out)  # strict: every column, complete rows
+        configs = [c[0] for c in effects.configurations(4)]
+        phases = {"avx2-mls": ["sort", "p2g", "grid", "g2p", "step"], "scalar-mls": ["p2g", "grid", "g2p", "step"]}
+        want = {(v, c, p) for v in self.variants for c in configs for p in phases[v]}
+        self.assertEqual({(r["variant"], r["config"], r["phase"]) for r in rows}, want)
+        by = {(r["variant"], r["config"], r["phase"]): r for r in rows}
+        for r in rows:
+            self.assertGreater(r["ns_per_particle_median"], 0)
+            self.assertEqual(r["particles"], str(8 * 4 ** 3))
+            self.assertEqual(r["samples"], 1)
+            self.assertIsNone(r["ns_per_particle_cv"])  # one sample: no cv
+            bare = by[(r["variant"], "bare", r["phase"])]["ns_per_particle_median"]
+            self.assertAlmostEqual(r["delta_ns"], r["ns_per_particle_median"] - bare, delta=1e-4 * max(bare, r["ns_per_particle_median"]))
+        v = self.variants[0]
+        expect = {"bare": ("linear", "gravity", "compiled"), "snow": ("snow", "gravity", "compiled"),
+                  "no-gravity": ("linear", "none", "compiled"), "boundary": ("linear", "gravity+boundary:slip", "compiled"),
+                  "plane": ("linear", "gravity+collider:plane", "compiled"),
+                  "lazy-sphere": ("linear", "gravity+collider:sphere", "lazy"),
+                  "damping": ("linear", "gravity+damping", "compiled"), "benchmark": ("linear", "gravity", "compiled")}
+        for c, (model, fx, dispatch) in expect.items():
+            r = by[(v, c, "p2g")]
+            self.assertEqual((r["model"], r["effects"], r["dispatch"]), (model, fx, dispatch), c)
+        self.assertEqual(by[(v, "benchmark", "p2g")]["scene"], "benchmark")
+        self.assertEqual(by[(v, "snow", "p2g")]["useful_flops_per_particle"], "2248")  # the model's count
+
+    def test_tables(self):
+        self.assertEqual(self.result.returncode, 0, self.result.stderr)
+        with open(self.readme) as f:
+            text = f.read()
+        self.assertNotIn("old table", text)
+        self.assertIn("| configuration | effects | dispatch |", text)
+        self.assertRegex(text, r"\| lazy-plane \| gravity\+collider:plane \| lazy \|")
+        self.assertTrue(text.endswith("<!-- effects:end -->\n\nafter\n"))
+        with open(os.path.splitext(self.out)[0] + ".md") as f:
+            self.assertIn("| sand |", f.read())
+        # Bad input: a malformed CSV names file and line; unknown configurations are listed.
+        bad = os.path.join(self.dir, "bad.csv")
+        with open(self.out) as f, open(bad, "w") as g:
+            lines = f.read().splitlines()
+            g.write("\n".join(lines[:2] + [lines[2].rsplit(",", 3)[0]]) + "\n")
+        r = run(PY, os.path.join(SCRIPTS, "effects.py"), f"--from-csv={bad}", "--no-plot")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("bad.csv:3:", r.stderr)
+        r = run(PY, os.path.join(SCRIPTS, "effects.py"), f"--bench={BENCH}", "--configs=bare,lava", f"--out={bad}")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("unknown configuration(s) lava", r.stderr)
+
+    def test_bare_scene_is_the_benchmark(self):
+        # The same particles, grid, FLOPs and check as bench --cells=4 (the times differ only by noise).
+        self.assertEqual(self.result.returncode, 0, self.result.stderr)
+        import csv
+        rows = {}
+        for name, args in (("default", ["--cells=4"]), ("scene", ["--scene=" + os.path.join(self.keep, "bare.toml")])):
+            path = os.path.join(self.dir, name + ".csv")
+            r = run(BENCH, "--variant=" + self.variants[0], "--benchmark_repetitions=1", "--benchmark_min_time=0.002",
+                    "--no-peak", f"--csv={path}", *args)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with open(path) as f:
+                rows[name] = list(csv.DictReader(f))
+        same = ("variant", "phase", "arrangement", "cells", "particles", "grid_nodes", "verify_max_rel_error",
+                "useful_flops_per_particle", "state_bytes", "model", "effects", "dispatch")
+        for a, b in zip(rows["default"], rows["scene"]):
+            self.assertEqual({k: a[k] for k in same}, {k: b[k] for k in same})
+        self.assertEqual((rows["default"][0]["scene"], rows["scene"][0]["scene"]), ("benchmark", "bare.toml"))
 
 
 def main():
