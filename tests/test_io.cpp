@@ -125,6 +125,70 @@ TEST_F(Files, BadParticleFound) {
   EXPECT_NE(bad->what.find("f22 = inf"), std::string::npos) << bad->what;
 }
 
+// The jp column (DESIGN 9): optional on input, 1 where it is absent; read as given where it
+// is present (any column order); a jp that is not positive or not finite is refused with
+// the file, line and column; written only when asked (simulate does for snow and sand), and
+// then it round-trips exactly.
+TEST_F(Files, CsvJpColumnIsOptionalAndDefaultsToOne) {
+  const auto ps = mpm::read_particle_csv(write("p.csv", kHeader + "\n" + kRow + "\n" + kRow + "\n"));
+  ASSERT_EQ(ps.size(), 2u);
+  EXPECT_EQ(ps.jp()[0], 1.0);
+  EXPECT_EQ(ps.jp()[1], 1.0);
+  const auto withjp = mpm::read_particle_csv(write("q.csv", "jp," + kHeader + "\n0.75," + kRow + "\n1.5," + kRow + "\n"));
+  ASSERT_EQ(withjp.size(), 2u);
+  EXPECT_EQ(withjp.jp()[0], 0.75);
+  EXPECT_EQ(withjp.jp()[1], 1.5);
+  EXPECT_EQ(withjp.mass()[1], 1e-3);  // the other columns are still found by name
+}
+
+TEST_F(Files, CsvJpMustBePositiveAndFinite) {
+  for (const char* bad : {"0", "-0.5", "-0", "nan", "inf", "-inf", "1e999", "", "one"}) {
+    const fs::path f = write("p.csv", kHeader + ",jp\n" + kRow + ",1\n" + kRow + "," + bad + "\n");
+    const std::string msg = error_of([&] { mpm::read_particle_csv(f); });
+    EXPECT_NE(msg.find("p.csv:3:"), std::string::npos) << "jp = '" << bad << "': " << msg;
+    EXPECT_NE(msg.find("'jp'"), std::string::npos) << "jp = '" << bad << "': " << msg;
+  }
+  // The smallest positive double is a valid (if odd) jp.
+  const auto ps = mpm::read_particle_csv(write("q.csv", kHeader + ",jp\n" + kRow + ",5e-324\n"));
+  EXPECT_EQ(ps.jp()[0], 5e-324);
+  // A jp column twice is refused like any other.
+  const std::string msg = error_of([&] { mpm::read_particle_csv(write("r.csv", kHeader + ",jp,jp\n" + kRow + ",1,1\n")); });
+  EXPECT_NE(msg.find("column 'jp' appears twice"), std::string::npos) << msg;
+}
+
+TEST_F(Files, CsvJpRoundTripsWhenWritten) {
+  mpm::LatticeSpec spec;
+  spec.cell_lo = {3, 3, 3};
+  spec.cell_hi = {4, 5, 5};
+  mpm::Particles<double> ps = mpm::make_lattice(spec, 0.1);
+  mpm::randomize_state(ps, 5);
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.jp()[i] = 0.5 + 1.0 / double(3 + i);
+  ps.jp()[0] = 1e-300;
+  ps.jp()[1] = 0.1 + 0.2;  // 0.30000000000000004: needs all 17 digits
+  const fs::path f = dir_ / "p.csv";
+  mpm::write_particle_csv(f, ps, /*with_jp=*/true);
+  {
+    std::ifstream in(f);
+    std::string header;
+    std::getline(in, header);
+    EXPECT_EQ(header, kHeader + ",jp");
+  }
+  const mpm::Particles<double> back = mpm::read_particle_csv(f);
+  ASSERT_EQ(back.size(), ps.size());
+  for (int k = 0; k < mpm::kNumFields; ++k)
+    for (std::size_t i = 0; i < ps.size(); ++i) ASSERT_EQ(back.field(k)[i], ps.field(k)[i]) << mpm::kFieldNames[k] << i;
+  // Without with_jp the column is left out, and reading back gives jp = 1.
+  mpm::write_particle_csv(f, ps);
+  {
+    std::ifstream in(f);
+    std::string header;
+    std::getline(in, header);
+    EXPECT_EQ(header, kHeader);
+  }
+  const mpm::Particles<double> plain = mpm::read_particle_csv(f);
+  for (std::size_t i = 0; i < ps.size(); ++i) ASSERT_EQ(plain.jp()[i], 1.0) << i;
+}
+
 const std::string kScene = R"([grid]
 dx = 0.05
 origin = [0.0, 0.0, 0.0]
