@@ -3,8 +3,8 @@
 then one change at a time, each timed by `bench --scene=FILE`; one tidy CSV, a plot, a
 Markdown table (also for the README).
 
-    scripts/effects.py [--cells 100] [--variants avx2-mls,avx2-mls-dense] [--rounds 4]
-                       [--repetitions 1] [--min-time 0.2] [--threads 1] [--configs a,b,...]
+    scripts/effects.py [--cells 100] [--variants avx2-mls,avx2-mls-dense] [--rounds 3]
+                       [--model-rounds 2] [--repetitions 1] [--min-time 0.2] [--threads 1] [--configs a,b,...]
                        [--out results/effects.csv] [--readme README.md] [--keep DIR]
                        [--bench PATH]
     scripts/effects.py --from-csv results/effects.csv [--readme README.md]   tables and plot only
@@ -33,19 +33,25 @@ dt 1e-2, gravity (0, -9.8, 0)):
 Measurement: --rounds rounds; each round runs every configuration once (one `bench`
 process timing all --variants, --repetitions repetitions of every phase, at --threads
 threads), in a rotated order, so that slow drifts of a shared machine spread over all
-configurations (interleaved: A B C ... B C ... A). The repetitions of every round are
-pooled: the median, and the cv (sample standard deviation / mean) of the pooled samples
-(per-repetition values from bench's --benchmark_out JSON).
+configurations (interleaved: A B C ... B C ... A). The model configurations run in the
+first --model-rounds rounds only: a snow or sand step takes 5 to 20 times the bare one
+(most of the sweep's time), and their differences are large. The repetitions of every
+round are pooled: the median, and the cv (sample standard deviation / mean) of the pooled
+samples (per-repetition values from bench's --benchmark_out JSON). The machine's 1-minute
+load average is read before every bench run: the sweep cannot make a shared machine quiet,
+but it records how busy it was.
 
 Output columns, one row per variant, configuration and phase (a contract: the plot and the
 tables are made from it):
   variant,config,description,scene,model,effects,dispatch,phase,ns_per_particle_median,
   ns_per_particle_cv,samples,delta_ns,delta_pct,useful_flops_per_particle,
   grid_plain_tile_fraction,grid_edge_tile_fraction,verify_max_rel_error,cells,particles,
-  threads,rounds,repetitions,cpu,compiler,git_revision,date
+  threads,rounds,repetitions,load_avg_max,cpu,compiler,git_revision,date
 delta_ns and delta_pct: the difference of the median from the bare configuration's (same
 variant and phase), in ns per particle and in % of it; ns_per_particle_cv is empty for a
-single sample, the tile fractions where bench reports none. The CSV is written through a
+single sample, the tile fractions where bench reports none; rounds is the number of rounds
+the configuration ran in; load_avg_max the highest 1-minute load average seen before its
+runs. The CSV is written through a
 temporary file and renamed (also the .md, the .png and the README); a failed bench run
 names its configuration and exits 1 leaving them untouched; bad arguments exit 2.
 Beside the CSV: the same name with .md (the table) and .png (scripts/plot_effects.py).
@@ -75,7 +81,7 @@ BEGIN, END = "<!-- effects:begin -->", "<!-- effects:end -->"
 OUT_COLUMNS = ("variant,config,description,scene,model,effects,dispatch,phase,ns_per_particle_median,"
                "ns_per_particle_cv,samples,delta_ns,delta_pct,useful_flops_per_particle,"
                "grid_plain_tile_fraction,grid_edge_tile_fraction,verify_max_rel_error,cells,particles,"
-               "threads,rounds,repetitions,cpu,compiler,git_revision,date").split(",")
+               "threads,rounds,repetitions,load_avg_max,cpu,compiler,git_revision,date").split(",")
 # bench CSV columns this script reads (bench --help lists them).
 BENCH_COLUMNS = ("variant", "phase", "particles", "cells", "threads", "verify_max_rel_error",
                  "useful_flops_per_particle", "cpu", "compiler", "git_revision", "date", "scene", "model",
@@ -233,12 +239,15 @@ def sweep(args):
                 with open(scene_files[name], "w") as f:
                     f.write(scene_text(args.cells, change))
         pooled = {c[0]: {} for c in configs}
-        facts = {}
+        facts, ran, load = {}, {c[0]: 0 for c in configs}, {c[0]: 0.0 for c in configs}
         t0 = time.time()
         for rnd in range(args.rounds):
             k = rnd % len(configs)
             order = configs[k:] + configs[:k]  # rotated: no configuration always first or last
+            order = [c for c in order if not (c[2] and "model" in c[2] and rnd >= args.model_rounds)]
             for i, config in enumerate(order):
+                load[config[0]] = max(load[config[0]], os.getloadavg()[0])
+                ran[config[0]] += 1
                 print(f"{PROG}: round {rnd + 1}/{args.rounds}, {i + 1}/{len(order)}: {config[0]} "
                       f"({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)
                 rows, samples = run_bench(args, variants, config, scene_files.get(config[0]), workdir, rnd + 1)
@@ -273,7 +282,8 @@ def sweep(args):
                     grid_plain_tile_fraction=f["grid_plain_tile_fraction"],
                     grid_edge_tile_fraction=f["grid_edge_tile_fraction"],
                     verify_max_rel_error=f["verify_max_rel_error"], cells=args.cells, particles=f["particles"],
-                    threads=f["threads"], rounds=args.rounds, repetitions=args.repetitions, cpu=f["cpu"],
+                    threads=f["threads"], rounds=ran[name], repetitions=args.repetitions,
+                    load_avg_max=f"{load[name]:.2f}", cpu=f["cpu"],
                     compiler=f["compiler"], git_revision=f["git_revision"], date=f["date"]))
     return out
 
@@ -370,9 +380,14 @@ def table(rows):
         xs = [r["ns_per_particle_cv"] for r in rows if r["phase"] == p and r["ns_per_particle_cv"] is not None]
         if xs:
             cvs[p] = median(xs)
-    note = (f"ns per particle, median of {int(r0['samples'])} samples ({r0['rounds']} interleaved round(s) x "
-            f"{r0['repetitions']} repetition(s)), {r0['threads']} thread(s), {r0['particles']} particles; in "
-            f"parentheses the difference from `bare`. ")
+    samples = sorted({int(r["samples"]) for r in rows})
+    loads = [float(r["load_avg_max"]) for r in rows if r["load_avg_max"] != ""]
+    n_text = str(samples[0]) if len(samples) == 1 else f"{samples[0]} to {samples[-1]}"
+    note = (f"ns per particle, median of {n_text} "
+            f"samples (interleaved rounds x {r0['repetitions']} repetition(s); the models in fewer rounds), "
+            f"{r0['threads']} thread(s), {r0['particles']} particles; in parentheses the difference from `bare`. ")
+    if loads:
+        note += f"1-minute load average before the runs: up to {max(loads):.1f} (on {r0['cpu']}). "
     if cvs:
         note += "Typical cv of the samples: " + ", ".join(f"{p} {100 * x:.1f} %" for p, x in cvs.items()) + ". "
     note += ("Edge tiles: the grid update's 4x4x8-node tiles with mass that took the boundary/collider path "
@@ -419,7 +434,8 @@ def main():
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--cells", type=int, default=100, help="the body's edge in cells (default 100: the paper's 8M particles)")
     ap.add_argument("--variants", default="avx2-mls,avx2-mls-dense")
-    ap.add_argument("--rounds", type=int, default=4, help="interleaved rounds over all configurations")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds over all configurations")
+    ap.add_argument("--model-rounds", type=int, default=2, help="rounds that include the model configurations")
     ap.add_argument("--repetitions", type=int, default=1, help="bench repetitions per round")
     ap.add_argument("--min-time", type=float, default=0.2, help="bench --benchmark_min_time (s)")
     ap.add_argument("--threads", type=int, default=1)
@@ -437,8 +453,8 @@ def main():
             return 0
         if not 1 <= args.cells <= 100:
             raise BadInput(f"--cells must be in 1..100, got {args.cells}")
-        if args.rounds < 1 or args.repetitions < 1 or args.threads < 0 or not args.min_time > 0:
-            raise BadInput("--rounds and --repetitions must be >= 1, --threads >= 0, --min-time > 0")
+        if args.rounds < 1 or args.model_rounds < 1 or args.repetitions < 1 or args.threads < 0 or not args.min_time > 0:
+            raise BadInput("--rounds, --model-rounds and --repetitions must be >= 1, --threads >= 0, --min-time > 0")
         if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
             raise BadInput(f"--out: folder '{os.path.dirname(os.path.abspath(args.out))}' does not exist")
         if not os.access(args.bench, os.X_OK):

@@ -108,6 +108,7 @@ class EffectSweep(unittest.TestCase):
         cls.out = os.path.join(cls.dir, "effects.csv")
         cls.keep = os.path.join(cls.dir, "scenes")
         cls.result = run(PY, os.path.join(SCRIPTS, "effects.py"), f"--bench={BENCH}", "--cells=4", "--rounds=1",
+                         "--model-rounds=1",
                          "--repetitions=1", "--min-time=0.002", "--variants=" + ",".join(cls.variants),
                          f"--out={cls.out}", f"--readme={cls.readme}", f"--keep={cls.keep}", "--no-plot")
 
@@ -165,6 +166,24 @@ class EffectSweep(unittest.TestCase):
         r = run(PY, os.path.join(SCRIPTS, "effects.py"), f"--bench={BENCH}", "--configs=bare,lava", f"--out={bad}")
         self.assertEqual(r.returncode, 2)
         self.assertIn("unknown configuration(s) lava", r.stderr)
+
+    def test_model_rounds(self):
+        # --configs keeps bare; the models run in the first --model-rounds rounds only.
+        out = os.path.join(self.dir, "rounds.csv")
+        r = run(PY, os.path.join(SCRIPTS, "effects.py"), f"--bench={BENCH}", "--cells=2", "--rounds=2", "--model-rounds=1",
+                "--repetitions=1", "--min-time=0.002", "--variants=" + self.variants[0], "--configs=snow,plane",
+                f"--out={out}", "--no-plot")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        sys.path.insert(0, SCRIPTS)
+        import effects
+        rows = effects.read_csv(out)
+        self.assertEqual({r["config"] for r in rows}, {"bare", "snow", "plane"})
+        for r in rows:
+            want = 1 if r["config"] == "snow" else 2
+            self.assertEqual((r["samples"], r["rounds"]), (want, str(want)), r["config"])
+            self.assertGreaterEqual(float(r["load_avg_max"]), 0)
+            if r["config"] != "snow":
+                self.assertIsNotNone(r["ns_per_particle_cv"])
 
     def test_bare_scene_is_the_benchmark(self):
         # The same particles, grid, FLOPs and check as bench --cells=4 (the times differ only by noise).
