@@ -9,7 +9,7 @@ packages=(
   libbenchmark-dev libgtest-dev libgmock-dev
   libeigen3-dev libtbb-dev likwid
   libcli11-dev libtomlplusplus-dev libfmt-dev
-  python3 python3-matplotlib
+  python3 python3-matplotlib python3-numpy
 )
 
 missing=()

@@ -45,6 +45,13 @@ inline namespace MPM_TARGET_NS {
 template <int I>
 using Idx = std::integral_constant<int, I>;
 
+// The unrolled loops' bodies are lambdas, and gcc inlines a lambda only while the
+// translation unit's growth budget lasts: with one material per variant file it did; with
+// six (issue 10) it stopped inlining the per-slab lambdas of p2g_node4 / g2p_node4, and
+// avx2-mls's P2G became a call per 9 nodes (results/MATERIALS.md). Forced, as the functions
+// that hold them already are.
+#define MPM_INLINE_LAMBDA __attribute__((always_inline))
+
 // A grid node of T as one register, and what the node loops do with it.
 template <class T>
 struct NodeReg;
@@ -69,7 +76,7 @@ using FactorScalar = std::remove_cvref_t<decltype(std::declval<const Factors&>()
 template <int W, bool Unroll, class F>
 [[gnu::always_inline]] inline void repeat_n(F&& f) {
   if constexpr (Unroll) {
-    [&]<int... I>(std::integer_sequence<int, I...>) { (f(Idx<I>{}), ...); }(std::make_integer_sequence<int, W>{});
+    [&]<int... I>(std::integer_sequence<int, I...>) MPM_INLINE_LAMBDA { (f(Idx<I>{}), ...); }(std::make_integer_sequence<int, W>{});
   } else {
 #pragma GCC unroll 1
     for (int i = 0; i < W; ++i) f(i);
@@ -150,9 +157,9 @@ template <Scheme S, bool Unroll, class Factors, class Nodes>
   }
   // PIC (C_p = 0): the node gets N (m v, m) and the force; no affine term.
   constexpr bool affine = S != Scheme::pic;
-  repeat_n<W, Unroll>([&](auto a) {
+  repeat_n<W, Unroll>([&](auto a) MPM_INLINE_LAMBDA {
     const V ta = affine ? R::fmadd(A0, R::set1(f.d(0, a)), mv4) : mv4;
-    repeat_n<W, Unroll>([&](auto b) {
+    repeat_n<W, Unroll>([&](auto b) MPM_INLINE_LAMBDA {
       const V tab = affine ? R::fmadd(A1, R::set1(f.d(1, b)), ta) : ta;
       const V wab = R::set1(f.w(0, a) * f.w(1, b));
       [[maybe_unused]] V fab, S2ab;
@@ -161,7 +168,7 @@ template <Scheme S, bool Unroll, class Factors, class Nodes>
         fab = R::fmadd(S0, R::set1(f.gw(0, a) * f.w(1, b)), R::mul(S1, R::set1(f.w(0, a) * f.gw(1, b))));
         S2ab = R::mul(S2, wab);
       }
-      repeat_n<W, Unroll>([&](auto c) {
+      repeat_n<W, Unroll>([&](auto c) MPM_INLINE_LAMBDA {
         auto* node = nodes.at(a, b, c);
         const V val = affine ? R::fmadd(A2, Dz[c], tab) : tab;
         V acc = R::fmadd(R::mul(wab, Wz[c]), val, R::load(node));
@@ -198,12 +205,12 @@ template <Scheme S, bool Unroll, class Factors, class Nodes>
   [[maybe_unused]] V Gz[W];
   if constexpr (uses_grad_n(S))
     for (int c = 0; c < W; ++c) Gz[c] = R::set1(f.gw(2, c));
-  repeat_n<W, Unroll>([&](auto a) {
+  repeat_n<W, Unroll>([&](auto a) MPM_INLINE_LAMBDA {
     V sa = R::zero();
-    repeat_n<W, Unroll>([&](auto b) {
+    repeat_n<W, Unroll>([&](auto b) MPM_INLINE_LAMBDA {
       V u = R::zero(), y = u;
       [[maybe_unused]] V z = u;
-      repeat_n<W, Unroll>([&](auto c) {
+      repeat_n<W, Unroll>([&](auto c) MPM_INLINE_LAMBDA {
         const V vi = R::load(nodes.at(a, b, c));
         u = R::fmadd(vi, Wz[c], u);
         if constexpr (S != Scheme::pic) y = R::fmadd(vi, WDz[c], y);  // PIC needs no B

@@ -44,9 +44,9 @@ struct Avx512ArenaKernel {
       S2 = wide(f.Sf(2));
       Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
     }
-    repeat_n<3, true>([&](auto a) {
+    repeat_n<3, true>([&](auto a) MPM_INLINE_LAMBDA {
       const __m128 ta = _mm_fmadd_ps(A0, _mm_set1_ps(f.d(0, a)), mv4);
-      repeat_n<3, true>([&](auto b) {
+      repeat_n<3, true>([&](auto b) MPM_INLINE_LAMBDA {
         float* row = base + a * kPlaneFloats + b * kRowFloats;
         const float wab = f.w(0, a) * f.w(1, b);
         const __m512 tab3 = wide(_mm_fmadd_ps(A1, _mm_set1_ps(f.d(1, b)), ta));
@@ -71,8 +71,8 @@ struct Avx512ArenaKernel {
     if constexpr (uses_grad_n(S)) Gz = per_node(f.gw(2, 0), f.gw(2, 1), f.gw(2, 2));
     __m512 v3 = _mm512_setzero_ps(), B0 = v3, B1 = v3, B2 = v3;
     [[maybe_unused]] __m512 G0 = v3, G1 = v3, G2 = v3;
-    repeat_n<3, true>([&](auto a) {
-      repeat_n<3, true>([&](auto b) {
+    repeat_n<3, true>([&](auto a) MPM_INLINE_LAMBDA {
+      repeat_n<3, true>([&](auto b) MPM_INLINE_LAMBDA {
         const __m512 vi = _mm512_maskz_loadu_ps(kThreeNodes, base + a * kPlaneFloats + b * kRowFloats);
         const float wab = f.w(0, a) * f.w(1, b);
         const __m512 u = _mm512_mul_ps(vi, Wc);  // w_c v_i, per node
