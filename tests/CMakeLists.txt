@@ -13,7 +13,7 @@ target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_m
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # Command-line behaviour of bench and simulate (exit codes, messages, nothing half-written)
-# and a comparison of simulate's output with an independent Python implementation of DESIGN 2.
+# and a comparison of simulate's output with an independent Python implementation of DESIGN 2 and 9.
 # Debian's python3 first: the plotting test needs its python3-matplotlib (install-deps.sh).
 find_program(MPM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT MPM_PYTHON)
