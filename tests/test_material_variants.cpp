@@ -21,16 +21,18 @@
 //     SnowWithoutHardeningOrClampIsCorotated  bit for bit, over 10 steps
 //     ElasticStatesPassExactly  E = 0 (nothing moves): snow and sand states inside their
 //                            yield surfaces come back bit for bit, jp too
-//     ProjectionsThroughTheKernels  E = 0: sand under expansion goes to the tip (F becomes
-//                            the polar rotation, jp takes the volume), snow's stretch and
-//                            compression are clamped (F = (1 + theta) R, jp takes the rest)
+//     ProjectionsThroughTheKernels  E = 0, F = U diag(sigma) V^T: the return mappings in
+//                            singular values (sand to the tip, to the cone's surface, inside;
+//                            snow clamped, with its own theta_c, theta_s), jp the volume change
 //     SandInsideTheConeIsElastic  MLS schemes, E > 0: in a tiny-strain compressed scene F
 //                            after G2P is exactly (I + dt C_p) F (no projection), jp stays
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <numbers>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -697,43 +699,85 @@ TEST_P(MaterialPlumbing, ElasticStatesPassExactly) {
   }
 }
 
-// E = 0 again, states outside the yield surfaces, one step (F before the projection is the
-// input F exactly):
-//   sand, expanded:       to the tip: F becomes U V^T = the polar rotation R of F, and
-//                         jp takes the volume, jp det F
-//   snow, stretched:      every singular value clamped to 1 + theta_s: F = (1 + theta_s) R,
-//                         jp det F / (1 + theta_s)^3
-//   snow, compressed:     to 1 - theta_c likewise
+// E = 0 again, one step, so that F before the projection is the input F exactly:
+// F = U diag(sigma) V^T (U, V random rotations, per particle) must come back as
+// U diag(sigma') V^T and jp as jp prod(sigma) / prod(sigma'), with sigma' the return mapping
+// of DESIGN 9 in singular values, written out here:
+//   snow:  sigma' = clamp(sigma, 1 - theta_c, 1 + theta_s)
+//   sand:  eps = ln sigma, eps^ = eps - tr(eps) / 3, alpha = sqrt(2/3) 2 sin(phi) / (3 - sin(phi)),
+//          dgamma = |eps^| + (1 + nu) / (1 - 2 nu) tr(eps) alpha; dgamma <= 0: sigma' = sigma;
+//          tr(eps) > 0: sigma' = 1 (the tip); else ln sigma' = eps - dgamma eps^ / |eps^|
+// The cases cover each branch and the model's keys (theta_c, theta_s, friction_angle), so a
+// variant that took a key from elsewhere or dropped jp would fail.
+std::array<double, 3> return_mapping(const mpm::SimParams& p, const double sv[3]) {
+  std::array<double, 3> out{sv[0], sv[1], sv[2]};
+  const mpm::MaterialKeys& k = p.material;
+  if (k.model == Model::snow) {
+    for (double& x : out) x = std::clamp(x, 1 - k.theta_c, 1 + k.theta_s);
+    return out;
+  }
+  double eps[3], dev[3], tr = 0, norm = 0;
+  for (int i = 0; i < 3; ++i) tr += eps[i] = std::log(sv[i]);
+  for (int i = 0; i < 3; ++i) {
+    dev[i] = eps[i] - tr / 3;
+    norm += dev[i] * dev[i];
+  }
+  norm = std::sqrt(norm);
+  const double sphi = std::sin(k.friction_angle * std::numbers::pi / 180);
+  const double alpha = std::sqrt(2.0 / 3.0) * 2 * sphi / (3 - sphi);
+  const double dgamma = norm + (1 + p.nu) / (1 - 2 * p.nu) * tr * alpha;
+  if (dgamma <= 0) return out;
+  for (int i = 0; i < 3; ++i) out[i] = tr > 0 ? 1.0 : std::exp(eps[i] - dgamma * dev[i] / norm);
+  return out;
+}
+
 TEST_P(MaterialPlumbing, ProjectionsThroughTheKernels) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   const bool f32 = t_info->precision == mpm::Precision::f32;
-  const double tol = f32 ? 2e-6 : 1e-13;
+  // float: the F8 SVD's singular values are good to about 1e-6 (rsqrt with one Newton
+  // step), and jp multiplies three ratios of them.
+  const double tol = f32 ? 5e-6 : 1e-13;
   struct Case {
     Model model;
     double sv[3];
-    double clamp;  // the singular value after the projection
+    double theta_c, theta_s, friction_angle;
+    const char* what;
   };
-  const mpm::MaterialKeys keys{};
-  const Case cases[] = {{Model::sand, {1.04, 1.02, 1.01}, 1.0},
-                        {Model::sand, {1.05, 1.0, 0.97}, 1.0},  // tr eps > 0 with one axis compressed
-                        {Model::snow, {1.05, 1.03, 1.02}, 1.0 + keys.theta_s},
-                        {Model::snow, {0.95, 0.94, 0.93}, 1.0 - keys.theta_c}};
+  const mpm::MaterialKeys d{};
+  const Case cases[] = {
+      {Model::sand, {1.04, 1.02, 1.01}, d.theta_c, d.theta_s, d.friction_angle, "expanded: to the tip"},
+      {Model::sand, {1.05, 1.0, 0.97}, d.theta_c, d.theta_s, d.friction_angle, "tr eps > 0, one axis compressed: tip"},
+      {Model::sand, {1.0, 0.97, 0.95}, d.theta_c, d.theta_s, 5.0, "compressed, sheared, narrow cone: to its surface"},
+      {Model::sand, {1.0, 0.97, 0.95}, d.theta_c, d.theta_s, d.friction_angle, "the same inside the 30 degree cone"},
+      {Model::snow, {1.05, 1.03, 1.02}, d.theta_c, d.theta_s, d.friction_angle, "stretched: all to 1 + theta_s"},
+      {Model::snow, {0.95, 0.94, 0.93}, d.theta_c, d.theta_s, d.friction_angle, "compressed: all to 1 - theta_c"},
+      {Model::snow, {1.03, 1.0, 0.98}, 0.01, 0.02, d.friction_angle, "own theta_c, theta_s: two of three clamped"},
+  };
   for (const Case& c : cases) {
     if (!mpm::model_built(c.model)) continue;
-    SCOPED_TRACE(std::string(mpm::to_string(c.model)) + " sigma " + std::to_string(c.sv[0]) + " " +
-                 std::to_string(c.sv[1]) + " " + std::to_string(c.sv[2]));
+    SCOPED_TRACE(std::string(mpm::to_string(c.model)) + ", " + c.what);
+    mpm::SimParams p = still_params(c.model);
+    p.material.theta_c = c.theta_c;
+    p.material.theta_s = c.theta_s;
+    p.material.friction_angle = c.friction_angle;
+    const std::array<double, 3> sv2 = return_mapping(p, c.sv);
+    if (std::string_view(c.what).find("surface") != std::string_view::npos) {  // the case is what it says
+      ASSERT_TRUE(sv2[0] != c.sv[0] && sv2[0] != 1.0);
+    }
     mpm::Particles<double> ps = still_block(61);
     Rng g{62};
-    for (std::size_t i = 0; i < ps.size(); ++i) set_F(ps, i, mpm::mul_udvt(rotation(g), c.sv, rotation(g)));
-    const mpm::Particles<double> out = run(*t_info, still_params(c.model), ps, 1);
-    double f_err = 0, jp_err = 0;
+    std::vector<Mat3<double>> want(ps.size());
     for (std::size_t i = 0; i < ps.size(); ++i) {
-      const Mat3<double> F = F_of(ps, i);
-      Mat3<double> want = polar_rotation(F);
-      for (int r = 0; r < 3; ++r)
-        for (int k = 0; k < 3; ++k) want(r, k) *= c.clamp;
-      f_err = std::max(f_err, max_abs_diff(F_of(out, i), want));
-      const double jp_want = ps.jp()[i] * det3(F) / (c.clamp * c.clamp * c.clamp);
+      const Mat3<double> U = rotation(g), V = rotation(g);
+      set_F(ps, i, mpm::mul_udvt(U, c.sv, V));
+      want[i] = mpm::mul_udvt(U, sv2.data(), V);
+    }
+    const mpm::Particles<double> out = run(*t_info, p, ps, 1);
+    double f_err = 0, jp_err = 0;
+    const double volume_ratio = (c.sv[0] * c.sv[1] * c.sv[2]) / (sv2[0] * sv2[1] * sv2[2]);
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      f_err = std::max(f_err, max_abs_diff(F_of(out, i), want[i]));
+      const double jp_want = ps.jp()[i] * volume_ratio;
       jp_err = std::max(jp_err, std::abs(out.jp()[i] - jp_want) / jp_want);
     }
     EXPECT_LE(f_err, tol);
