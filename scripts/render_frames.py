@@ -388,7 +388,7 @@ def main(argv=None):
     ap.add_argument("--dpi", type=int, default=100)
     ap.add_argument("--elev", type=float, default=18.0, help="3d view: elevation in degrees")
     ap.add_argument("--azim", type=float, default=-60.0, help="3d view: azimuth in degrees")
-    ap.add_argument("--zoom", type=float, default=1.1, help="3d view: zoom of the box (default 1.1)")
+    ap.add_argument("--zoom", type=float, default=1.0, help="3d view: zoom of the box (default 1)")
     ap.add_argument("--fps", type=int, default=20, help="movie frames per second")
     ap.add_argument("--gif", action="store_true", help="also write an animated GIF (needs Pillow)")
     ap.add_argument("--no-movie", action="store_true", help="PNG frames only")

@@ -12,7 +12,9 @@
 # (default 60), THREADS (simulate --threads, default 0 = all cores), RENDER_ARGS (more
 # render_frames.py options, e.g. "--view=side --gif"). simulate runs under nice, so other
 # work on the machine is not starved. Each scene's folder holds frames/ (the CSVs),
-# png/ (one image per frame) and simulate.log.
+# png/ (one image per frame), simulate.log and report.json (simulate --report).
+# RESULTS=DIR also copies a few frames per scene (keep_of below; at the default FRAMES) to
+# DIR/<scene>_<step>.png: `RESULTS=results/scenes scripts/watch.sh` re-makes the committed ones.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,18 +30,28 @@ if [ "${1:-}" = "--list" ]; then
   exit 0
 fi
 if [ "${1:-}" = "--help" ] || [ "${1:-}" = "-h" ]; then
-  sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'
+  sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'
   exit 0
 fi
 
 # How each scene is best seen (the rest of render_frames' defaults fit them all).
 view_of() {
   case "$1" in
-    dam_break) echo "--view=3d --azim=-70" ;;
-    sand_column) echo "--view=3d" ;;
-    snowball_wall) echo "--view=3d --azim=-50" ;;
-    jello_drop) echo "--view=3d" ;;
-    sphere_through_sand) echo "--view=3d --azim=-75" ;;
+    dam_break) echo "--azim=-70" ;;
+    snowball_wall) echo "--azim=-35" ;;
+    sphere_through_sand) echo "--azim=-75 --elev=30" ;;
+    *) echo "" ;;
+  esac
+}
+
+# The frames results/scenes keeps (steps; frames exist at multiples of steps / FRAMES).
+keep_of() {
+  case "$1" in
+    jello_drop) echo "1045 1430 2805" ;;
+    snowball_wall) echo "650 1250 3000" ;;
+    sand_column) echo "330 990 1980" ;;
+    dam_break) echo "660 1254 2838" ;;
+    sphere_through_sand) echo "330 990 1980" ;;
     *) echo "" ;;
   esac
 }
@@ -83,4 +95,16 @@ for f in "${files[@]}"; do
   echo "watch: $name: simulated in $(( $(date +%s) - start )) s" >&2
   # shellcheck disable=SC2046,SC2086
   "$PY" scripts/render_frames.py "$dir/frames" --scene="$f" --out="$dir/png" --quiet $(view_of "$name") ${RENDER_ARGS:-}
+  if [ -n "${RESULTS:-}" ]; then
+    mkdir -p "$RESULTS"
+    for step in $(keep_of "$name"); do
+      png=$dir/png/$(printf 'frame_%06d.png' "$step")
+      if [ -f "$png" ]; then
+        cp "$png" "$RESULTS/${name}_$step.png"
+        chmod 0644 "$RESULTS/${name}_$step.png"
+      else
+        echo "watch: $name: no frame at step $step to keep (FRAMES=$FRAMES gives a frame every $every steps)" >&2
+      fi
+    done
+  fi
 done
