@@ -33,6 +33,7 @@
 #include <cmath>
 #include <cstdint>
 #include <numbers>
+#include <ostream>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -44,6 +45,11 @@
 #include "mpm/physics/materials/model.hpp"
 #include "mpm/physics/transfer_kernels.hpp"
 #include "test_util.hpp"
+
+// ctest lists the (variant, model) pairs with the model's name, not its byte.
+namespace mpm {
+inline void PrintTo(Model m, std::ostream* os) { *os << to_string(m); }
+}  // namespace mpm
 
 namespace {
 
