@@ -685,6 +685,32 @@ TEST_P(Effects, EveryEffectMatchesTheReference) {
   EXPECT_GT(mpm::compare_particles(run_variant(mpm::reference_for(*t_info), bare, ps, 5), ref).max(), 1e-3);
 }
 
+// The lazy grid update in every variant's own build (its instruction set, its contraction
+// of a * b + c into FMAs) gives the compiled path's particles bit for bit.
+TEST_P(Effects, LazyWayGivesTheSameParticles) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  mpm::SimParams p = mpm_test::small_params();
+  p.effects.gravity = true;
+  p.gravity = {0.3, -9.8, 0.2};
+  p.effects.boundary = mpm::Boundary::slip;
+  p.effects.damping = 2.0;
+  p.domain.origin = {0.125, 0.125, 0.125};
+  p.domain.size = {0.5, 0.5, 0.5};
+  mpm::Collider sp = sphere({0.31, 0.42, 0.45}, 0.071, mpm::Surface::slip, 0.4);
+  sp.velocity = {0.5, -0.2, 0.1};
+  sp.angular_velocity = {-3.0, 1.0, 2.0};
+  mpm::Collider bx = box({0.44, 0.46, 0.33}, {0.052, 0.041, 0.063}, mpm::Surface::slip, 0.3);
+  bx.angular_velocity = {1.0, 2.0, 3.0};
+  p.effects.colliders = {plane({0.3, 0.29, 0.3}, {0.2, 1.0, 0.1}, mpm::Surface::slip, 0.2), sp, bx,
+                         sphere({0.45, 0.3, 0.4}, 0.05, mpm::Surface::sticky)};
+  mpm::Particles<double> ps = mpm::make_lattice(mpm_test::small_lattice(mpm::Arrangement::shuffled, 6), p.dx);
+  mpm::randomize_state(ps, 8, 0.5, 2.0, 0.05);
+  mpm::SimParams lazy = p;
+  lazy.effects.lazy = true;
+  const mpm::Particles<double> a = run_variant(*t_info, p, ps, 5), b = run_variant(*t_info, lazy, ps, 5);
+  EXPECT_EQ(mpm::compare_particles(a, b).max(), 0.0);
+}
+
 INSTANTIATE_TEST_SUITE_P(AllVariants, Effects, testing::ValuesIn(mpm_test::all_variant_names()), mpm_test::param_name);
 
 }  // namespace

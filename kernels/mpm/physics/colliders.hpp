@@ -29,6 +29,10 @@
 #include "mpm/target.hpp"
 #include "mpm/types.hpp"
 
+// Compiled without FMA contraction, like the grid update that uses it (grid_update.hpp).
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+
 namespace mpm {
 inline namespace MPM_TARGET_NS {
 
@@ -293,3 +297,5 @@ inline void apply_collider(const ColliderSet<T>& set, const typename ColliderSet
 
 }  // namespace MPM_TARGET_NS
 }  // namespace mpm
+
+#pragma GCC pop_options

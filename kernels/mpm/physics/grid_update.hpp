@@ -16,7 +16,15 @@
 // The lazy way (EffectSet::lazy) is one kernel with no tiles that tests every effect's
 // runtime flag at every node: what compiling effects out saves is measured against it.
 // Both ways do the same operations in the same order on every node, so their grids are
-// bit-identical (tests/test_effects.cpp).
+// bit-identical (tests/test_effects.cpp), in every variant's build: this header (and
+// colliders.hpp) is compiled without FMA contraction. With contraction on (gcc's default
+// where the ISA has FMA) the compiler fuses a * b + c by context, differently in the two
+// paths and even despite rounded()'s barrier once the SLP vectorizer has packed the three
+// components (seen with gcc 12: dt g fused into the normalization's add in one path only).
+// Off, every operation rounds on its own in every build, so the f64 variants' grid update
+// is also the reference's to the bit. update_grid is kept out of line so that no caller
+// compiled with contraction inlines (and contracts) it. The cost is nil: the grid update is
+// memory-bound (update_grid's timing notes).
 #pragma once
 
 #include <cmath>
@@ -28,6 +36,9 @@
 #include "mpm/physics/colliders.hpp"
 #include "mpm/target.hpp"
 #include "mpm/types.hpp"
+
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
 
 namespace mpm {
 inline namespace MPM_TARGET_NS {
@@ -273,6 +284,26 @@ bool edge_tile(DenseGrid<T>& grid, const Tile& tl, const EdgeState<T>& e) {
   return edge;
 }
 
+// Normalizes the nodes of one tile (ni x nj x nk nodes from `base`; si, sj: the grid's
+// strides in values): returns whether any has mass. A full tile's 8-node runs have a
+// constant trip count, which the compiler unrolls: with the rows stepped by pointer this
+// walk is as fast as one flat loop over the grid (measured, see update_grid).
+template <class Fx, class T>
+inline bool normalize_tile(T* base, int ni, int nj, int nk, std::ptrdiff_t si, std::ptrdiff_t sj, T dt, const T g[3],
+                           T damp) {
+  bool mass = false;
+  for (int a = 0; a < ni; ++a)
+    for (int b = 0; b < nj; ++b) {
+      T* node = base + a * si + b * sj;
+      if (nk == kBlock[2]) {
+        for (int k = 0; k < kBlock[2]; ++k) mass |= normalize_node<Fx>(node + 4 * k, dt, g, damp);
+      } else {
+        for (int k = 0; k < nk; ++k) mass |= normalize_node<Fx>(node + 4 * k, dt, g, damp);
+      }
+    }
+  return mass;
+}
+
 // The compiled grid update: tiles of kBlock nodes from grid.lo(), each normalized (with
 // gravity and damping), then, for a tile with mass that touches a face band or a collider,
 // the edge part. Tiles without mass need no edge part: their nodes are all v = 0, which
@@ -285,24 +316,22 @@ void grid_update_tiled(DenseGrid<T>& grid, const SimParams& p, double t, GridPat
   [[maybe_unused]] EdgeState<T> edges;
   if constexpr (Fx::edges) edges = edge_state<Fx>(grid, p, t);
   const auto lo = grid.lo();
-  const int end[3] = {lo[0] + grid.n()[0], lo[1] + grid.n()[1], lo[2] + grid.n()[2]};
+  const auto n = grid.n();
+  const std::ptrdiff_t sj = 4 * std::ptrdiff_t(n[2]), si = sj * n[1];
   GridPathCounts paths{};
-  Tile tl;
-  for (tl.lo[0] = lo[0]; tl.lo[0] < end[0]; tl.lo[0] += kBlock[0]) {
-    tl.hi[0] = tl.lo[0] + kBlock[0] < end[0] ? tl.lo[0] + kBlock[0] : end[0];
-    for (tl.lo[1] = lo[1]; tl.lo[1] < end[1]; tl.lo[1] += kBlock[1]) {
-      tl.hi[1] = tl.lo[1] + kBlock[1] < end[1] ? tl.lo[1] + kBlock[1] : end[1];
-      for (tl.lo[2] = lo[2]; tl.lo[2] < end[2]; tl.lo[2] += kBlock[2]) {
-        tl.hi[2] = tl.lo[2] + kBlock[2] < end[2] ? tl.lo[2] + kBlock[2] : end[2];
-        bool mass = false;
-        for (int i = tl.lo[0]; i < tl.hi[0]; ++i)
-          for (int j = tl.lo[1]; j < tl.hi[1]; ++j) {
-            T* node = grid.node(grid.id(i, j, tl.lo[2]));
-            for (int k = tl.lo[2]; k < tl.hi[2]; ++k, node += 4) mass |= normalize_node<Fx>(node, dt, g, damp);
-          }
-        if (!mass) continue;
+  for (int i0 = 0; i0 < n[0]; i0 += kBlock[0]) {
+    const int ni = i0 + kBlock[0] < n[0] ? kBlock[0] : n[0] - i0;
+    for (int j0 = 0; j0 < n[1]; j0 += kBlock[1]) {
+      const int nj = j0 + kBlock[1] < n[1] ? kBlock[1] : n[1] - j0;
+      for (int k0 = 0; k0 < n[2]; k0 += kBlock[2]) {
+        const int nk = k0 + kBlock[2] < n[2] ? kBlock[2] : n[2] - k0;
+        T* base = grid.data() + i0 * si + j0 * sj + 4 * std::ptrdiff_t(k0);
+        if (!normalize_tile<Fx>(base, ni, nj, nk, si, sj, dt, g, damp)) continue;
         bool edge = false;
-        if constexpr (Fx::edges) edge = edge_tile<Fx>(grid, tl, edges);
+        if constexpr (Fx::edges) {
+          const Tile tl{{lo[0] + i0, lo[1] + j0, lo[2] + k0}, {lo[0] + i0 + ni, lo[1] + j0 + nj, lo[2] + k0 + nk}};
+          edge = edge_tile<Fx>(grid, tl, edges);
+        }
         ++(edge ? paths.edge : paths.plain);
       }
     }
@@ -365,7 +394,7 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t) {
 // variant's grid_update() calls. `counts` gets the tiles with mass on each path (all zero on
 // the lazy path, which has no tiles).
 template <class T>
-void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr) {
+[[gnu::noinline]] void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr) {
   if (p.effects.lazy) {
     grid_update_lazy(grid, p, t);
     if (counts) *counts = GridPathCounts{};
@@ -376,3 +405,5 @@ void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCount
 
 }  // namespace MPM_TARGET_NS
 }  // namespace mpm
+
+#pragma GCC pop_options
