@@ -260,6 +260,11 @@ class Cli(unittest.TestCase):
         path = self.material_scene('model = "jelly"')
         self.assert_scene_error(path, "jelly", "unknown model 'jelly'", "linear, corotated, neohookean, fluid, snow, sand")
 
+    def test_simulate_non_finite_vector(self):
+        # TOML has inf and nan; a vector key refuses them as a number key does.
+        text = SCENE.format(particles='file = "p.csv"').replace("[0.0, -9.8, 0.0]", "[0.0, -inf, 0.0]")
+        self.assert_scene_error(self.write("scene.toml", text), "gravity", "[effects] gravity[1]: must be finite")
+
     def test_simulate_negative_damping(self):
         path = self.material_scene(effects="damping = -0.5\n")
         self.assert_scene_error(path, "damping", "[effects] damping: must be >= 0", "-0.5")
@@ -285,6 +290,8 @@ class Cli(unittest.TestCase):
             (sphere + 'surface = "glue"\n', "glue", "unknown value 'glue'", "valid: slip, sticky"),
             (sphere + "colour = 1\n", "colour", "unknown key 'colour' in [[collider]] #1", "valid keys"),
             (sphere + "velocity = [1.0, 2.0]\n", "velocity", "velocity: expected an array of 3 numbers"),
+            (sphere.replace("[0.5, 0.2, 0.5]", "[0.5, inf, 0.5]"), "center", "[[collider]] #1 center[1]: must be finite"),
+            (sphere + "angular_velocity = [0.0, nan, 0.0]\n", "angular_velocity", "angular_velocity[1]: must be finite"),
             # The error names the collider by its place in the file.
             (plane + sphere + "friction = -1.0\n", "friction", "[[collider]] #2 friction: must be >= 0"),
             ('\n[[collider]]\nshape = "box"\ncenter = [0.5, 0.5, 0.5]\n', "[[collider]]", "half: missing (a box needs it)"),

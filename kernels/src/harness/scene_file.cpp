@@ -84,6 +84,7 @@ class Reader {
       const toml::node& e = *a->get(i);
       if (!e.is_number()) fail(n, fmt::format("{} {}[{}]: expected a number, got {}", where, key, i, type_name(e)));
       out[i] = e.value<double>().value();
+      if (!std::isfinite(out[i])) fail(n, fmt::format("{} {}[{}]: must be finite, got {}", where, key, i, out[i]));
     }
     return out;
   }
