@@ -25,7 +25,10 @@ void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& 
   grid_.allocate(shape.lo(), n);
   cur_ = 0;
   parts_[0].assign_from(initial);
-  parts_[1].resize(initial.size());
+  parts_[1].resize(initial.size());  // jp = 1
+  // The sort moves jp only for the plastic models (sort()); for the others jp is unused, and
+  // 1 in both buffers keeps read_particles' "input order" true for it as well.
+  if (!is_plastic(params.material.model)) std::fill_n(parts_[0].jp(), initial.size(), T(1));
   for (auto& o : order_) o.resize(initial.size());
   std::iota(order_[0].begin(), order_[0].end(), 0u);
   key_.resize(initial.size());
