@@ -393,6 +393,12 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t) {
 // compiled in (or, with EffectSet::lazy, tested at run time): the one entry point every
 // variant's grid_update() calls. `counts` gets the tiles with mass on each path (all zero on
 // the lazy path, which has no tiles).
+//
+// Timings (grid phase of bench --variant=avx2-mls --cells=40 --threads=1, the benchmark
+// scene: gravity only; median of 9 repetitions, 5 interleaved runs per build, load ~2 on
+// this 2-core machine): the flat loop before the tiles 0.688 ms (runs 0.68-0.76), tiled
+// 0.555 ms (0.54-0.72), lazy 0.860 ms (0.81-1.31). scenes/sphere_through_sand.toml (sticky
+// boundary, a moving sphere): compiled 0.15 ms, lazy 0.47 ms.
 template <class T>
 [[gnu::noinline]] void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr) {
   if (p.effects.lazy) {
