@@ -2,8 +2,9 @@
 # Builds the suite (release) and runs scripts/effects.py: the benchmark scene, then one
 # material or effect at a time (each model, gravity off, boundary, plane and sphere
 # colliders, damping, and the lazy grid update), timed by bench --scene at 1 thread with
-# interleaved rounds; writes results/effects.csv, .md, .png and the README table (about
-# 20 minutes on a 2-core machine). Arguments go to effects.py. Does its own set-up on a
+# interleaved rounds; writes results/effects.csv, .md, .png and the README table (26
+# minutes on the shared 2-core machine of the committed run, most of it in the snow and
+# sand steps). Arguments go to effects.py. Does its own set-up on a
 # fresh Debian 12 machine.
 #
 #   scripts/effects.sh                                   the full sweep, README table too

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""The plot of the effect sweep (scripts/effects.py): per variant, two panels; left the
+"""The plot of the effect sweep (scripts/effects.py): per variant, three panels; left the
 median ns per particle of each phase (bars grouped by configuration, one bar per phase,
-whiskers +- one standard deviation of the samples, from the cv), right the difference from
-the bare configuration in ns per particle.
+whiskers +- one standard deviation of the samples, from the cv), middle the difference from
+the bare configuration in ns per particle, right the grid update alone (where the effects
+are applied; its bar is too small to see beside the others).
 
     scripts/plot_effects.py results/effects.csv [--out results/effects.png]
 
@@ -39,7 +40,8 @@ def main():
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     configs = list(dict.fromkeys(r["config"] for r in rows))
     by = {(r["variant"], r["config"], r["phase"]): r for r in rows}
-    fig, axes = plt.subplots(len(variants), 2, figsize=(18, 4.2 * len(variants)), squeeze=False)
+    fig, axes = plt.subplots(len(variants), 3, figsize=(24, 4.4 * len(variants)), squeeze=False,
+                             gridspec_kw=dict(width_ratios=[3, 3, 2]))
     for row, v in enumerate(variants):
         phases = [p for p in PHASES if any(r["phase"] == p and r["variant"] == v for r in rows)]
         width = 0.8 / len(phases)
@@ -65,6 +67,15 @@ def main():
             else:
                 ax.set_title(f"{v}: ns per particle, median (whiskers: one standard deviation)", fontsize=10)
                 ax.legend(fontsize=8, ncol=len(phases))
+        ax = axes[row][2]
+        grid = [(i, by[(v, c, "grid")]) for i, c in enumerate(configs) if (v, c, "grid") in by]
+        ax.bar([i for i, _ in grid], [r["ns_per_particle_median"] for _, r in grid], 0.6, color=COLOURS["grid"],
+               yerr=[(r["ns_per_particle_cv"] or 0.0) * r["ns_per_particle_median"] for _, r in grid], capsize=2,
+               error_kw=dict(lw=0.6))
+        ax.set_xticks(range(len(configs)))
+        ax.set_xticklabels(configs, rotation=40, ha="right", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+        ax.set_title(f"{v}: the grid update alone (ns per particle)", fontsize=10)
     r0 = rows[0]
     fig.suptitle(f"What each effect costs: {r0['particles']} particles, {r0['threads']} thread(s), "
                  f"{r0['cpu']}, git {r0['git_revision']}", fontsize=11)
