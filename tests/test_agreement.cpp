@@ -35,7 +35,7 @@ std::vector<Problem> problems() {
     p.E = 5e3;
     p.dt = 2e-4;
     p.gravity = {0.0, -9.8, 2.0};
-    p.effects = {true, mpm::Boundary::sticky};
+    p.effects = {.gravity = true, .boundary = mpm::Boundary::sticky};
     p.domain.origin = {0.125, 0.125, 0.125};
     p.domain.size = {0.5, 0.5, 0.5};
     mpm::Particles<double> ps = mpm::make_lattice(mpm_test::small_lattice(mpm::Arrangement::shuffled, 8), p.dx);

@@ -148,7 +148,7 @@ TEST_P(ExactPositions, SpecialPointsStayFiniteAndAgree) {
     p.E = 1e4;
     p.nu = 0.3;
     p.gravity = {0, -9.8, 0};
-    p.effects = {true, mpm::Boundary::slip};
+    p.effects = {.gravity = true, .boundary = mpm::Boundary::slip};
     for (int a = 0; a < 3; ++a) {
       p.domain.origin[a] = r.origin_cells * r.dx;
       p.domain.size[a] = r.size_cells * r.dx;
@@ -185,7 +185,7 @@ TEST_P(ExactPositions, NodeMassAtTheEdgeOfFloat) {
   p.dx = 1.0 / 128;
   p.dt = 1e-4;
   p.E = 1e4;
-  p.effects = {true, mpm::Boundary::none};
+  p.effects = {.gravity = true, .boundary = mpm::Boundary::none};
   struct Case {
     double X[3];
     double mass;

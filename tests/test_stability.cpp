@@ -85,7 +85,7 @@ TEST_P(Stability, OffsetDomains) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   for (double offset_cells : {-40.0, 1000.0}) {
     mpm::SimParams p = small_params();
-    p.effects = {true, mpm::Boundary::slip};
+    p.effects = {.gravity = true, .boundary = mpm::Boundary::slip};
     p.gravity = {0, -9.8, 0};
     const double o = offset_cells * p.dx;
     p.domain.origin = {o, o, o};
@@ -114,7 +114,7 @@ TEST_P(Stability, WallsHoldFastParticles) {
   for (mpm::Boundary b : {mpm::Boundary::slip, mpm::Boundary::sticky, mpm::Boundary::none}) {
     mpm::SimParams p = small_params();
     p.dt = 1e-4;
-    p.effects = {false, b};
+    p.effects = {.gravity = false, .boundary = b};
     std::vector<std::array<double, 3>> xs;
     std::mt19937_64 rng(9);
     std::uniform_real_distribution<double> near(0.3 * p.dx, 2 * p.dx), mid(0.2, 0.8);
@@ -211,7 +211,7 @@ TEST_P(Stability, SingleParticleFreeFall) {
   mpm::SimParams p = small_params();
   p.dt = 1e-3;
   p.E = 0;
-  p.effects = {true, mpm::Boundary::none};
+  p.effects = {.gravity = true, .boundary = mpm::Boundary::none};
   p.gravity = {0, -9.8, 0};
   mpm::Particles<double> ps = particles_at({{0.51, 0.83, 0.47}}, p.dx);
   t->set_up(p, ps);

@@ -40,7 +40,7 @@ inline mpm::SimParams small_params() {
   p.dt = 1e-3;
   p.E = 1e3;
   p.nu = 0.3;
-  p.effects = {false, mpm::Boundary::none};
+  p.effects = {.gravity = false, .boundary = mpm::Boundary::none};
   p.gravity = {0, 0, 0};
   return p;
 }

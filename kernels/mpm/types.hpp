@@ -73,7 +73,7 @@ struct EffectSet {
   bool gravity = true;
   Boundary boundary = Boundary::none;
   double damping = 0.0;  // 1/s: node velocities decay as exp(-damping t)
-  std::vector<Collider> colliders;
+  std::vector<Collider> colliders{};
   // The lazy way, for measuring what compiling effects out saves: one grid-update kernel
   // that tests every effect's flag at run time, node by node (bench --lazy-effects).
   bool lazy = false;

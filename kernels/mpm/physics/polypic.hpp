@@ -176,10 +176,10 @@ class PolyPicDense final : public SoaDenseBase<T> {
     coef_.assign(initial.size() * kPolyExtra, T(0));
   }
   void p2g() override {
-    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
+    with_model<false>(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
   }
   void g2p() override {
-    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
+    with_model<false>(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
   }
   std::size_t state_bytes() const override { return SoaDenseBase<T>::state_bytes() + coef_.size() * sizeof(T); }
 

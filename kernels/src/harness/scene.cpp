@@ -103,7 +103,7 @@ SimParams benchmark_params(int cells) {
   p.E = 100.0;
   p.nu = 0.3;
   p.gravity = {0.0, -9.8, 0.0};
-  p.effects = {true, Boundary::none};
+  p.effects = {.gravity = true, .boundary = Boundary::none};
   const double extent = (cells + 25) * p.dx;
   p.domain.origin = {0.0, 0.0, 0.0};
   p.domain.size = {extent, extent, extent};

@@ -1,5 +1,7 @@
 #include "mpm/layouts/blocked.hpp"
 
+#include "mpm/fp_env.hpp"
+
 #include "mpm/math.hpp"
 
 #include <tbb/parallel_for.h>
@@ -152,6 +154,7 @@ void BlockedStateT<T>::add_arena(std::uint32_t b, const T* arena) {
 template <class T>
 void BlockedStateT<T>::for_each_block(std::span<const std::uint32_t> blocks, const std::function<void(std::uint32_t)>& f) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size()), [&](const auto& r) {
+    const FlushSubnormals ftz;  // in each worker, as with_model does for the caller (fp_env.hpp)
     for (std::size_t i = r.begin(); i < r.end(); ++i) f(blocks[i]);
   });
 }

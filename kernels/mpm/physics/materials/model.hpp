@@ -10,13 +10,16 @@
 //   kirchhoff(m, F, jp)       tau, for every model (jp is read by snow only)
 //   plastic_project(m, F, jp) after the F update: the fluid's F = J^(1/3) I, the return
 //                             mappings of snow and sand; nothing for the elastic models
-//   with_model(model, fn)     fn.template operator()<Md>() for the runtime model; a model the
-//                             build leaves out (MPM_MODELS, CMake) throws ModelNotBuilt
+//   with_model(model, fn)     fn.template operator()<Md>() for the runtime model, with
+//                             subnormals flushed (fp_env.hpp); a model the build leaves out
+//                             (MPM_MODELS, CMake) throws ModelNotBuilt
 #pragma once
 
+#include <optional>
 #include <stdexcept>
 #include <string>
 
+#include "mpm/fp_env.hpp"
 #include "mpm/physics/materials/materials.hpp"
 #include "mpm/target.hpp"
 #include "mpm/types.hpp"
@@ -99,8 +102,12 @@ template <Model Md, class T>
   }
 }
 
-template <class Fn>
+// Flush = false keeps IEEE subnormals (PolyPIC: its Gram-Schmidt divides by axis norms
+// that DAZ would turn from tiny into 0, see fp_env.hpp).
+template <bool Flush = true, class Fn>
 inline void with_model(Model m, Fn&& f) {
+  [[maybe_unused]] std::optional<FlushSubnormals> ftz;  // fp_env.hpp: the SVD's converged Jacobi terms are subnormal
+  if constexpr (Flush) ftz.emplace();
   const auto one = [&]<Model Md>() {
     if constexpr (model_built(Md))
       f.template operator()<Md>();
