@@ -69,13 +69,16 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import bench_csv  # noqa: E402  (the strict CSV reader the other result scripts use)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 PROG = "effects.py"
 
 DX = 0.008  # 1/125 as a double: the same number
 FIRST_CELL = 13
-PHASES = ("sort", "p2g", "grid", "g2p", "step")
+PHASES = tuple(bench_csv.PHASES)
 MODELS = ("corotated", "neohookean", "fluid", "snow", "sand")
 BEGIN, END = "<!-- effects:begin -->", "<!-- effects:end -->"
 OUT_COLUMNS = ("variant,config,description,scene,model,effects,dispatch,phase,ns_per_particle_median,"
@@ -313,34 +316,18 @@ def write_csv(path, rows):
 
 
 def read_csv(path):
-    """effects.csv rows, strictly: every column, complete rows; errors name file and line."""
+    """effects.csv rows, strictly: every column, complete rows; errors name file and line
+    (bench_csv.read's checks, the optional numeric columns as float or None)."""
     try:
-        with open(path, newline="") as f:
-            reader = csv.DictReader(f)
-            missing = [c for c in OUT_COLUMNS if c not in (reader.fieldnames or [])]
-            if missing:
-                raise BadInput(f"{path}:1: missing column(s): {', '.join(missing)}")
-            rows = []
-            for line, row in enumerate(reader, start=2):
-                if None in row or None in row.values():
-                    raise BadInput(f"{path}:{line}: row has the wrong number of values")
-                if row["phase"] not in PHASES:
-                    raise BadInput(f"{path}:{line}: unknown phase '{row['phase']}'")
-                for c in ("ns_per_particle_median", "samples"):
-                    try:
-                        row[c] = float(row[c])
-                    except ValueError:
-                        raise BadInput(f"{path}:{line}: column {c}: '{row[c]}' is not a number")
-                for c in ("ns_per_particle_cv", "delta_ns", "delta_pct", "grid_edge_tile_fraction"):
-                    try:
-                        row[c] = float(row[c]) if row[c] != "" else None
-                    except ValueError:
-                        raise BadInput(f"{path}:{line}: column {c}: '{row[c]}' is not a number")
-                rows.append(row)
-    except OSError as e:
-        raise BadInput(f"{path}: {e.strerror}")
-    if not rows:
-        raise BadInput(f"{path}: no result rows")
+        rows = bench_csv.read(path, OUT_COLUMNS, numeric=("ns_per_particle_median", "samples"))
+    except bench_csv.BadInput as e:
+        raise BadInput(str(e))
+    for line, row in enumerate(rows, start=2):
+        for c in ("ns_per_particle_cv", "delta_ns", "delta_pct", "grid_edge_tile_fraction"):
+            try:
+                row[c] = float(row[c]) if row[c] != "" else None
+            except ValueError:
+                raise BadInput(f"{path}:{line}: column {c}: '{row[c]}' is not a number")
     return rows
 
 
