@@ -81,8 +81,12 @@ class BaselineApic final : public mpm::Transfer {
     const mpm::StepConstants<float, 2, Md> k(params_);
     for (const Particle& p : particles_) {
       const mpm::Stencil<float, 2> s = mpm::stencil_at<2>(p.x.data(), k.inv_dx);
-      const Mat3 tau = Md == mpm::Model::linear ? mpm::linear_kirchhoff(p.F, k.mu, k.lambda)
-                                                : to_eigen(mpm::kirchhoff<Md>(k.mat, to_mpm(p.F), p.jp));
+      const Mat3 tau = [&] {  // linear on Eigen's matrices as before; the other models through mpm::Mat3
+        if constexpr (Md == mpm::Model::linear)
+          return Mat3(mpm::linear_kirchhoff(p.F, k.mu, k.lambda));
+        else
+          return to_eigen(mpm::kirchhoff<Md>(k.mat, to_mpm(p.F), p.jp));
+      }();
       const Mat3 affine = p.mass * p.C;
       const Mat3 stress = -k.dt * p.volume * tau;
       const Vec3 mv = p.mass * p.v;
