@@ -121,9 +121,14 @@ struct VariantRun {
   const Markers* markers = nullptr;
   std::string region[5];  // "VARIANT/PHASE"
 
+  // Back to the initial state every kResetSteps steps (the body would otherwise fall out of
+  // the domain). Untimed, and so is the first binning after it: a simulation bins its
+  // particles once at its start, and the `sort` phase measures what keeping the bins valid
+  // costs per step (a full re-sort for variants that rebuild their bins every step).
   void maybe_reset() {
     if (steps_since_reset >= kResetSteps) {
       transfer->set_up(*params, *scene);
+      transfer->sort();
       steps_since_reset = 0;
     }
   }

@@ -3,7 +3,7 @@ include(GoogleTest)
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
   test_stability.cpp test_exact_positions.cpp test_materials.cpp test_material_variants.cpp test_effects.cpp
-  test_materials_avx2.cpp)
+  test_materials_avx2.cpp test_rebin.cpp)
 # The F8 material tests only: AVX2 + FMA in their own per-target namespace (kernels/mpm/target.hpp);
 # each test skips itself where the processor lacks them. Kept last in the list above so that
 # the linker meets the baseline copy of any shared inline function (GoogleTest's) first.

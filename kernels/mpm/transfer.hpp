@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <span>
 #include <string>
@@ -22,6 +23,14 @@
 #include "mpm/types.hpp"
 
 namespace mpm {
+
+// What a variant's sort() did since set_up (blocked variants; kernels/src/layouts/blocked.cpp).
+struct RebinStats {
+  std::uint64_t sorts = 0;      // sort() calls that had work (particles had moved)
+  std::uint64_t rebuilds = 0;   // full rebuilds among them
+  std::uint64_t moved = 0;      // particles moved by the incremental path
+  std::uint64_t relocated = 0;  // blocks that outgrew their slots and moved to the reserve
+};
 
 class Transfer {
  public:
@@ -51,6 +60,8 @@ class Transfer {
 
   // The grid update's tiles on each path in the last grid_update (physics/grid_update.hpp).
   const GridPathCounts& grid_paths() const { return paths_; }
+  // What sort() did since set_up; null for variants that do not bin their particles.
+  virtual const RebinStats* rebin_stats() const { return nullptr; }
   // Simulated time since set_up: colliders move with it.
   double time() const { return time_; }
 

@@ -84,7 +84,7 @@ struct BatchOf<double> {
   [[gnu::always_inline]] static D4 load_aligned(const double* p) { return _mm256_load_pd(p); }
 };
 
-template <Scheme S, class Kernel, bool Batched, class T = float>
+template <Scheme S, class Kernel, bool Batched, class T = float, Rebin R = Rebin::incremental>
 class BlockedTransfer final : public Transfer {
   static_assert(Batched || std::is_same_v<T, float>, "the one-particle-at-a-time path (ScalarFactors) is float only");
   using BT = BatchOf<T>;
@@ -98,6 +98,7 @@ class BlockedTransfer final : public Transfer {
   }
   void sort() override { st_.sort(); }
   bool has_sort() const override { return true; }
+  const RebinStats* rebin_stats() const override { return &st_.stats(); }
 
   void p2g() override {
     st_.sort();  // a no-op when the particles are binned already (bench and step() sort first)
@@ -235,7 +236,7 @@ class BlockedTransfer final : public Transfer {
       }
     }
   }
-  BlockedStateT<T> st_;
+  BlockedStateT<T> st_{R};
 };
 
 }  // namespace MPM_TARGET_NS

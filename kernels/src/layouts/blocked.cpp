@@ -12,6 +12,21 @@
 
 namespace mpm {
 
+namespace {
+constexpr std::uint32_t kBlockVolume = std::uint32_t(kBlock[0] * kBlock[1] * kBlock[2]);
+constexpr std::uint32_t kSlotAlign = 16;  // block ranges start on 64 bytes (float)
+std::uint32_t round_slots(std::size_t v) { return std::uint32_t((v + kSlotAlign - 1) / kSlotAlign * kSlotAlign); }
+// Slots a block gets at a rebuild (or when it moves to the reserve) for `count` particles:
+// an eighth more, at least 16, so that a step's arrivals usually fit.
+std::uint32_t slots_for(std::size_t count) { return count == 0 ? 0 : round_slots(count + count / 8 + kSlotAlign); }
+// Slots a block gets when it outgrows its own and moves to the reserve: half as many again
+// and at least 64 more, so that a block a body is moving into moves a few times, not every step.
+std::uint32_t grown_slots_for(std::size_t count) { return round_slots(count + count / 2 + 4 * kSlotAlign); }
+// The parallel passes split the particles into this many chunks: a function of n only, so
+// that the layout (and every sum over it) does not depend on the thread count.
+std::size_t chunks_for(std::size_t n) { return std::max<std::size_t>(1, std::min<std::size_t>(64, n / (1 << 16))); }
+}  // namespace
+
 template <class T>
 void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& initial) {
   params_ = params;
@@ -25,17 +40,33 @@ void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& 
     n[a] = nblocks_[a] * kBlock[a] + 2;
   }
   grid_.allocate(shape.lo(), n);
-  cur_ = 0;
-  parts_[0].assign_from(initial);
-  parts_[1].resize(initial.size());  // jp = 1
-  // The sort moves jp only for the plastic models (sort()); for the others jp is unused, and
-  // 1 in both buffers keeps read_particles' "input order" true for it as well.
-  if (!is_plastic(params.material.model)) std::fill_n(parts_[0].jp(), initial.size(), T(1));
-  for (auto& o : order_) o.resize(initial.size());
-  std::iota(order_[0].begin(), order_[0].end(), 0u);
-  key_.resize(initial.size());
-  start_.assign(std::size_t(nblocks_[0]) * nblocks_[1] * nblocks_[2] + 1, 0);
-  binned_ = false;
+  const std::size_t nb = std::size_t(nblocks_[0]) * nblocks_[1] * nblocks_[2];
+  n_ = initial.size();
+  // Slots: every block's particles with their slack (slots_for: at most c + c/8 + 31 for c
+  // particles), and a reserve of an eighth of the particles (at least four grown blocks of
+  // 8 particles per base node) for blocks that outgrow theirs.
+  // Occupied blocks are at most n and at most nb.
+  const std::size_t reserve = std::max<std::size_t>(n_ / 8, 4 * grown_slots_for(std::min<std::size_t>(n_, 8 * kBlockVolume)));
+  const std::size_t slots = round_slots(n_ + n_ / 8 + 2 * kSlotAlign * std::min(nb, n_) + reserve);
+  parts_.resize(slots);  // zeros, jp = 1
+  for (int f = 0; f < kNumFields; ++f) std::copy_n(initial.field(f), n_, parts_.field(f));
+  // The sort moves jp only for the plastic models (moved_fields); for the others jp is 1 in
+  // every slot, as read_particles reports it.
+  if (!is_plastic(params.material.model)) std::fill_n(parts_.jp(), slots, T(1));
+  order_.resize(slots);
+  std::iota(order_.begin(), order_.begin() + n_, 0u);
+  slot_block_.resize(slots);
+  begin_.assign(nb, 0);
+  count_.assign(nb, 0);
+  cap_.assign(nb, 0);
+  reserve_ = 0;
+  stats_ = {};
+  // Until the first sort, the particles sit in slots 0 .. n-1 in input order, outside any
+  // block: rebuild() reads them from there.
+  seq_.resize(n_);
+  std::iota(seq_.begin(), seq_.end(), 0u);
+  rebuild();
+  binned_ = true;  // the first binning is part of set-up, not of a step
 }
 
 template <class T>
@@ -47,86 +78,298 @@ std::array<int, 3> BlockedStateT<T>::block_origin(std::uint32_t b) const {
 }
 
 template <class T>
-void BlockedStateT<T>::sort() {
-  if (binned_) return;
-  const Particles<T>& in = parts_[cur_];
-  const std::size_t n = in.size();
+int BlockedStateT<T>::moved_fields() const {
+  return is_plastic(params_.material.model) ? kNumFields : kCsvFields;
+}
+
+// The block of the particle's base node, floor(x inv_dx - 0.5) as in the kernels, and the
+// base node's place in the block. Clamped into the grid so that binning never writes out of
+// bounds; a particle outside the domain would be wrong anyway, and simulate stops before one
+// reaches a step.
+template <class T>
+typename BlockedStateT<T>::Key BlockedStateT<T>::key_of(std::size_t s) const {
   const T inv_dx = T(1.0 / params_.dx);
   const auto lo = grid_.lo();
-  // A parallel, stable counting sort: the particles are split into chunks; each chunk
-  // computes its keys and its own histogram, an exclusive scan over (block, chunk) gives
-  // each chunk its first slot in every block, and each chunk then places its particles in
-  // input order. Only the scan, over blocks x chunks (not particles), is serial.
-  const std::size_t nb = start_.size() - 1;
-  const std::size_t chunks = std::max<std::size_t>(1, std::min<std::size_t>(64, n / (1 << 16)));
+  int bc[3], lc[3];
+  for (int a = 0; a < 3; ++a) {
+    const T X = rounded(parts_.x(a)[s] * inv_dx) - T(0.5);  // exactly as stencil_at: math.hpp
+    const T rel = std::floor(X) - T(lo[a]);
+    const T cl = std::clamp(rel, T(0), T(nblocks_[a] * kBlock[a] - 1));
+    const int c = cl == cl ? int(cl) : 0;
+    bc[a] = c / kBlock[a];
+    lc[a] = c % kBlock[a];
+  }
+  return {(std::uint32_t(bc[0]) * nblocks_[1] + bc[1]) * nblocks_[2] + bc[2],
+          std::uint32_t((lc[0] * kBlock[1] + lc[1]) * kBlock[2] + lc[2])};
+}
+
+template <class T>
+void BlockedStateT<T>::sort() {
+  if (binned_) return;
+  ++stats_.sorts;
+  if (policy_ == Rebin::every_step || !move_incrementally()) {
+    // The particles in block order, the current layout's order (stable).
+    seq_.resize(n_);
+    std::size_t k = 0;
+    for (std::size_t b = 0; b < begin_.size(); ++b)
+      for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s) seq_[k++] = s;
+    rebuild();
+    ++stats_.rebuilds;
+  }
+  binned_ = true;
+}
+
+// A full, stable counting sort of the particles in seq_ (slots, in the order that breaks
+// ties) by block, then within each block by base node: the particles are split into chunks;
+// each chunk computes its keys and its own histogram, an exclusive scan over (block, chunk)
+// gives each chunk its first place in every block, each chunk places its particles, and
+// each block then orders its own by base node (a counting sort over the block's 128 base
+// nodes). Every block gets slots_for(count) slots; the fields then move once, each gathered
+// into a scratch array and copied back.
+template <class T>
+void BlockedStateT<T>::rebuild() {
+  const std::size_t n = seq_.size();
+  const std::size_t nb = begin_.size();
+  const std::size_t chunks = chunks_for(n);
   const std::size_t per = (n + chunks - 1) / chunks;
   hist_.assign(chunks * nb, 0u);
-  std::vector<char> chunk_sorted(chunks, 1);
+  local_.resize(n);
+  tmp_idx_.resize(n);  // block of each particle of seq_, then its place in block order
   tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
     std::uint32_t* h = hist_.data() + c * nb;
     const std::size_t end = std::min(n, (c + 1) * per);
     for (std::size_t i = c * per; i < end; ++i) {
-      // Block of the particle's base node, floor(x inv_dx - 0.5) as in the kernels. Clamped
-      // into the grid so that binning never writes out of bounds; a particle outside the
-      // domain would be wrong anyway, and simulate stops before one reaches a step.
-      int bc[3];
-      for (int a = 0; a < 3; ++a) {
-        const T X = rounded(in.x(a)[i] * inv_dx) - T(0.5);  // exactly as stencil_at: math.hpp
-        const T rel = std::floor(X) - T(lo[a]);
-        const T cl = std::clamp(rel, T(0), T(nblocks_[a] * kBlock[a] - 1));
-        bc[a] = (cl == cl ? int(cl) : 0) / kBlock[a];
-      }
-      key_[i] = (std::uint32_t(bc[0]) * nblocks_[1] + bc[1]) * nblocks_[2] + bc[2];
-      ++h[key_[i]];
-      if (i > c * per && key_[i] < key_[i - 1]) chunk_sorted[c] = 0;
+      const Key key = key_of(seq_[i]);
+      tmp_idx_[i] = key.block;
+      local_[i] = std::uint16_t(key.local);
+      ++h[key.block];
     }
   });
-  bool in_order = std::all_of(chunk_sorted.begin(), chunk_sorted.end(), [](char ok) { return ok; });
-  for (std::size_t c = 1; c < chunks && in_order; ++c)
-    if (c * per < n && key_[c * per] < key_[c * per - 1]) in_order = false;
-  std::uint32_t running = 0;
+  // Block counts, each block's slots, and each chunk's first place in each block (places
+  // count particles in block order, 0 .. n-1, without the slack).
+  std::uint32_t place = 0, slot = 0;
+  std::vector<std::uint32_t> place_begin(nb + 1);
   for (std::size_t b = 0; b < nb; ++b) {
-    start_[b] = running;
+    place_begin[b] = place;
     for (std::size_t c = 0; c < chunks; ++c) {
       const std::uint32_t count = hist_[c * nb + b];
-      hist_[c * nb + b] = running;  // now: the chunk's first slot in block b
-      running += count;
+      hist_[c * nb + b] = place;
+      place += count;
+    }
+    count_[b] = place - place_begin[b];
+    begin_[b] = slot;
+    cap_[b] = slots_for(count_[b]);
+    slot += cap_[b];
+  }
+  place_begin[nb] = place;
+  reserve_ = slot;
+  // by_place[p]: index into seq_ of the particle at place p (block order, stable).
+  std::vector<std::uint32_t>& by_place = src_;
+  by_place.resize(n);
+  tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
+    std::uint32_t* next = hist_.data() + c * nb;
+    const std::size_t end = std::min(n, (c + 1) * per);
+    for (std::size_t i = c * per; i < end; ++i) by_place[next[tmp_idx_[i]]++] = std::uint32_t(i);
+  });
+  // Within each block by base node (stable): source slot of each new slot, in tmp_idx_.
+  const std::size_t slots = parts_.size();
+  if (tmp_idx_.size() < slots) tmp_idx_.resize(slots);
+  std::vector<std::uint32_t>& from = tmp_idx_;  // from[slot] = the slot its particle comes from
+  tbb::parallel_for(std::size_t(0), nb, [&](std::size_t b) {
+    const std::uint32_t p0 = place_begin[b], p1 = place_begin[b + 1];
+    if (p0 == p1) return;
+    std::uint32_t cnt[kBlockVolume + 1] = {};
+    for (std::uint32_t p = p0; p < p1; ++p) ++cnt[local_[by_place[p]] + 1];
+    for (std::uint32_t l = 0; l < kBlockVolume; ++l) cnt[l + 1] += cnt[l];
+    for (std::uint32_t p = p0; p < p1; ++p) {
+      const std::uint32_t i = by_place[p];
+      from[begin_[b] + cnt[local_[i]]++] = seq_[i];
+    }
+  });
+  bool in_place = true;
+  for (std::size_t b = 0; b < nb && in_place; ++b)
+    for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s)
+      if (from[s] != s) {
+        in_place = false;
+        break;
+      }
+  if (!in_place) {
+    // Each field gathered into tmp_ by new slot, then copied back; blocks in parallel.
+    tmp_.resize(slots);
+    std::vector<std::uint32_t> order_tmp(slots);
+    auto over_blocks = [&](auto&& f) {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 64), [&](const auto& r) {
+        for (std::size_t b = r.begin(); b < r.end(); ++b) f(begin_[b], begin_[b] + count_[b]);
+      });
+    };
+    over_blocks([&](std::uint32_t s0, std::uint32_t s1) {
+      for (std::uint32_t s = s0; s < s1; ++s) order_tmp[s] = order_[from[s]];
+    });
+    over_blocks([&](std::uint32_t s0, std::uint32_t s1) { std::copy(order_tmp.begin() + s0, order_tmp.begin() + s1, order_.begin() + s0); });
+    for (int f = 0; f < moved_fields(); ++f) {
+      T* field = parts_.field(f);
+      over_blocks([&](std::uint32_t s0, std::uint32_t s1) {
+        for (std::uint32_t s = s0; s < s1; ++s) tmp_[s] = field[from[s]];
+      });
+      over_blocks([&](std::uint32_t s0, std::uint32_t s1) { std::copy(tmp_.begin() + s0, tmp_.begin() + s1, field + s0); });
     }
   }
-  start_[nb] = running;
-  if (!in_order) {
-    std::vector<std::uint32_t>& dest = key_;  // each key is read once, then replaced by its destination
-    tbb::parallel_for(std::size_t(0), chunks, [&](std::size_t c) {
-      std::uint32_t* next = hist_.data() + c * nb;
-      const std::size_t end = std::min(n, (c + 1) * per);
-      for (std::size_t i = c * per; i < end; ++i) dest[i] = next[key_[i]]++;
-    });
-    Particles<T>& out = parts_[1 - cur_];
-    // One field at a time (streaming reads, scattered writes), fields in parallel. jp moves
-    // only for the plastic models; elsewhere it is 1 in both buffers and never read.
-    const int nf = is_plastic(params_.material.model) ? kNumFields : kCsvFields;
-    tbb::parallel_for(0, nf + 1, [&](int f) {
-      if (f == nf) {
-        for (std::size_t i = 0; i < n; ++i) order_[1 - cur_][dest[i]] = order_[cur_][i];
-        return;
-      }
-      const T* src = in.field(f);
-      T* dst = out.field(f);
-      for (std::size_t i = 0; i < n; ++i) dst[dest[i]] = src[i];
-    });
-    cur_ = 1 - cur_;
+  update_lists();
+}
+
+// The incremental path. 1. Every block finds the particles whose block changed (one pass
+// over the positions, blocks in parallel). 2. Those leave: their fields are copied, block by
+// block in slot order, into a staging area, and grouped by destination block. 3. Each block
+// gets its new count; a block whose arrivals do not fit its slots moves to the reserve with
+// slots_for(its new count) slots (serial, in block order). 4. Blocks in parallel: arrivals
+// fill the holes in slot order, then go to the block's end; holes left over are filled
+// from the block's end. Everything is in a fixed order (blocks, slots, staging), so the
+// layout does not depend on the thread count. Returns false, having moved nothing, when a
+// rebuild is the better way: more than a quarter of the particles left their block, or
+// the reserve is used up.
+template <class T>
+bool BlockedStateT<T>::move_incrementally() {
+  const std::size_t nb = begin_.size();
+  esc_count_.assign(nb, 0u);
+  for_each_block(active_, [&](std::uint32_t b) {
+    std::uint32_t e = 0;
+    for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s) {
+      slot_block_[s] = key_of(s).block;
+      e += slot_block_[s] != b;
+    }
+    esc_count_[b] = e;
+  });
+  esc_off_.resize(nb + 1);
+  std::uint32_t escaped = 0;
+  for (std::size_t b = 0; b < nb; ++b) {
+    esc_off_[b] = escaped;
+    escaped += esc_count_[b];
   }
+  esc_off_[nb] = escaped;
+  if (escaped == 0) return true;
+  if (escaped > n_ / 4) return false;
+  // Destinations, grouped (a counting sort of the staged particles by destination).
+  stage_src_.resize(escaped);
+  stage_dest_.resize(escaped);
+  for_each_block(active_, [&](std::uint32_t b) {
+    std::uint32_t e = esc_off_[b];
+    for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s)
+      if (slot_block_[s] != b) {
+        stage_src_[e] = s;
+        stage_dest_[e] = slot_block_[s];
+        ++e;
+      }
+  });
+  arr_count_.assign(nb, 0u);
+  for (std::uint32_t e = 0; e < escaped; ++e) ++arr_count_[stage_dest_[e]];
+  arr_off_.resize(nb + 1);
+  std::uint32_t a = 0;
+  for (std::size_t b = 0; b < nb; ++b) {
+    arr_off_[b] = a;
+    a += arr_count_[b];
+  }
+  arr_off_[nb] = a;
+  // New counts and, for blocks that outgrow their slots, new slots in the reserve.
+  new_begin_.assign(begin_.begin(), begin_.end());
+  std::size_t reserve = reserve_;
+  std::uint32_t relocated = 0;
+  for (std::size_t b = 0; b < nb; ++b) {
+    if (arr_count_[b] == 0) continue;
+    const std::size_t count = std::size_t(count_[b]) - esc_count_[b] + arr_count_[b];
+    if (count <= cap_[b]) continue;
+    const std::uint32_t want = grown_slots_for(count);
+    if (reserve + want > parts_.size()) return false;
+    new_begin_[b] = std::uint32_t(reserve);
+    reserve += want;
+    ++relocated;
+  }
+  // Stage the leavers (fields and input index), then group them by destination.
+  const int nf = moved_fields();
+  stage_.resize(std::size_t(escaped) * nf);
+  stage_order_.resize(escaped);
+  tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, escaped, 4096), [&](const auto& r) {
+    for (std::uint32_t e = r.begin(); e < r.end(); ++e) {
+      const std::uint32_t s = stage_src_[e];
+      for (int f = 0; f < nf; ++f) stage_[std::size_t(f) * escaped + e] = parts_.field(f)[s];
+      stage_order_[e] = order_[s];
+    }
+  });
+  arrivals_.resize(escaped);
+  {
+    std::vector<std::uint32_t> next(arr_off_.begin(), arr_off_.end() - 1);
+    for (std::uint32_t e = 0; e < escaped; ++e) arrivals_[next[stage_dest_[e]]++] = e;
+  }
+  auto put = [&](std::uint32_t e, std::uint32_t s) {  // staged particle e into slot s
+    for (int f = 0; f < nf; ++f) parts_.field(f)[s] = stage_[std::size_t(f) * escaped + e];
+    order_[s] = stage_order_[e];
+  };
+  auto move = [&](std::uint32_t from, std::uint32_t to) {
+    for (int f = 0; f < nf; ++f) parts_.field(f)[to] = parts_.field(f)[from];
+    order_[to] = order_[from];
+  };
+  std::vector<std::uint32_t> changed;
+  for (std::uint32_t b = 0; b < nb; ++b)
+    if (esc_count_[b] || arr_count_[b]) changed.push_back(b);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, changed.size(), 16), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const std::uint32_t b = changed[i];
+      const std::uint32_t* holes = stage_src_.data() + esc_off_[b];
+      const std::uint32_t nh = esc_count_[b];
+      const std::uint32_t* arr = arrivals_.data() + arr_off_[b];
+      const std::uint32_t na = arr_count_[b];
+      std::uint32_t last = begin_[b] + count_[b];  // one past the block's last particle
+      if (new_begin_[b] != begin_[b]) {
+        // To the reserve: the particles that stay, in order, then the arrivals.
+        std::uint32_t to = new_begin_[b];
+        for (std::uint32_t s = begin_[b]; s < last; ++s)
+          if (slot_block_[s] == b) move(s, to++);
+        for (std::uint32_t k = 0; k < na; ++k) put(arr[k], to++);
+        count_[b] = to - new_begin_[b];
+        continue;
+      }
+      std::uint32_t k = 0, h = 0;
+      for (; h < nh && k < na; ++h, ++k) put(arr[k], holes[h]);
+      for (; k < na; ++k) put(arr[k], last++);
+      // Holes left (h .. nh-1, ascending): drop trailing ones, fill the others from the end.
+      std::uint32_t hi = nh;
+      while (h < hi) {
+        if (holes[hi - 1] == last - 1) {
+          --hi;
+          --last;
+          continue;
+        }
+        move(last - 1, holes[h]);
+        ++h;
+        --last;
+      }
+      count_[b] = last - begin_[b];
+    }
+  });
+  for (std::uint32_t b : changed)
+    if (new_begin_[b] != begin_[b]) {
+      begin_[b] = new_begin_[b];
+      cap_[b] = grown_slots_for(count_[b]);  // as reserved above: the count is the one computed there
+    }
+  reserve_ = reserve;
+  stats_.moved += escaped;
+  stats_.relocated += relocated;
+  update_lists();
+  return true;
+}
+
+template <class T>
+void BlockedStateT<T>::update_lists() {
+  const auto lo = grid_.lo();
   active_.clear();
   for (auto& c : colour_) c.clear();
-  for (std::uint32_t b = 0; b < std::uint32_t(nb); ++b) {
-    if (start_[b + 1] == start_[b]) continue;
+  for (std::uint32_t b = 0; b < std::uint32_t(begin_.size()); ++b) {
+    if (count_[b] == 0) continue;
     active_.push_back(b);
     const auto o = block_origin(b);
     const int c = (((o[0] - lo[0]) / kBlock[0]) & 1) << 2 | (((o[1] - lo[1]) / kBlock[1]) & 1) << 1 |
                   (((o[2] - lo[2]) / kBlock[2]) & 1);
     colour_[c].push_back(b);
   }
-  binned_ = true;
 }
 
 template <class T>
@@ -161,11 +404,10 @@ void BlockedStateT<T>::for_each_block(std::span<const std::uint32_t> blocks, con
 
 template <class T>
 void BlockedStateT<T>::read_particles(Particles<double>& out) const {
-  const Particles<T>& in = parts_[cur_];
-  if (out.size() != in.size()) out.resize(in.size());
-  const auto& order = order_[cur_];
-  for (int f = 0; f < kNumFields; ++f)
-    for (std::size_t i = 0; i < in.size(); ++i) out.field(f)[order[i]] = in.field(f)[i];
+  if (out.size() != n_) out.resize(n_);
+  for (std::size_t b = 0; b < begin_.size(); ++b)
+    for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s)
+      for (int f = 0; f < kNumFields; ++f) out.field(f)[order_[s]] = parts_.field(f)[s];
 }
 
 template <class T>
@@ -189,8 +431,13 @@ void BlockedStateT<T>::write_grid(const DenseGrid<double>& in) {
 
 template <class T>
 std::size_t BlockedStateT<T>::bytes() const {
-  return parts_[0].bytes() + parts_[1].bytes() + grid_.bytes() +
-         sizeof(std::uint32_t) * (order_[0].size() + order_[1].size() + key_.size() + start_.size() + hist_.size());
+  auto u32 = [](const std::vector<std::uint32_t>& v) { return v.capacity() * sizeof(std::uint32_t); };
+  std::size_t b = parts_.bytes() + grid_.bytes() + (stage_.capacity() + tmp_.capacity()) * sizeof(T) +
+                  local_.capacity() * sizeof(std::uint16_t);
+  for (const auto* v : {&order_, &begin_, &count_, &cap_, &slot_block_, &seq_, &src_, &tmp_idx_, &hist_, &esc_count_, &esc_off_,
+                        &arr_count_, &arr_off_, &arrivals_, &new_begin_, &stage_src_, &stage_dest_, &stage_order_})
+    b += u32(*v);
+  return b;
 }
 
 template class BlockedStateT<float>;
