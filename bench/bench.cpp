@@ -104,6 +104,7 @@ struct Options {
   std::string scene;          // a scene file to time instead of the benchmark scene
   bool lazy_effects = false;  // EffectSet::lazy: the grid update tests each effect per node
   bool no_peak = false;       // skip the peak and bandwidth measurements (sweeps that do not use them)
+  bool no_interleave = false;  // a variant's repetitions back to back instead of in rounds
 };
 
 // One variant, set up on the benchmark scene, shared by its phase benchmarks.
@@ -120,6 +121,17 @@ struct VariantRun {
   mpm::GridPathCounts grid_paths;  // the grid update's tiles per path, after the warm-up step
   const Markers* markers = nullptr;
   std::string region[5];  // "VARIANT/PHASE"
+  mpm::RebinStats rebin;  // summed over the set-ups (each starts its own count)
+  std::size_t peak_rss = 0;
+
+  void add_rebin_stats() {
+    if (const mpm::RebinStats* s = transfer ? transfer->rebin_stats() : nullptr) {
+      rebin.sorts += s->sorts;
+      rebin.rebuilds += s->rebuilds;
+      rebin.moved += s->moved;
+      rebin.relocated += s->relocated;
+    }
+  }
 
   // Back to the initial state every kResetSteps steps (the body would otherwise fall out of
   // the domain). Untimed, and so is the first binning after it: a simulation bins its
@@ -127,6 +139,7 @@ struct VariantRun {
   // costs per step (a full re-sort for variants that rebuild their bins every step).
   void maybe_reset() {
     if (steps_since_reset >= kResetSteps) {
+      add_rebin_stats();
       transfer->set_up(*params, *scene);
       transfer->sort();
       steps_since_reset = 0;
@@ -373,6 +386,10 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
 // The short table at the end of a run: per variant and phase, the median ns per particle
 // over the repetitions, their coefficient of variation, the FPU utilization, and the ratio
 // to the first variant named (same phase), so that a side-by-side run reads at a glance.
+std::size_t particles_of(const std::map<std::string, VariantRun>& runs, const mpm::VariantInfo* v) {
+  return std::max<std::size_t>(1, runs.at(v->name).scene->size());
+}
+
 void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std::map<PhaseKey, std::vector<double>>& samples,
                    const std::map<std::string, VariantRun>& runs) {
   if (samples.empty()) return;
@@ -401,6 +418,17 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
                                                 : std::string("-"),
                  base != samples.end() ? fmt::format("{:.2f}x", med / median(base->second)) : std::string("-"));
     }
+  // What the timed sorts did (Transfer::rebin_stats), so that a cheap sort reads as what it is.
+  for (const mpm::VariantInfo* v : timed) {
+    const mpm::RebinStats& b = runs.at(v->name).rebin;
+    if (b.sorts == 0) continue;
+    fmt::print("{:<22} sort: {} sorts after a step, {} of them full rebuilds; {:.2f} % of the particles moved per sort "
+               "otherwise; {} blocks outgrew their slots\n",
+               v->name, b.sorts, b.rebuilds,
+               b.sorts > b.rebuilds ? 100.0 * double(b.moved) / double(b.sorts - b.rebuilds) / double(particles_of(runs, v))
+                                    : 0.0,
+               b.relocated);
+  }
 }
 
 // The scene's effects as one CSV field, in the grid update's order: "gravity",
@@ -518,7 +546,10 @@ bool is_benchmark_flag(const char* a) { return std::strncmp(a, "--benchmark_", 1
 int run(int argc, char** argv) {
   // Google Benchmark's flags go to it, with this tool's defaults placed first so that the
   // user's own flags override them; the rest is parsed here.
-  std::vector<std::string> gb_args = {argv[0], "--benchmark_repetitions=5", "--benchmark_counters_tabular=true"};
+  // Repetitions are bench's own (rounds, see --no-interleave): Google Benchmark runs each
+  // registration as many times as bench asks it to.
+  std::vector<std::string> gb_args = {argv[0], "--benchmark_counters_tabular=true"};
+  int repetitions = 5;
   std::vector<std::string> own_args = {argv[0]};
   double min_time = 0.5;  // Google Benchmark's default; bench turns it into iteration counts
   FileOutput file_out;
@@ -529,6 +560,14 @@ int run(int argc, char** argv) {
     }
     if (std::strncmp(argv[i], "--benchmark_out_format=", 23) == 0) {
       file_out.format = argv[i] + 23;
+      continue;
+    }
+    if (std::strncmp(argv[i], "--benchmark_repetitions=", 24) == 0) {
+      char* end = nullptr;
+      const long r = std::strtol(argv[i] + 24, &end, 10);
+      if (end == argv[i] + 24 || *end != '\0' || r < 1 || r > 1000)
+        throw mpm::UsageError(std::string("bad value in ") + argv[i] + " (an integer, 1 to 1000)");
+      repetitions = int(r);
       continue;
     }
     (is_benchmark_flag(argv[i]) ? gb_args : own_args).push_back(argv[i]);
@@ -546,7 +585,10 @@ int run(int argc, char** argv) {
   app.footer(
       "Phases: p2g (stress, scatter; grid cleared first), grid (normalize, gravity, boundary), g2p (gather, F update,\n"
       "advection), step (all of them, and sort where a variant sorts). Counters: ns_per_particle and particles_per_s;\n"
-      "the console shows the median, min, max and cv over repetitions (default 5).\n"
+      "Repetitions (--benchmark_repetitions=N, default 5) run in rounds: each round sets up and times every variant\n"
+      "once, in an order rotated by one per round (--no-interleave: a variant's repetitions back to back). The summary\n"
+      "at the end gives per variant and phase the median ns per particle, the coefficient of variation over the\n"
+      "repetitions, the FPU utilization and the ratio to the first variant named, and what the sorts did.\n"
       "Every variant is checked against the double reference of its scheme first; a FAIL is not timed (exit 1).\n"
       "Google Benchmark flags pass through, e.g. --benchmark_repetitions=9 --benchmark_filter=/p2g\n"
       "--benchmark_min_time=2 --benchmark_format=json --benchmark_out=FILE.\n"
@@ -583,6 +625,10 @@ int run(int argc, char** argv) {
   app.add_flag("--lazy-effects", o.lazy_effects,
                "run the grid update the lazy way: one kernel that tests each effect's flag at every node, instead of the "
                "instantiation compiled for the scene's effects (measures what compiling them in saves)");
+  app.add_flag("--no-interleave", o.no_interleave,
+               "run each variant's repetitions back to back (one set-up per variant) instead of in rounds: by default "
+               "every repetition is a round that sets up and times each variant once, in an order rotated from round "
+               "to round, so that a slow minute of a shared machine hits every variant alike");
   app.add_flag("--no-peak", o.no_peak,
                "skip measuring the FMA peak and the memory bandwidth (about 13 s here): the CSV's peak_gflops, "
                "fpu_utilization and bandwidth_gbs are then empty (for sweeps that compare times only)");
@@ -754,7 +800,6 @@ int run(int argc, char** argv) {
   }
 
   std::map<PhaseKey, std::vector<double>> samples;
-  std::map<std::string, std::size_t> peak_rss;
   Reporter reporter(&samples, file_out.reporter.get());
   for (const mpm::VariantInfo* v : timed) {
     VariantRun& run = runs[v->name];
@@ -764,57 +809,73 @@ int run(int argc, char** argv) {
     run.peak = peaks.at({v->isa, threads_of(*v, facts)});
     for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
       run.region[int(p)] = fmt::format("{}/{}", v->name, phase_name(p));
-    mpm::reset_peak_rss();
-    fmt::print(stderr, "bench: {}: set-up ...", v->name);
-    std::fflush(stderr);
-    const double setup_s = seconds_of([&] {
-      run.transfer = mpm::make_variant(*v);
-      run.transfer->set_up(params, scene);
-    });
-    const StepTimes warm = timed_step(run);
-    const double warm_s = warm.phase[int(Phase::step)];
-    run.steps_since_reset = 1;
-    run.grid_paths = run.transfer->grid_paths();
-    {
-      // Useful FLOPs per particle of each phase; the grid update's are per node with mass.
-      mpm::DenseGrid<double> g;
-      run.transfer->read_grid(g);
-      std::size_t with_mass = 0;
-      for (std::size_t i = 0; i < g.nodes(); ++i) with_mass += g.node(std::ptrdiff_t(i))[3] > 0;
-      const mpm::FlopCounts& c = counts.at({v->scheme, v->order});
-      run.flops[int(Phase::p2g)] = c.p2g;
-      run.flops[int(Phase::g2p)] = c.g2p;
-      run.flops[int(Phase::grid)] = c.grid_node * double(with_mass) / double(scene.size());
-      run.flops[int(Phase::step)] = run.flops[1] + run.flops[2] + run.flops[3];
-    }
-    run.state_bytes = run.transfer->state_bytes();
-    fmt::print(stderr, " {:.1f} s, warm-up step {:.2f} s{}\n", setup_s, warm_s,
-               v->threading == mpm::Threading::serial && facts.threads > 1 ? " (single-threaded variant)" : "");
-
-    std::vector<Phase> phases = {Phase::p2g, Phase::grid, Phase::g2p, Phase::step};
-    if (run.transfer->has_sort()) phases.insert(phases.begin(), Phase::sort);
-    for (Phase p : phases)
-      benchmark::RegisterBenchmark(fmt::format("{}/{}", v->name, phase_name(p)).c_str(),
-                                   [&run, p](benchmark::State& st) { run_phase(st, &run, p); })
-          ->UseManualTime()
-          ->Iterations(iterations_for(warm.phase[int(p)], warm_s, min_time, std::max(3.0, 6 * min_time)))
-          ->Unit(benchmark::kMillisecond)
-          ->ComputeStatistics("min", [](const std::vector<double>& x) { return *std::min_element(x.begin(), x.end()); })
-          ->ComputeStatistics("max", [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); });
-    benchmark::RunSpecifiedBenchmarks(&reporter);
-    benchmark::ClearRegisteredBenchmarks();
-    if (!ts.benchmark) {
-      // A scene file may be one that blows up or leaves its domain within the steps between
-      // resets: its times would be those of NaNs. Say so (the state after the last step).
-      mpm::Particles<double> now;
-      run.transfer->read_particles(now);
-      if (auto bad = mpm::find_bad_particle(now, params.domain))
-        fmt::print(stderr, "bench: warning: {} on {}: after the timed steps particle {}: {}; the times are not those of a "
-                   "sound simulation\n", v->name, ts.name, bad->index, bad->what);
-    }
-    run.transfer.reset();
-    peak_rss[v->name] = mpm::peak_rss_bytes();
   }
+  // Rounds: each sets up every variant afresh and times it once (one repetition of each of
+  // its phases), the order rotated by one from round to round; --no-interleave makes it one
+  // round of all the repetitions per variant.
+  const int rounds = o.no_interleave ? 1 : repetitions;
+  const int reps_per_round = o.no_interleave ? repetitions : 1;
+  for (int round = 0; round < rounds; ++round) {
+    if (rounds > 1) fmt::print(stderr, "bench: round {} of {}\n", round + 1, rounds);
+    for (std::size_t k = 0; k < timed.size(); ++k) {
+      const mpm::VariantInfo* v = timed[(k + std::size_t(round)) % timed.size()];
+      VariantRun& run = runs[v->name];
+      mpm::reset_peak_rss();
+      fmt::print(stderr, "bench: {}: set-up ...", v->name);
+      std::fflush(stderr);
+      const double setup_s = seconds_of([&] {
+        run.transfer = mpm::make_variant(*v);
+        run.transfer->set_up(params, scene);
+      });
+      const StepTimes warm = timed_step(run);
+      const double warm_s = warm.phase[int(Phase::step)];
+      run.steps_since_reset = 1;
+      if (round == 0) {
+        run.grid_paths = run.transfer->grid_paths();
+        // Useful FLOPs per particle of each phase; the grid update's are per node with mass.
+        mpm::DenseGrid<double> g;
+        run.transfer->read_grid(g);
+        std::size_t with_mass = 0;
+        for (std::size_t i = 0; i < g.nodes(); ++i) with_mass += g.node(std::ptrdiff_t(i))[3] > 0;
+        const mpm::FlopCounts& c = counts.at({v->scheme, v->order});
+        run.flops[int(Phase::p2g)] = c.p2g;
+        run.flops[int(Phase::g2p)] = c.g2p;
+        run.flops[int(Phase::grid)] = c.grid_node * double(with_mass) / double(scene.size());
+        run.flops[int(Phase::step)] = run.flops[1] + run.flops[2] + run.flops[3];
+        run.state_bytes = run.transfer->state_bytes();
+      }
+      fmt::print(stderr, " {:.1f} s, warm-up step {:.2f} s{}\n", setup_s, warm_s,
+                 v->threading == mpm::Threading::serial && facts.threads > 1 ? " (single-threaded variant)" : "");
+
+      std::vector<Phase> phases = {Phase::p2g, Phase::grid, Phase::g2p, Phase::step};
+      if (run.transfer->has_sort()) phases.insert(phases.begin(), Phase::sort);
+      for (Phase p : phases)
+        benchmark::RegisterBenchmark(fmt::format("{}/{}", v->name, phase_name(p)).c_str(),
+                                     [&run, p](benchmark::State& st) { run_phase(st, &run, p); })
+            ->UseManualTime()
+            ->Repetitions(reps_per_round)
+            ->Iterations(iterations_for(warm.phase[int(p)], warm_s, min_time, std::max(3.0, 6 * min_time)))
+            ->Unit(benchmark::kMillisecond)
+            ->ComputeStatistics("min", [](const std::vector<double>& x) { return *std::min_element(x.begin(), x.end()); })
+            ->ComputeStatistics("max", [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); });
+      benchmark::RunSpecifiedBenchmarks(&reporter);
+      benchmark::ClearRegisteredBenchmarks();
+      if (!ts.benchmark) {
+        // A scene file may be one that blows up or leaves its domain within the steps between
+        // resets: its times would be those of NaNs. Say so (the state after the last step).
+        mpm::Particles<double> now;
+        run.transfer->read_particles(now);
+        if (auto bad = mpm::find_bad_particle(now, params.domain))
+          fmt::print(stderr, "bench: warning: {} on {}: after the timed steps particle {}: {}; the times are not those of a "
+                     "sound simulation\n", v->name, ts.name, bad->index, bad->what);
+      }
+      run.add_rebin_stats();
+      run.transfer.reset();
+      run.peak_rss = std::max(run.peak_rss, mpm::peak_rss_bytes());
+    }
+  }
+  std::map<std::string, std::size_t> peak_rss;
+  for (const auto& [name, run] : runs) peak_rss[name] = run.peak_rss;
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
   print_summary(timed, samples, runs);

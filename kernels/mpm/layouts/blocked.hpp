@@ -101,6 +101,7 @@ class BlockedStateT {
     std::uint32_t local;  // base node within the block, 0 .. kBlock volume - 1
   };
   Key key_of(std::size_t slot) const;
+  void block_keys(std::uint32_t s0, std::uint32_t s1, std::uint32_t* out) const;  // blocks of slots s0 .. s1-1
   int moved_fields() const;  // the fields the bins move: jp only for the plastic models
   void rebuild();
   bool move_incrementally();  // false: nothing moved, a rebuild is needed

@@ -85,22 +85,46 @@ int BlockedStateT<T>::moved_fields() const {
 // The block of the particle's base node, floor(x inv_dx - 0.5) as in the kernels, and the
 // base node's place in the block. Clamped into the grid so that binning never writes out of
 // bounds; a particle outside the domain would be wrong anyway, and simulate stops before one
-// reaches a step.
+// reaches a step. Branch-free integer floor (no libm call in baseline x86-64 code), so the
+// passes over all particles vectorize.
+template <class T>
+inline int base_cell(T x, T inv_dx, int lo, int last) {
+  T X = rounded(x * inv_dx) - T(0.5);  // exactly as stencil_at: math.hpp
+  X = X > T(-1e9) && X < T(1e9) ? X : T(lo);  // NaN and huge values: clamped below like any other
+  int i = int(X);
+  i -= T(i) > X;  // floor
+  return std::clamp(i - lo, 0, last);
+}
+
 template <class T>
 typename BlockedStateT<T>::Key BlockedStateT<T>::key_of(std::size_t s) const {
   const T inv_dx = T(1.0 / params_.dx);
   const auto lo = grid_.lo();
   int bc[3], lc[3];
   for (int a = 0; a < 3; ++a) {
-    const T X = rounded(parts_.x(a)[s] * inv_dx) - T(0.5);  // exactly as stencil_at: math.hpp
-    const T rel = std::floor(X) - T(lo[a]);
-    const T cl = std::clamp(rel, T(0), T(nblocks_[a] * kBlock[a] - 1));
-    const int c = cl == cl ? int(cl) : 0;
+    const int c = base_cell(parts_.x(a)[s], inv_dx, lo[a], nblocks_[a] * kBlock[a] - 1);
     bc[a] = c / kBlock[a];
     lc[a] = c % kBlock[a];
   }
   return {(std::uint32_t(bc[0]) * nblocks_[1] + bc[1]) * nblocks_[2] + bc[2],
           std::uint32_t((lc[0] * kBlock[1] + lc[1]) * kBlock[2] + lc[2])};
+}
+
+template <class T>
+void BlockedStateT<T>::block_keys(std::uint32_t s0, std::uint32_t s1, std::uint32_t* out) const {
+  const T inv_dx = T(1.0 / params_.dx);
+  const auto lo = grid_.lo();
+  const T* x = parts_.x(0);
+  const T* y = parts_.x(1);
+  const T* z = parts_.x(2);
+  const int l0 = nblocks_[0] * kBlock[0] - 1, l1 = nblocks_[1] * kBlock[1] - 1, l2 = nblocks_[2] * kBlock[2] - 1;
+  const std::uint32_t n1 = std::uint32_t(nblocks_[1]), n2 = std::uint32_t(nblocks_[2]);
+  for (std::uint32_t s = s0; s < s1; ++s) {
+    const std::uint32_t bx = std::uint32_t(base_cell(x[s], inv_dx, lo[0], l0)) / kBlock[0];
+    const std::uint32_t by = std::uint32_t(base_cell(y[s], inv_dx, lo[1], l1)) / kBlock[1];
+    const std::uint32_t bz = std::uint32_t(base_cell(z[s], inv_dx, lo[2], l2)) / kBlock[2];
+    out[s - s0] = (bx * n1 + by) * n2 + bz;
+  }
 }
 
 template <class T>
@@ -232,11 +256,9 @@ bool BlockedStateT<T>::move_incrementally() {
   const std::size_t nb = begin_.size();
   esc_count_.assign(nb, 0u);
   for_each_block(active_, [&](std::uint32_t b) {
+    block_keys(begin_[b], begin_[b] + count_[b], slot_block_.data() + begin_[b]);
     std::uint32_t e = 0;
-    for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s) {
-      slot_block_[s] = key_of(s).block;
-      e += slot_block_[s] != b;
-    }
+    for (std::uint32_t s = begin_[b]; s < begin_[b] + count_[b]; ++s) e += slot_block_[s] != b;
     esc_count_[b] = e;
   });
   esc_off_.resize(nb + 1);
@@ -288,29 +310,25 @@ bool BlockedStateT<T>::move_incrementally() {
   stage_.resize(std::size_t(escaped) * nf);
   stage_order_.resize(escaped);
   tbb::parallel_for(tbb::blocked_range<std::uint32_t>(0, escaped, 4096), [&](const auto& r) {
-    for (std::uint32_t e = r.begin(); e < r.end(); ++e) {
-      const std::uint32_t s = stage_src_[e];
-      for (int f = 0; f < nf; ++f) stage_[std::size_t(f) * escaped + e] = parts_.field(f)[s];
-      stage_order_[e] = order_[s];
+    for (int f = 0; f < nf; ++f) {  // one field at a time: ascending slots, sequential writes
+      const T* src = parts_.field(f);
+      T* dst = stage_.data() + std::size_t(f) * escaped;
+      for (std::uint32_t e = r.begin(); e < r.end(); ++e) dst[e] = src[stage_src_[e]];
     }
+    for (std::uint32_t e = r.begin(); e < r.end(); ++e) stage_order_[e] = order_[stage_src_[e]];
   });
   arrivals_.resize(escaped);
   {
     std::vector<std::uint32_t> next(arr_off_.begin(), arr_off_.end() - 1);
     for (std::uint32_t e = 0; e < escaped; ++e) arrivals_[next[stage_dest_[e]]++] = e;
   }
-  auto put = [&](std::uint32_t e, std::uint32_t s) {  // staged particle e into slot s
-    for (int f = 0; f < nf; ++f) parts_.field(f)[s] = stage_[std::size_t(f) * escaped + e];
-    order_[s] = stage_order_[e];
-  };
-  auto move = [&](std::uint32_t from, std::uint32_t to) {
-    for (int f = 0; f < nf; ++f) parts_.field(f)[to] = parts_.field(f)[from];
-    order_[to] = order_[from];
-  };
   std::vector<std::uint32_t> changed;
   for (std::uint32_t b = 0; b < nb; ++b)
     if (esc_count_[b] || arr_count_[b]) changed.push_back(b);
+  // Per block, the copies it makes (staged particle -> slot, slot -> slot), listed first and
+  // then made one field at a time. No copy reads a slot another copy of the block writes.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, changed.size(), 16), [&](const auto& r) {
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> puts, moves;  // (staged or slot, slot)
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const std::uint32_t b = changed[i];
       const std::uint32_t* holes = stage_src_.data() + esc_off_[b];
@@ -318,31 +336,41 @@ bool BlockedStateT<T>::move_incrementally() {
       const std::uint32_t* arr = arrivals_.data() + arr_off_[b];
       const std::uint32_t na = arr_count_[b];
       std::uint32_t last = begin_[b] + count_[b];  // one past the block's last particle
+      puts.clear();
+      moves.clear();
       if (new_begin_[b] != begin_[b]) {
         // To the reserve: the particles that stay, in order, then the arrivals.
         std::uint32_t to = new_begin_[b];
         for (std::uint32_t s = begin_[b]; s < last; ++s)
-          if (slot_block_[s] == b) move(s, to++);
-        for (std::uint32_t k = 0; k < na; ++k) put(arr[k], to++);
+          if (slot_block_[s] == b) moves.emplace_back(s, to++);
+        for (std::uint32_t k = 0; k < na; ++k) puts.emplace_back(arr[k], to++);
         count_[b] = to - new_begin_[b];
-        continue;
-      }
-      std::uint32_t k = 0, h = 0;
-      for (; h < nh && k < na; ++h, ++k) put(arr[k], holes[h]);
-      for (; k < na; ++k) put(arr[k], last++);
-      // Holes left (h .. nh-1, ascending): drop trailing ones, fill the others from the end.
-      std::uint32_t hi = nh;
-      while (h < hi) {
-        if (holes[hi - 1] == last - 1) {
-          --hi;
+      } else {
+        std::uint32_t k = 0, h = 0;
+        for (; h < nh && k < na; ++h, ++k) puts.emplace_back(arr[k], holes[h]);
+        for (; k < na; ++k) puts.emplace_back(arr[k], last++);
+        // Holes left (h .. nh-1, ascending): drop trailing ones, fill the others from the end.
+        std::uint32_t hi = nh;
+        while (h < hi) {
+          if (holes[hi - 1] == last - 1) {
+            --hi;
+            --last;
+            continue;
+          }
+          moves.emplace_back(last - 1, holes[h]);
+          ++h;
           --last;
-          continue;
         }
-        move(last - 1, holes[h]);
-        ++h;
-        --last;
+        count_[b] = last - begin_[b];
       }
-      count_[b] = last - begin_[b];
+      for (int f = 0; f < nf; ++f) {
+        T* field = parts_.field(f);
+        const T* staged = stage_.data() + std::size_t(f) * escaped;
+        for (const auto& [e, to] : puts) field[to] = staged[e];
+        for (const auto& [from, to] : moves) field[to] = field[from];
+      }
+      for (const auto& [e, to] : puts) order_[to] = stage_order_[e];
+      for (const auto& [from, to] : moves) order_[to] = order_[from];
     }
   });
   for (std::uint32_t b : changed)
