@@ -58,14 +58,17 @@ def main():
         "MAS_P2G": f"{ns('scalar-apic', 'p2g') / ns('scalar-mls', 'p2g'):.2f}",
     }
     # The ladder, MLS and APIC side by side.
+    # avx2-mls-node4 (the per-particle node loops avx2-mls had before the run-batched ones)
+    # has no APIC rung of its own: avx2-apic is still that design.
     rungs = ["scalar", "autovec", "avx2-SCHEME-dense-loop", "avx2-SCHEME-dense", "avx2-SCHEME-nobatch",
-             "avx2-SCHEME-loop", "avx2-SCHEME", "avx512-SCHEME"]
+             "avx2-SCHEME-loop", "avx2-mls-node4", "avx2-SCHEME", "avx512-SCHEME"]
     lines = ["| rung | MLS P2G | MLS G2P | APIC P2G | APIC G2P | MLS utilization P2G / G2P |", "|---|---|---|---|---|---|"]
     for r in rungs:
-        m = r.replace("SCHEME", "mls") if "SCHEME" in r else f"{r}-mls"
-        a = r.replace("SCHEME", "apic") if "SCHEME" in r else f"{r}-apic"
+        m = r.replace("SCHEME", "mls") if "SCHEME" in r else (r if r.endswith("-node4") else f"{r}-mls")
+        a = r.replace("SCHEME", "apic") if "SCHEME" in r else (None if r.endswith("-node4") else f"{r}-apic")
         um, ug = float(one[(m, "p2g")]["fpu_utilization"]), float(one[(m, "g2p")]["fpu_utilization"])
-        lines.append(f"| `{m}` | {f1(ns(m, 'p2g'))} | {f1(ns(m, 'g2p'))} | {f1(ns(a, 'p2g'))} | {f1(ns(a, 'g2p'))} | "
+        ap, ag = (f1(ns(a, "p2g")), f1(ns(a, "g2p"))) if a else ("", "")
+        lines.append(f"| `{m}` | {f1(ns(m, 'p2g'))} | {f1(ns(m, 'g2p'))} | {ap} | {ag} | "
                      f"{100 * um:.1f} % / {100 * ug:.1f} % |")
     lines.append(f"| `baseline-apic` | | | {f1(ns('baseline-apic', 'p2g'))} | {f1(ns('baseline-apic', 'g2p'))} | |")
     fields["LADDER"] = "ns per particle, one thread:\n\n" + "\n".join(lines)

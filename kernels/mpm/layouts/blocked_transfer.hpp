@@ -13,8 +13,12 @@
 // BatchLane, BatchLane4) and an arena pointer at the particle's base node:
 //   template <Scheme S, class Factors> static void p2g(const Factors&, T* base);
 //   template <Scheme S, class Factors> static G2PSumsT<T> g2p(const Factors&, const T* base);
+// A kernel with min_run (Run8ArenaKernel, float batches only) also provides p2g_run / g2p_run
+// for the lanes of a batch that share a base node (simd_run8.hpp); p2g_runs / g2p_runs below
+// split each batch into such runs.
 #pragma once
 
+#include <bit>
 #include <type_traits>
 
 #include "mpm/layouts/blocked.hpp"
@@ -22,6 +26,7 @@
 #include "mpm/layouts/scalar_dense.hpp"
 #include "mpm/simd/simd_d4.hpp"
 #include "mpm/simd/simd_f8_ops.hpp"
+#include "mpm/simd/simd_run8.hpp"
 #include "mpm/simd/simd_d4_ops.hpp"
 
 namespace mpm {
@@ -42,6 +47,27 @@ struct Node4ArenaKernel {
     return g2p_node4<S, Unroll>(f, Nodes<T>{const_cast<T*>(base)});
   }
 };
+
+// The run-batched kernels of simd_run8.hpp (float, MLS; avx2-mls): the lanes of an F8 batch
+// that share a base node (a run) go through the SoA node loops together; the lanes of runs
+// shorter than MinRun take Node4ArenaKernel's per-particle loops.
+template <int MinRun>
+struct Run8ArenaKernel : Node4ArenaKernel<true> {
+  static constexpr int min_run = MinRun;
+  template <Scheme S>
+  [[gnu::always_inline]] static void p2g_run(const Batch8& bt, const P2GTerms<F8>& t, F8 mass, __m256 sel, float* base) {
+    static_assert(S == Scheme::mls, "the run-batched loops are MLS only");
+    p2g_run8<kArena[1], kArena[2]>(bt, t, mass, sel, base);
+  }
+  template <Scheme S>
+  [[gnu::always_inline]] static void g2p_run(const Batch8& bt, const float* base, F8 v[3], Mat3<F8>& B) {
+    static_assert(S == Scheme::mls, "the run-batched loops are MLS only");
+    g2p_run8<kArena[1], kArena[2]>(bt, base, v, B);
+  }
+};
+
+template <class Kernel>
+concept RunKernel = requires { Kernel::min_run; };
 
 // The batch of a storage type: its SIMD number type V (width particles per register), the
 // factors' layout for the node loops (Batch, Lane) and the masked particle loads and stores.
@@ -90,6 +116,8 @@ class BlockedTransfer final : public Transfer {
   using BT = BatchOf<T>;
   using V = typename BT::V;
   static constexpr int kWidth = BT::width;
+  static constexpr bool kRuns = RunKernel<Kernel>;
+  static_assert(!kRuns || (Batched && std::is_same_v<T, float>), "run batches are F8 batches");
 
  public:
   void set_up(const SimParams& params, const Particles<double>& initial) override {
@@ -150,6 +178,10 @@ class BlockedTransfer final : public Transfer {
       for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
         const int m = int(std::min<std::uint32_t>(kWidth, end - i));
         typename BT::Batch bt;
+        if constexpr (kRuns) {
+          p2g_runs(BT::template load<k.plastic>(ps, i, BT::mask(m)), k, bt, m, arena, o);
+          continue;
+        }
         bt.template fill_p2g<S>(BT::template load<k.plastic>(ps, i, BT::mask(m)), k);
         for (int l = 0; l < m; ++l)
           Kernel::template p2g<S>(typename BT::Lane{bt, l}, arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o));
@@ -179,7 +211,12 @@ class BlockedTransfer final : public Transfer {
         ParticleState<V> p = BT::template load<k.plastic>(ps, i, mask);
         typename BT::Batch bt;
         bt.template fill<S>(p, k);
-        if constexpr (std::is_same_v<T, double>) {
+        if constexpr (kRuns) {
+          F8 vs[3];
+          Mat3<F8> Bs;
+          g2p_runs(bt, m, arena, o, vs, Bs);
+          g2p_finish<S>(p, k, vs, Bs, Mat3<F8>::zero());
+        } else if constexpr (std::is_same_v<T, double>) {
           // One G2PSumsD per lane, transposed in registers (simd_d4.hpp).
           G2PSumsD lanes[4];
           for (int l = 0; l < 4; ++l)
@@ -235,6 +272,86 @@ class BlockedTransfer final : public Transfer {
       }
     }
   }
+  // P2G of one F8 batch by runs: each group of lanes with one base node goes through the
+  // SoA loops if it has at least Kernel::min_run lanes, else lane by lane through node4.
+  template <class K>
+  [[gnu::always_inline]] static void p2g_runs(const ParticleState<F8>& p, const K& k, Batch8& bt, int m, float* arena,
+                                              const std::array<int, 3>& o) {
+    bt.template fill<S>(p, k);
+    const P2GTerms<F8> t = p2g_terms<S>(p, k);
+    bool lanes = false;  // bt's per-lane registers filled (only the node4 fallback reads them)
+    for (unsigned todo = (1u << m) - 1; todo != 0;) {
+      const int l = std::countr_zero(todo);
+      const unsigned run = same_base(bt, l) & todo;
+      todo &= ~run;
+      if (std::popcount(run) >= Kernel::min_run) {
+        Kernel::template p2g_run<S>(bt, t, p.mass, lane_select(run),
+                                    arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o));
+        continue;
+      }
+      if (!lanes) {
+        bt.template fill_lanes<S>(t, p.mass);
+        lanes = true;
+      }
+      for (unsigned g = run; g != 0; g &= g - 1) {
+        const int q = std::countr_zero(g);
+        Kernel::template p2g<S>(BatchLane{bt, q}, arena + arena_offset(bt.base[0][q], bt.base[1][q], bt.base[2][q], o));
+      }
+    }
+  }
+
+  // G2P sums of one F8 batch by runs (as p2g_runs); v and B per lane, as g2p_finish takes them.
+  [[gnu::always_inline]] static void g2p_runs(const Batch8& bt, int m, const float* arena, const std::array<int, 3>& o,
+                                              F8 vs[3], Mat3<F8>& Bs) {
+    const unsigned all = (1u << m) - 1;
+    const unsigned first = same_base(bt, 0) & all;
+    if (first == all && std::popcount(all) >= Kernel::min_run) {  // one run: the common case after the sort
+      Kernel::template g2p_run<S>(bt, arena + arena_offset(bt.base[0][0], bt.base[1][0], bt.base[2][0], o), vs, Bs);
+      return;
+    }
+    for (int r = 0; r < 3; ++r) {
+      vs[r] = F8(0.0f);
+      for (int c = 0; c < 3; ++c) Bs(r, c) = F8(0.0f);
+    }
+    alignas(32) float sums[12][8] = {};  // v (3), B (9, row-major) of the lanes done one at a time
+    unsigned single = 0;
+    for (unsigned todo = all; todo != 0;) {
+      const int l = std::countr_zero(todo);
+      const unsigned run = same_base(bt, l) & todo;
+      todo &= ~run;
+      if (std::popcount(run) >= Kernel::min_run) {
+        F8 rv[3];
+        Mat3<F8> rB;
+        Kernel::template g2p_run<S>(bt, arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o), rv, rB);
+        const __m256 sel = lane_select(run);
+        for (int r = 0; r < 3; ++r) {
+          vs[r] = _mm256_blendv_ps(vs[r].v, rv[r].v, sel);
+          for (int c = 0; c < 3; ++c) Bs(r, c) = _mm256_blendv_ps(Bs(r, c).v, rB(r, c).v, sel);
+        }
+        continue;
+      }
+      single |= run;
+      for (unsigned g = run; g != 0; g &= g - 1) {
+        const int q = std::countr_zero(g);
+        float v[3];
+        Mat3<float> B, G;
+        unpack(Kernel::template g2p<S>(BatchLane{bt, q}, arena + arena_offset(bt.base[0][q], bt.base[1][q], bt.base[2][q], o)),
+               v, B, G);
+        for (int r = 0; r < 3; ++r) {
+          sums[r][q] = v[r];
+          for (int c = 0; c < 3; ++c) sums[3 + 3 * r + c][q] = B(r, c);
+        }
+      }
+    }
+    if (single != 0) {
+      const __m256 sel = lane_select(single);
+      for (int r = 0; r < 3; ++r) {
+        vs[r] = _mm256_blendv_ps(vs[r].v, _mm256_load_ps(sums[r]), sel);
+        for (int c = 0; c < 3; ++c) Bs(r, c) = _mm256_blendv_ps(Bs(r, c).v, _mm256_load_ps(sums[3 + 3 * r + c]), sel);
+      }
+    }
+  }
+
   BlockedStateT<T> st_;
 };
 

@@ -80,11 +80,16 @@ struct Batch8 {
   template <Scheme S, class K>
   void fill_p2g(const ParticleState<F8>& p, const K& k) {
     fill<S>(p, k);
-    const P2GTerms<F8> t = p2g_terms<S>(p, k);
+    fill_lanes<S>(p2g_terms<S>(p, k), p.mass);
+  }
+
+  // The per-lane registers (A, Sf, mv) of the P2G factors t of the batch.
+  template <Scheme S>
+  void fill_lanes(const P2GTerms<F8>& t, F8 mass) {
     alignas(32) float tmp[13][8];
     for (int e = 0; e < 9; ++e) _mm256_store_ps(tmp[e], t.A(e / 3, e % 3).v);
     for (int r = 0; r < 3; ++r) _mm256_store_ps(tmp[9 + r], t.mv[r].v);
-    _mm256_store_ps(tmp[12], p.mass.v);
+    _mm256_store_ps(tmp[12], mass.v);
     for (int l = 0; l < 8; ++l) {
       for (int c = 0; c < 3; ++c) {
         A[l][c][0] = tmp[c][l];
