@@ -73,7 +73,8 @@ template <int NY, int NZ>
 // G2P of a run from the arena at the run's base node: v and B per lane (valid in the lanes
 // of the run). One pass per velocity component r, so that the live sums (u, y, s_a, v_r,
 // B_r0, B_r1, B_r2) and the per-c weights fit the 16 ymm registers: with the three
-// components interleaved gcc spilled about half of them.
+// components interleaved (in one pass, or in three unrolled ones that gcc then scheduled
+// together) it spilled about half of them.
 template <int NY, int NZ>
 [[gnu::always_inline]] inline void g2p_run8(const Batch8& bt, const float* base, F8 v[3], Mat3<F8>& B) {
   const ArenaNodes<NY, NZ> nodes{const_cast<float*>(base)};
@@ -85,7 +86,7 @@ template <int NY, int NZ>
   alignas(32) float wab[3][3][8];
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) _mm256_store_ps(wab[a][b], _mm256_mul_ps(_mm256_load_ps(bt.w[0][a]), _mm256_load_ps(bt.w[1][b])));
-  repeat_n<3, true>([&](auto r) MPM_INLINE_LAMBDA {
+  repeat_n<3, false>([&](int r) MPM_INLINE_LAMBDA {  // a real loop: unrolled, gcc interleaved the passes
     __m256 vs = _mm256_setzero_ps(), B0 = vs, B1 = vs, B2 = vs;
     repeat_n<3, true>([&](auto a) MPM_INLINE_LAMBDA {
       __m256 sa = _mm256_setzero_ps();
