@@ -4,12 +4,13 @@
 // the bins were kept across steps. The rung that shows what the incremental bins of
 // avx2-mls save; the transfers are avx2-mls's.
 #include "mpm/layouts/blocked_transfer.hpp"
+#include "mpm/simd/simd_run8.hpp"
 #include "mpm/variant.hpp"
 
 namespace {
 using namespace mpm;
 constexpr VariantInfo kInfo{"avx2-mls-resort", Scheme::mls, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
                             "avx2-mls with a full re-sort of every particle after every step (the bins not kept across steps)",
-                            &make_instance<BlockedTransfer<Scheme::mls, Node4ArenaKernel<true>, true, float, Rebin::every_step>>};
+                            &make_instance<BlockedTransfer<Scheme::mls, Run8ArenaKernel<3>, true, float, Rebin::every_step>>};
 MPM_REGISTER_VARIANT(kInfo);
 }  // namespace
