@@ -1,12 +1,16 @@
 #!/usr/bin/env python3
 """Turns bench CSVs into the README's results table.
 
-    scripts/make_table.py results/bench.csv [more.csv ...] [--readme README.md]
+    scripts/make_table.py results/bench.csv [more.csv ...] [--peer results/peer-taichi.csv] [--readme README.md]
 
 Prints a Markdown table (one row per variant and thread count, one column per phase, ns
 per particle, median over repetitions) and, with --readme, replaces the text between
 <!-- results:begin --> and <!-- results:end --> in that file. Fails with a message naming
 the file, line and column on a malformed CSV.
+
+--peer adds the rows of a peer's CSV (bench's format, impl "peer": the same step in another
+framework, scripts/peer_taichi.py), marked "(peer)" in the table, with a line under it giving
+the fastest variant's step against the peer's at each thread count.
 """
 import argparse
 import os
@@ -21,11 +25,42 @@ REQUIRED = ["variant", "scheme", "impl", "layout", "precision", "isa", "phase", 
 BEGIN, END = "<!-- results:begin -->", "<!-- results:end -->"
 
 
-def read(path):
+def read(path, peer=False):
     rows = bench_csv.read(path, REQUIRED, numeric=["ns_per_particle_median"])
-    for r in rows:
+    for line, r in enumerate(rows, start=2):
         r["ns"] = r["ns_per_particle_median"]
+        if peer and r["impl"] != "peer":
+            raise BadInput(f"{path}:{line}: --peer: impl is '{r['impl']}', a peer's rows have impl 'peer'")
     return rows
+
+
+def is_peer(r):
+    return r["impl"] == "peer"
+
+
+def peer_lines(rows, by_key):
+    """Under the table: what each peer is and the fastest variant's step against it."""
+    out = []
+    for name in sorted({r["variant"] for r in rows if is_peer(r)}):
+        mine = [r for r in rows if r["variant"] == name]
+        parts = []
+        for t in sorted({int(r["threads"]) for r in mine}):
+            peer = by_key[(name, t)].get("step")
+            ours = [(ph["step"]["ns"], n) for (n, tt), ph in by_key.items()
+                    if tt == t and "step" in ph and not is_peer(ph["step"])]
+            if peer and ours:
+                ns, best = min(ours)
+                other = by_key[(best, t)]["step"]["particles"]
+                parts.append(f"at {t} thread{'s' if t > 1 else ''} `{best}` ({ns:.1f} ns) is {peer['ns'] / ns:.1f}x faster "
+                             f"than the peer ({peer['ns']:.1f} ns)"
+                             + (f" (not the same scene: {other} and {peer['particles']} particles)"
+                                if other != peer["particles"] else ""))
+        dates = sorted({r["date"] for r in mine})
+        out.append(f"(peer) `{name}`: the same step in another framework, not our code ({mine[0]['compiler']}, "
+                   f"{mine[0]['particles']} particles, median of {mine[0]['repetitions']} repetitions, {dates[0]}); "
+                   "its step has no sort. Step: " + ("; ".join(parts) if parts else "no step rows of ours to compare")
+                   + ".")
+    return out
 
 
 def table(rows):
@@ -46,15 +81,20 @@ def table(rows):
     for (name, t), ph in sorted(by_key.items(), key=lambda kv: (kv[0][1], -kv[1]["step"]["ns"] if "step" in kv[1] else 0)):
         any_row = next(iter(ph.values()))
         cells = [f"{ph[p]['ns']:.1f}" if p in ph else "" for p in phases]
-        out.append(f"| `{name}` | {any_row['scheme']} | {any_row['impl']} | {any_row['layout']} | {any_row['precision']} | "
+        label = f"`{name}` (peer)" if is_peer(any_row) else f"`{name}`"
+        out.append(f"| {label} | {any_row['scheme']} | {any_row['impl']} | {any_row['layout']} | {any_row['precision']} | "
                    f"{t} | " + " | ".join(cells) + f" | {speedup(ph, t, 'p2g')} | {speedup(ph, t, 'g2p')} |")
-    first = rows[0]
-    revs = sorted({r["git_revision"] for r in rows})
-    dates = sorted({r["date"] for r in rows})
+    own = [r for r in rows if not is_peer(r)] or rows
+    first = own[0]
+    revs = sorted({r["git_revision"] for r in own})
+    dates = sorted({r["date"] for r in own})
     out.append("")
     out.append(f"{first['particles']} particles ({first['arrangement']}), median of {first['repetitions']} repetitions; "
                f"{first['cpu']}, {first['compiler']}; git {', '.join(revs)}; {dates[0]}"
                + (f" to {dates[-1]}" if len(dates) > 1 else "") + ".")
+    for line in peer_lines(rows, by_key):
+        out.append("")
+        out.append(line)
     return "\n".join(out) + "\n"
 
 
@@ -75,10 +115,11 @@ def replace_in(readme, text):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs="+")
+    ap.add_argument("--peer", action="append", default=[], help="a peer's CSV (impl 'peer'), e.g. results/peer-taichi.csv")
     ap.add_argument("--readme")
     args = ap.parse_args()
     try:
-        rows = [r for path in args.csv for r in read(path)]
+        rows = [r for path in args.csv for r in read(path)] + [r for path in args.peer for r in read(path, peer=True)]
         text = table(rows)
         if args.readme:
             replace_in(args.readme, text)

@@ -1,12 +1,17 @@
 #!/usr/bin/env python3
 """Plots from bench CSVs: the optimization ladder, a roofline and thread scaling.
 
-    scripts/plot_results.py results/bench-1thread.csv [results/bench-2threads.csv ...] [--outdir results]
+    scripts/plot_results.py results/bench-1thread.csv [results/bench-2threads.csv ...] [--peer results/peer-taichi.csv]
+                            [--outdir results]
 
 Writes ladder.png (ns per particle of P2G and G2P for every variant, best first, with FPU
 utilization), roofline.png (useful FLOPs per byte of compulsory particle traffic against
 GFLOP/s, under the measured peak and bandwidth) and, given runs at several thread counts,
 scaling.png. Exits 2 with the file, line and column on a malformed CSV.
+
+--peer adds a peer's rows (bench's CSV format, impl "peer": the same step in another
+framework, scripts/peer_taichi.py) to the ladder, as a grey hatched bar labelled "(peer)",
+and to the scaling plot; the roofline leaves them out (no peak is measured for them).
 """
 import argparse
 import os
@@ -27,31 +32,61 @@ def read(path):
     return bench_csv.read(path, NEEDED, numeric=NEEDED[2:])
 
 
+def read_peer(path):
+    """A peer's rows: the times must be numbers; FLOPs, peak and utilization may be empty
+    (None)."""
+    rows = bench_csv.read(path, NEEDED + ["impl"], numeric=NEEDED[2:4])
+    for line, r in enumerate(rows, start=2):
+        if r["impl"] != "peer":
+            raise BadInput(f"{path}:{line}: --peer: impl is '{r['impl']}', a peer's rows have impl 'peer'")
+        for c in NEEDED[4:]:
+            try:
+                r[c] = float(r[c]) if r[c] != "" else None
+            except ValueError:
+                raise BadInput(f"{path}:{line}: column {c}: '{r[c]}' is not a number")
+        r["peer"] = True
+    return rows
+
+
+def label(r):
+    return f"{r['variant']} (peer)" if r.get("peer") else r["variant"]
+
+
 def ladder(rows, out, plt):
     one = [r for r in rows if r["threads"] == min(x["threads"] for x in rows)]
     by = {}
     for r in one:
-        by.setdefault(r["variant"], {})[r["phase"]] = r
+        by.setdefault(label(r), {})[r["phase"]] = r
     names = sorted((v for v in by if "p2g" in by[v] and "g2p" in by[v]),
                    key=lambda v: -(by[v]["p2g"]["ns_per_particle_median"] + by[v]["g2p"]["ns_per_particle_median"]))
     fig, ax = plt.subplots(1, 2, figsize=(13, 0.38 * len(names) + 1.8), sharey=True)
     for k, phase in enumerate(("p2g", "g2p")):
         vals = [by[v][phase]["ns_per_particle_median"] for v in names]
-        bars = ax[k].barh(names, vals, color=["#c44" if "mls" in v else "#46a" for v in names])
-        for b, v in zip(bars, names):
+        peer = [by[v][phase].get("peer", False) for v in names]
+        bars = ax[k].barh(names, vals, color=["0.6" if p else "#c44" if "mls" in v else "#46a" for v, p in zip(names, peer)])
+        for b, v, p in zip(bars, names, peer):
             u = by[v][phase]["fpu_utilization"]
-            ax[k].text(b.get_width(), b.get_y() + b.get_height() / 2, f" {b.get_width():.0f} ns, {100 * u:.1f}% of peak",
-                       va="center", fontsize=8)
+            if p:
+                b.set_hatch("//")
+                b.set_edgecolor("0.25")
+                what = f" {b.get_width():.0f} ns, peer: {by[v][phase].get('compiler', 'another framework')}"
+            else:
+                what = f" {b.get_width():.0f} ns, {100 * u:.1f}% of peak"
+            ax[k].text(b.get_width(), b.get_y() + b.get_height() / 2, what, va="center", fontsize=8)
         ax[k].set_xscale("log")
-        ax[k].set_xlabel(f"{phase.upper()} ns per particle (log scale; red: MLS-MPM, blue: APIC + gradN)")
+        ax[k].set_xlabel(f"{phase.upper()} ns per particle (log scale; red: MLS-MPM, blue: APIC + gradN"
+                         + (", grey: peer" if any(peer) else "") + ")")
         ax[k].set_xlim(right=max(vals) * 6)
     fig.suptitle("The optimization ladder: time per particle and FPU utilization (fraction of the measured "
-                 "single-precision peak of each variant's instruction set), one thread", fontsize=10)
+                 "single-precision peak of each variant's instruction set), one thread"
+                 + ("\ngrey hatched: a peer, the same step in another framework (no peak measured for it)"
+                    if any(r.get("peer") for r in one) else ""), fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
 
 
 def roofline(rows, out, plt):
+    rows = [r for r in rows if not r.get("peer")]
     one = [r for r in rows if r["threads"] == min(x["threads"] for x in rows) and r["phase"] in BYTES]
     fig, ax = plt.subplots(figsize=(8, 5.5))
     peaks = sorted({r["peak_gflops"] for r in one})
@@ -81,7 +116,7 @@ def scaling(rows, out, plt):
     by = {}
     for r in rows:
         if r["phase"] == "step":
-            by.setdefault(r["variant"], {})[int(r["threads"])] = r["ns_per_particle_median"]
+            by.setdefault(label(r), {})[int(r["threads"])] = r["ns_per_particle_median"]
     multi = {v: t for v, t in by.items() if len(t) > 1}
     if not multi:
         return False
@@ -103,10 +138,11 @@ def scaling(rows, out, plt):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs="+")
+    ap.add_argument("--peer", action="append", default=[], help="a peer's CSV (impl 'peer'), e.g. results/peer-taichi.csv")
     ap.add_argument("--outdir", default="results")
     args = ap.parse_args()
     try:
-        rows = [r for p in args.csv for r in read(p)]
+        rows = [r for p in args.csv for r in read(p)] + [r for p in args.peer for r in read_peer(p)]
     except BadInput as e:
         print(f"plot_results.py: error: {e}", file=sys.stderr)
         return 2

@@ -4,8 +4,20 @@
 # main ones on jittered particles, and the README's table from those CSVs.
 # Then the paper's claims (claims.py), the plots and results/NOTES.md. Takes about 30 minutes on 2 cores;
 # run it on an otherwise idle machine.
+#
+# The Taichi peer (scripts/peer_taichi.sh: installs Taichi from PyPI into .venv-peer/, about
+# 2 more minutes) runs only when asked: MPM_PEER=1 scripts/reproduce-results.sh, or
+# scripts/reproduce-results.sh --peer. Without it the table and the ladder plot still show
+# the committed results/peer-taichi.csv where it exists.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+peer=${MPM_PEER:-0}
+for arg in "$@"; do
+  case $arg in
+    --peer) peer=1 ;;
+    *) echo "reproduce-results.sh: unknown argument '$arg' (valid: --peer, or MPM_PEER=1 in the environment)" >&2; exit 2 ;;
+  esac
+done
 scripts/install-deps.sh >&2
 cmake --preset release >/dev/null
 cmake --build --preset release >&2
@@ -15,7 +27,12 @@ $bench --benchmark_color=false --variant=all --threads=1 --csv=results/bench-1th
 $bench --benchmark_color=false --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv 2>&1 | tee results/bench-2threads.log
 $bench --benchmark_color=false --variant=baseline-apic,avx2-apic,avx2-mls,avx512-apic,avx512-mls --arrangement=jittered --threads=1 \
   --csv=results/bench-jittered-1thread.csv 2>&1 | tee results/bench-jittered-1thread.log
-scripts/make_table.py results/bench-1thread.csv results/bench-2threads.csv --readme README.md
+peer_args=()
+if [ "$peer" = 1 ]; then
+  scripts/peer_taichi.sh --threads=1,all --csv=results/peer-taichi.csv 2>&1 | tee results/peer-taichi.log
+fi
+[ -f results/peer-taichi.csv ] && peer_args=(--peer results/peer-taichi.csv)
+scripts/make_table.py results/bench-1thread.csv results/bench-2threads.csv "${peer_args[@]}" --readme README.md
 scripts/claims.py --out results/claims.csv --readme README.md
-scripts/plot_results.py results/bench-1thread.csv results/bench-2threads.csv --outdir results
+scripts/plot_results.py results/bench-1thread.csv results/bench-2threads.csv "${peer_args[@]}" --outdir results
 scripts/make_notes.py

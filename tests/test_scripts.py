@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The result scripts on a small real run: make_table.py, plot_results.py and claims.py
 produce their outputs from bench CSVs and fail clearly (exit 2, file and line) on
-malformed ones; effects.py (the effect sweep) runs on a tiny setup."""
+malformed ones, and show a peer's rows (a small fake peer CSV: no Taichi needed);
+effects.py (the effect sweep) runs on a tiny setup."""
 import argparse
 import os
 import subprocess
@@ -59,6 +60,55 @@ class Scripts(unittest.TestCase):
         r = run(PY, os.path.join(SCRIPTS, "make_table.py"), self.bad)
         self.assertEqual(r.returncode, 2)
         self.assertIn("bad.csv:4:", r.stderr)
+
+    def fake_peer(self):
+        """A peer CSV as scripts/peer_taichi.py writes it, made from avx2-mls's rows: impl
+        "peer", no sort, no peak, FLOPs or utilization."""
+        import csv
+        path = os.path.join(self.dir, "peer.csv")
+        with open(self.one, newline="") as f:
+            reader = csv.DictReader(f)
+            fields, rows = reader.fieldnames, [r for r in reader if r["variant"] == "avx2-mls" and r["phase"] != "sort"]
+        for r in rows:
+            r.update(variant="taichi-mls", impl="peer", threading="taichi", isa="taichi-llvm-cpu", compiler="taichi 0.0.0")
+            r["ns_per_particle_median"] = str(10 * float(r["ns_per_particle_median"]))
+            for c in ("useful_flops_per_particle", "gflops_median", "peak_gflops", "peak_source", "fpu_utilization",
+                      "bandwidth_gbs"):
+                r[c] = ""
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields, lineterminator="\n")
+            w.writeheader()
+            w.writerows(rows)
+        return path
+
+    def test_peer(self):
+        peer = self.fake_peer()
+        r = run(PY, os.path.join(SCRIPTS, "make_table.py"), self.one, self.two, "--peer", peer)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertRegex(r.stdout, r"\| `taichi-mls` \(peer\) \| mls \| peer \| dense \| f32 \| 1 \| ")
+        self.assertRegex(r.stdout, r"\(peer\) `taichi-mls`: .*taichi 0\.0\.0.*at 1 thread `[a-z0-9-]+` \([0-9.]+ ns\) is "
+                                   r"[0-9.]+x faster than the peer")
+        self.assertNotIn("(peer) `avx2-mls`", r.stdout)
+        out = os.path.join(self.dir, "peer-plots")
+        r = run(PY, os.path.join(SCRIPTS, "plot_results.py"), self.one, self.two, "--peer", peer, f"--outdir={out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        for png in ("ladder.png", "roofline.png"):
+            with open(os.path.join(out, png), "rb") as f:
+                self.assertEqual(f.read(8), b"\x89PNG\r\n\x1a\n", png)
+        # a CSV of ours given as --peer is refused, naming file, line and why
+        for script in ("make_table.py", "plot_results.py"):
+            extra = [f"--outdir={out}"] if script == "plot_results.py" else []
+            r = run(PY, os.path.join(SCRIPTS, script), self.one, "--peer", self.one, *extra)
+            self.assertEqual(r.returncode, 2, script)
+            self.assertIn("one.csv:2: --peer: impl is", r.stderr)
+
+    def test_peer_script_arguments(self):
+        # checked before Taichi is imported: no Taichi needed
+        for arg, msg in (("--threads=0", "not a thread count"), ("--cells=500", "--cells must be in 1..100"),
+                         ("--csv=/nonexistent/x.csv", "does not exist")):
+            r = run(PY, os.path.join(SCRIPTS, "peer_taichi.py"), arg)
+            self.assertEqual(r.returncode, 1, arg)
+            self.assertIn(msg, r.stderr)
 
     def test_compare_runs(self):
         out = os.path.join(self.dir, "compare.md")
