@@ -70,7 +70,7 @@ class Scripts(unittest.TestCase):
             reader = csv.DictReader(f)
             fields, rows = reader.fieldnames, [r for r in reader if r["variant"] == "avx2-mls" and r["phase"] != "sort"]
         for r in rows:
-            r.update(variant="taichi-mls", impl="peer", threading="taichi", isa="taichi-llvm-cpu", compiler="taichi 0.0.0")
+            r.update(variant="taichi-mls", impl="peer", layout="dense", threading="taichi", isa="taichi-llvm-cpu", compiler="taichi 0.0.0")
             r["ns_per_particle_median"] = str(10 * float(r["ns_per_particle_median"]))
             for c in ("useful_flops_per_particle", "gflops_median", "peak_gflops", "peak_source", "fpu_utilization",
                       "bandwidth_gbs"):
