@@ -10,8 +10,9 @@ GFLOP/s, under the measured peak and bandwidth) and, given runs at several threa
 scaling.png. Exits 2 with the file, line and column on a malformed CSV.
 
 --peer adds a peer's rows (bench's CSV format, impl "peer": the same step in another
-framework, scripts/peer_taichi.py) to the ladder, as a grey hatched bar labelled "(peer)",
-and to the scaling plot; the roofline leaves them out (no peak is measured for them).
+framework, scripts/peer_taichi.py) to the ladder, as a grey hatched bar labelled "(peer)";
+the roofline (no peak is measured for a peer) and the scaling plot (a peer is usually
+measured in another session than the bench CSVs) leave them out.
 """
 import argparse
 import os
@@ -115,8 +116,8 @@ def roofline(rows, out, plt):
 def scaling(rows, out, plt):
     by = {}
     for r in rows:
-        if r["phase"] == "step":
-            by.setdefault(label(r), {})[int(r["threads"])] = r["ns_per_particle_median"]
+        if r["phase"] == "step" and not r.get("peer"):
+            by.setdefault(r["variant"], {})[int(r["threads"])] = r["ns_per_particle_median"]
     multi = {v: t for v, t in by.items() if len(t) > 1}
     if not multi:
         return False
