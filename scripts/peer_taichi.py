@@ -426,6 +426,9 @@ def write_atomically(path, rows):
             w = csv.DictWriter(f, fieldnames=HEADER, lineterminator="\n")
             w.writeheader()
             w.writerows(rows)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; a result file is for everyone to read
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)
