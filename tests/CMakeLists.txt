@@ -3,12 +3,17 @@ include(GoogleTest)
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
   test_stability.cpp test_exact_positions.cpp test_materials.cpp test_material_variants.cpp test_effects.cpp
-  test_materials_avx2.cpp)
-# The F8 material tests only: AVX2 + FMA in their own per-target namespace (kernels/mpm/target.hpp);
+  test_materials_avx2.cpp test_materials_avx512.cpp)
+# The F8 material tests: AVX2 + FMA in their own per-target namespace (kernels/mpm/target.hpp);
 # each test skips itself where the processor lacks them. Kept last in the list above so that
 # the linker meets the baseline copy of any shared inline function (GoogleTest's) first.
 set_source_files_properties(test_materials_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma"
                             COMPILE_DEFINITIONS "MPM_TARGET_NS=avx2")
+# The F16 material tests: the avx512 variants' flags (variants/CMakeLists.txt), likewise skipped
+# where the processor lacks AVX-512.
+set_source_files_properties(test_materials_avx512.cpp PROPERTIES
+                            COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mavx2;-mfma"
+                            COMPILE_DEFINITIONS "MPM_TARGET_NS=avx512")
 target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main TBB::tbb)
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
