@@ -8,7 +8,9 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include "mpm/harness/compare.hpp"
 #include "mpm/harness/verify.hpp"
@@ -41,6 +43,24 @@ std::vector<Problem> problems() {
     mpm::Particles<double> ps = mpm::make_lattice(mpm_test::small_lattice(mpm::Arrangement::shuffled, 8), p.dx);
     mpm::randomize_state(ps, 9, 0.5, 2.0, 0.1);
     out.push_back({"stiff-sticky-no-gravity-x", p, std::move(ps)});
+  }
+  {
+    // The benchmark physics with the particles ordered by base node floor(x / dx - 0.5), so
+    // that particles sharing one are adjacent in every block (as the blocked sort by base node
+    // leaves them): the order avx512-mls's run-batched node loops need, which the shuffled
+    // problems above never give it.
+    mpm::VerifyProblem vp = mpm::verification_problem(22);
+    const std::size_t n = vp.particles.size();
+    std::vector<std::array<long, 3>> base(n);
+    for (std::size_t i = 0; i < n; ++i)
+      for (int a = 0; a < 3; ++a) base[i][a] = long(std::floor(vp.particles.x(a)[i] / vp.params.dx - 0.5));
+    std::vector<std::size_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return base[a] < base[b]; });
+    mpm::Particles<double> ps(n);
+    for (int f = 0; f < mpm::kNumFields; ++f)
+      for (std::size_t i = 0; i < n; ++i) ps.field(f)[i] = vp.particles.field(f)[order[i]];
+    out.push_back({"benchmark-physics-base-node-order", vp.params, std::move(ps)});
   }
   return out;
 }

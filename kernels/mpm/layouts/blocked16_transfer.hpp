@@ -2,25 +2,29 @@
 // blocked_transfer.hpp) whose node loops are vectorized across sixteen particles: the
 // "run-batched" AVX-512 design of avx512-mls.
 //
-// Particles of a block are taken sixteen at a time (F16, simd_f16.hpp); everything per
-// particle (stencil, stress, affine factors, the F update) is computed for the sixteen at
-// once, as BlockedTransfer does for eight. The node loops then look at the batch as two
-// halves of eight lanes. A half is a "run" when all its particles have the same base node
-// (floor(x / dx - 0.5)): then its 27 stencil nodes are the same for all eight, and
+// Particles of a block are taken up to sixteen at a time (F16, simd_f16.hpp) as two
+// halves of eight lanes; everything per particle (stencil, stress, affine factors, the F
+// update) is computed for the batch at once, as BlockedTransfer does for eight. A half is a
+// "run": particles that share one base node (floor(x / dx - 0.5)), at most eight, taken in
+// order (next_batch: each half is the leading run from where the previous half ended, so a
+// run of 8 fills a half and runs of other lengths still fill most of one). The 27 stencil
+// nodes are then the same for all lanes of a half, and
 //   P2G: for each node i, lane l computes its contribution N_i(x_l) (m v_l + A_l (x_i - x_l),
 //        m_l) in SoA form (x, y, z, m: four __m512, one lane per particle), the four are
 //        summed across the eight lanes of each half (a shuffle-and-add tree, 8 shuffles and
 //        5 adds per node for both halves), and each half does one 128-bit read-modify-write
-//        of its node: 27 x 2 node updates per 16 particles instead of 27 x 16;
+//        of its node: 27 x 2 node updates per batch instead of 27 per particle;
 //   G2P: each node's velocity (one __m128 per half) is broadcast to the eight lanes of its
 //        half (one insert and three permutes per node for both halves), and the sums
 //        v_p = sum N_i v_i, B_p = sum N_i v_i (x_i - x_p)^T accumulate per lane, sixteen
 //        particles per FMA.
-// A batch whose halves are not both runs (a block whose particles are not ordered by base
-// node, a run boundary inside a half, the scene's particles not on the lattice) goes through
-// simd_node4.hpp's one-particle-per-__m128 loops lane by lane (the avx2-mls kernel), from the
-// same F16 factors; so the variant is correct for any particle order and fast where
-// particles sharing a base node are adjacent in eights (blocked.cpp's sort within a block).
+// Where the runs are short (fewer than kMinRunLanes lanes in a batch: particles not ordered
+// by base node within the block), the batch is the next sixteen particles and goes through
+// simd_node4.hpp's one-particle-per-__m128 loops lane by lane (the avx2-mls kernel) from the
+// same F16 factors; so the variant is correct for any particle order, and fast where
+// particles sharing a base node are adjacent (a sort by base node within each block). Every
+// batch's halves are checked against the stencil's own base nodes (runs()) before the
+// run-batched loops are used.
 //
 // Schemes: those without a force term through gradN and with the affine term (MLS); the
 // node loops below compute N (m v + A d, m) only.
@@ -189,8 +193,64 @@ class Blocked16Transfer final : public Transfer {
     }
   }
 
+  // The lanes of a batch: half 0 holds particles i .. i+m0-1 (lanes 0..m0-1), half 1
+  // particles j .. j+m1-1 (lanes 8..8+m1-1); valid has those lanes' bits.
+  struct Halves {
+    std::uint32_t i, j;
+    int m0, m1;
+    __mmask16 valid;
+  };
+
+  // How many of the particles i .. i+avail-1 (avail <= 8) share particle i's base node
+  // floor(x inv_dx - 0.5), computed as stencil_at does.
+  [[gnu::always_inline]] static int run_length(const Particles<float>& ps, std::uint32_t i, int avail, __m256 inv_dx) {
+    const __mmask8 in = __mmask8((1u << avail) - 1u);
+    __mmask8 eq = 0xFF;
+    for (int ax = 0; ax < 3; ++ax) {
+      const __m256 X = __builtin_assoc_barrier(_mm256_mul_ps(_mm256_maskz_loadu_ps(in, ps.x(ax) + i), inv_dx));
+      const __m256 base = _mm256_floor_ps(_mm256_sub_ps(X, _mm256_set1_ps(float(BSpline<2>::kBaseShift))));
+      eq &= _mm256_cmp_ps_mask(base, _mm256_broadcastss_ps(_mm256_castps256_ps128(base)), _CMP_EQ_OQ);
+    }
+    return std::min(__builtin_ctz((~unsigned(eq) & 0xFFu) | 0x100u), avail);
+  }
+
+  // The next batch from particle i of a block ending at end. Run-aware: each half takes the
+  // leading run (particles sharing a base node, at most 8) from where the previous half
+  // ended, so that runs of any length (particles that moved off the lattice, block edges)
+  // still fill halves. Where that gives fewer than kMinRunLanes lanes (particles not ordered
+  // by base node), the batch is the next 16 particles, for the per-lane loops.
+  static constexpr int kMinRunLanes = 6;
+  [[gnu::always_inline]] static Halves next_batch(const Particles<float>& ps, std::uint32_t i, std::uint32_t end,
+                                                  __m256 inv_dx) {
+    const int left = int(std::min<std::uint32_t>(end - i, 16));
+    int m0 = run_length(ps, i, std::min(left, 8), inv_dx);
+    int m1 = left > m0 ? run_length(ps, i + m0, std::min(left - m0, 8), inv_dx) : 0;
+    if (m0 + m1 < kMinRunLanes && m0 + m1 < left) {
+      m0 = std::min(left, 8);
+      m1 = left - m0;
+    }
+    return {i, i + std::uint32_t(m0), m0, m1, __mmask16(((1u << m0) - 1u) | (((1u << m1) - 1u) << 8))};
+  }
+
+  template <bool Plastic>
+  [[gnu::always_inline]] static ParticleState<F16> load_halves(const Particles<float>& ps, const Halves& h) {
+    return load_state<F16, Plastic>(ps, [&](const float* f) {
+      const __m256 lo = _mm256_maskz_loadu_ps(__mmask8(h.valid), f + h.i);
+      const __m256 hi = _mm256_maskz_loadu_ps(__mmask8(h.valid >> 8), f + h.j);
+      return F16(_mm512_insertf32x8(_mm512_castps256_ps512(lo), hi, 1));
+    });
+  }
+  template <bool Plastic>
+  [[gnu::always_inline]] static void store_halves(Particles<float>& ps, const Halves& h, const ParticleState<F16>& p) {
+    store_state<Plastic>(ps, p, [&](float* f, F16 v) {
+      _mm256_mask_storeu_ps(f + h.i, __mmask8(h.valid), _mm512_castps512_ps256(v.v));
+      _mm256_mask_storeu_ps(f + h.j, __mmask8(h.valid >> 8), _mm512_extractf32x8_ps(v.v, 1));
+    });
+  }
+
   // Whether each half of the batch is a run (its valid lanes share lane 0's / lane 8's base
-  // node); an empty half counts as one.
+  // node, from the stencil itself: the check that makes the run-batched loops safe whatever
+  // next_batch chose); an empty half counts as one.
   [[gnu::always_inline]] static bool runs(const Batch16& f, __mmask16 valid) {
     const __m512i first = _mm512_setr_epi32(0, 0, 0, 0, 0, 0, 0, 0, 8, 8, 8, 8, 8, 8, 8, 8);
     __mmask16 same = 0xFFFF;
@@ -200,16 +260,16 @@ class Blocked16Transfer final : public Transfer {
   }
 
   // The arena pointers at the base nodes of the two halves (lane 0, lane 8); an empty
-  // second half (m <= 8) points at the first half's (it adds zeros there / is not stored).
-  [[gnu::always_inline]] static void half_bases(const Batch16& f, int m, const std::array<int, 3>& o, float* arena,
-                                                float*& n0, float*& n1) {
+  // second half points at the first half's (it adds zeros there / is not stored).
+  [[gnu::always_inline]] static void half_bases(const Batch16& f, const Halves& h, const std::array<int, 3>& o,
+                                                float* arena, float*& n0, float*& n1) {
     int b0[3], b1[3];
     for (int ax = 0; ax < 3; ++ax) {
       b0[ax] = _mm_cvtsi128_si32(_mm512_castsi512_si128(f.base[ax].v));
       b1[ax] = _mm_cvtsi128_si32(_mm512_extracti32x4_epi32(f.base[ax].v, 2));
     }
     n0 = arena + arena_offset(b0[0], b0[1], b0[2], o);
-    n1 = m > 8 ? arena + arena_offset(b1[0], b1[1], b1[2], o) : n0;
+    n1 = h.m1 > 0 ? arena + arena_offset(b1[0], b1[1], b1[2], o) : n0;
   }
 
   template <Model Md>
@@ -218,22 +278,24 @@ class Blocked16Transfer final : public Transfer {
     const auto o = st_.block_origin(b);
     const std::uint32_t end = st_.end_particle(b);
     const StepConstants<F16, 2, Md> k(st_.params());
-    for (std::uint32_t i = st_.first_particle(b); i < end; i += 16) {
-      const int m = int(std::min<std::uint32_t>(16, end - i));
-      const __mmask16 valid = lane_mask16(m);
-      prefetch<k.plastic>(ps, i);
+    const __m256 inv_dx = _mm256_set1_ps(k.inv_dx.v[0]);
+    for (std::uint32_t i = st_.first_particle(b); i < end;) {
+      const Halves h = next_batch(ps, i, end, inv_dx);
+      i += std::uint32_t(h.m0 + h.m1);
+      prefetch<k.plastic>(ps, h.i);
       Batch16 f;
-      f.fill_p2g<S>(load_particles16<k.plastic>(ps, i, valid), k, valid);
-      if (runs(f, valid)) {
+      f.fill_p2g<S>(load_halves<k.plastic>(ps, h), k, h.valid);
+      if (runs(f, h.valid)) {
         float *n0, *n1;
-        half_bases(f, m, o, arena, n0, n1);
+        half_bases(f, h, o, arena, n0, n1);
         Run16Kernel::p2g(f, n0, n1);
       } else {
         Batch16Lanes lanes;
         lanes.set<S>(f, true);
-        for (int l = 0; l < m; ++l)
-          Fallback::p2g<S>(BatchLane16{lanes, l},
-                           arena + arena_offset(lanes.base[0][l], lanes.base[1][l], lanes.base[2][l], o));
+        for (int l = 0; l < 16; ++l)
+          if (h.valid >> l & 1)
+            Fallback::p2g<S>(BatchLane16{lanes, l},
+                             arena + arena_offset(lanes.base[0][l], lanes.base[1][l], lanes.base[2][l], o));
       }
     }
   }
@@ -244,26 +306,27 @@ class Blocked16Transfer final : public Transfer {
     const auto o = st_.block_origin(b);
     const std::uint32_t end = st_.end_particle(b);
     const StepConstants<F16, 2, Md> k(st_.params());
-    for (std::uint32_t i = st_.first_particle(b); i < end; i += 16) {
-      const int m = int(std::min<std::uint32_t>(16, end - i));
-      const __mmask16 valid = lane_mask16(m);
-      prefetch<k.plastic>(ps, i);
-      ParticleState<F16> p = load_particles16<k.plastic>(ps, i, valid);
+    const __m256 inv_dx = _mm256_set1_ps(k.inv_dx.v[0]);
+    for (std::uint32_t i = st_.first_particle(b); i < end;) {
+      const Halves h = next_batch(ps, i, end, inv_dx);
+      i += std::uint32_t(h.m0 + h.m1);
+      ParticleState<F16> p = load_halves<k.plastic>(ps, h);
       Batch16 f;
-      f.fill<S>(p, k, valid);
+      f.fill<S>(p, k, h.valid);
       F16 vs[3];
       Mat3<F16> Bs, Gs;
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) Gs(r, c) = F16(0.0f);
-      if (runs(f, valid)) {
+      if (runs(f, h.valid)) {
         float *n0, *n1;
-        half_bases(f, m, o, const_cast<float*>(arena), n0, n1);
+        half_bases(f, h, o, const_cast<float*>(arena), n0, n1);
         Run16Kernel::g2p(f, n0, n1, vs, Bs);
       } else {
         Batch16Lanes lanes;
         lanes.set<S>(f, false);
         alignas(64) float sums[12][16] = {};  // v (3), B (9) row-major, per lane
-        for (int l = 0; l < m; ++l) {
+        for (int l = 0; l < 16; ++l) {
+          if (!(h.valid >> l & 1)) continue;
           float v[3];
           Mat3<float> B, G;
           unpack(Fallback::g2p<S>(BatchLane16{lanes, l},
@@ -280,7 +343,7 @@ class Blocked16Transfer final : public Transfer {
         }
       }
       g2p_finish<S>(p, k, vs, Bs, Gs);
-      store_particles16<k.plastic>(ps, i, valid, p);
+      store_halves<k.plastic>(ps, h, p);
     }
   }
 
