@@ -138,6 +138,7 @@ class Blocked16Transfer final : public Transfer {
   }
   void sort() override { st_.sort(); }
   bool has_sort() const override { return true; }
+  const RebinStats* rebin_stats() const override { return &st_.stats(); }
 
   void p2g() override {
     st_.sort();  // a no-op when the particles are binned already (bench and step() sort first)
