@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Re-makes the committed results on this machine: every variant on the paper's setup
 # (8,000,000 particles, lattice) at one thread, the threaded ones at two threads, the
-# main ones on jittered particles, and the README's table from those CSVs.
-# Then the paper's claims (claims.py), the plots and results/NOTES.md. Takes about 30 minutes on 2 cores;
-# run it on an otherwise idle machine.
+# blocked and dense float variants on jittered and shuffled particles, and the README's
+# tables from those CSVs. Then the paper's claims (claims.py), the plots and
+# results/NOTES.md. Takes about 35 minutes on 2 cores; run it on an otherwise idle machine.
 #
 # The Taichi peer (scripts/peer_taichi.sh: installs Taichi from PyPI into .venv-peer/, about
 # 2 more minutes) runs only when asked: MPM_PEER=1 scripts/reproduce-results.sh, or
@@ -22,11 +22,20 @@ scripts/install-deps.sh >&2
 cmake --preset release >/dev/null
 cmake --build --preset release >&2
 bench=build/release/bench/bench
-threaded=$($bench --list | awk 'NR > 1 && $7 == "tbb" && $8 == "yes" {printf "%s%s", sep, $1; sep = ","}')
-$bench --benchmark_color=false --variant=all --threads=1 --csv=results/bench-1thread.csv 2>&1 | tee results/bench-1thread.log
-$bench --benchmark_color=false --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv 2>&1 | tee results/bench-2threads.log
-$bench --benchmark_color=false --variant=baseline-apic,avx2-apic,avx2-mls,avx512-apic,avx512-mls --arrangement=jittered --threads=1 \
-  --csv=results/bench-jittered-1thread.csv 2>&1 | tee results/bench-jittered-1thread.log
+threaded=$($bench --list | awk 'NR > 1 && $8 == "tbb" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
+# The blocked and dense float variants of quadratic B-splines, for the arrangements.
+arranged=$($bench --list | awk 'NR > 1 && $3 == 2 && $4 != "ref" && ($5 == "blocked" || $5 == "dense") && $6 == "f32" && $9 == "yes" && $1 !~ /polypic/ {printf "%s%s", sep, $1; sep = ","}')
+# 3 rounds of every variant (bench's repetitions are interleaved rounds) and 0.2 s of timed
+# work per phase and round: the whole script then fits in about 35 minutes on 2 cores.
+common=(--benchmark_color=false --benchmark_repetitions=3 --benchmark_min_time=0.2)
+$bench "${common[@]}" --variant=all --threads=1 --csv=results/bench-1thread.csv 2>&1 | tee results/bench-1thread.log
+$bench "${common[@]}" --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv 2>&1 | tee results/bench-2threads.log
+for a in jittered shuffled; do
+  $bench "${common[@]}" --variant="$arranged" --arrangement=$a --threads=1 \
+    --csv=results/bench-$a-1thread.csv 2>&1 | tee results/bench-$a-1thread.log
+done
+scripts/arrangement_table.py results/bench-1thread.csv results/bench-jittered-1thread.csv results/bench-shuffled-1thread.csv \
+  --out results/arrangements.md --readme README.md
 peer_args=()
 if [ "$peer" = 1 ]; then
   scripts/peer_taichi.sh --threads=1,all --csv=results/peer-taichi.csv 2>&1 | tee results/peer-taichi.log

@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""The arrangements side by side: ns per particle (median) of each variant and phase on the
+lattice, jittered and shuffled particles, from bench CSVs of one arrangement each, and
+what the blocked variants' sort buys when particles arrive out of order.
+
+    scripts/arrangement_table.py LATTICE.csv JITTERED.csv SHUFFLED.csv [--out results/arrangements.md] [--readme README.md]
+
+With --readme, replaces the text between <!-- arrangements:begin --> and
+<!-- arrangements:end -->. Variants missing from an arrangement's CSV are shown as '-'.
+Fails with a message naming the file and line on a malformed CSV (bench_csv.read)."""
+import argparse
+import os
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import bench_csv  # noqa: E402
+
+BEGIN, END = "<!-- arrangements:begin -->", "<!-- arrangements:end -->"
+ARRANGEMENTS = ["lattice", "jittered", "shuffled"]
+REQUIRED = ["variant", "layout", "phase", "arrangement", "threads", "ns_per_particle_median"]
+
+
+def load(paths):
+    by = {}  # (variant, phase, arrangement) -> ns
+    layout = {}
+    order = []
+    for path, want in zip(paths, ARRANGEMENTS):
+        for r in bench_csv.read(path, REQUIRED, numeric=["ns_per_particle_median"]):
+            if r["arrangement"] != want:
+                raise bench_csv.BadInput(f"{path}: arrangement '{r['arrangement']}', expected {want} (argument order: "
+                                         f"{', '.join(ARRANGEMENTS)})")
+            if r["layout"] not in ("blocked", "dense"):
+                continue
+            by[(r["variant"], r["phase"], want)] = r["ns_per_particle_median"]
+            layout[r["variant"]] = r["layout"]
+            if r["variant"] not in order:
+                order.append(r["variant"])
+    # The variants of the last arrangement's CSV (the arrangement runs time a subset).
+    last = {v for (v, _, a) in by if a == ARRANGEMENTS[-1]}
+    return by, layout, [v for v in order if v in last]
+
+
+def table(by, layout, order):
+    fmt = lambda v: "-" if v is None else f"{v:.1f}"
+    lines = ["| variant | layout | phase | lattice | jittered | shuffled | shuffled / lattice |", "|---|---|---|---|---|---|---|"]
+    for v in order:
+        for ph in ["sort", "p2g", "g2p", "step"]:
+            vals = [by.get((v, ph, a)) for a in ARRANGEMENTS]
+            if all(x is None for x in vals):
+                continue
+            ratio = f"{vals[2] / vals[0]:.2f}x" if vals[0] and vals[2] else "-"
+            lines.append(f"| `{v}` | {layout[v]} | {ph} | {' | '.join(fmt(x) for x in vals)} | {ratio} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_atomic(path, text):
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)))
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("csv", nargs=3, help="bench CSVs: lattice, jittered, shuffled (in that order)")
+    ap.add_argument("--out")
+    ap.add_argument("--readme")
+    args = ap.parse_args()
+    try:
+        text = table(*load(args.csv))
+        if args.out:
+            write_atomic(args.out, "# Arrangements: ns per particle, median, one thread\n\n" + text)
+        if args.readme:
+            with open(args.readme) as f:
+                s = f.read()
+            if BEGIN not in s or END not in s:
+                raise bench_csv.BadInput(f"{args.readme}: markers {BEGIN} and {END} not found")
+            a, b = s.index(BEGIN) + len(BEGIN), s.index(END)
+            write_atomic(args.readme, s[:a] + "\n" + text + s[b:])
+        if not args.out and not args.readme:
+            sys.stdout.write(text)
+    except bench_csv.BadInput as e:
+        print(f"arrangement_table.py: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
