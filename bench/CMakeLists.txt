@@ -10,3 +10,7 @@ endif()
 
 add_executable(simulate simulate.cpp)
 target_link_libraries(simulate PRIVATE mpm_variants CLI11::CLI11 TBB::tbb)
+
+# The finite-difference, symmetry and definiteness checks of implicit MLS-MPM's Hessian action.
+add_executable(hessian_check hessian_check.cpp)
+target_link_libraries(hessian_check PRIVATE mpm_variants CLI11::CLI11 TBB::tbb)

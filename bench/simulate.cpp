@@ -10,6 +10,12 @@
 // Exit status: 0 done, 1 the simulation failed (NaN, infinity or a particle leaving the
 // domain: the message names step, particle and value), 2 bad input (flags, scene file,
 // particle file, unknown variant). On failure nothing is written to --out.
+//
+// [time] integrator = "implicit" (DESIGN 10-11) runs backward Euler through the variant's
+// implicit ops (mpm/implicit/ops.hpp; a variant without them is exit 2, naming those that
+// have them) and the shared Newton-CG solver (mpm/implicit/solver.hpp); a Newton or CG that
+// does not converge is exit 1 with the step, iteration and residual. --report then also
+// records the Newton and CG iterations.
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -29,6 +35,8 @@
 #include "mpm/harness/scene.hpp"
 #include "mpm/harness/scene_file.hpp"
 #include "mpm/harness/sysinfo.hpp"
+#include "mpm/implicit/ops.hpp"
+#include "mpm/implicit/solver.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {
@@ -72,9 +80,14 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// The implicit solver's work, summed over the steps.
+struct ImplicitTotals {
+  long newton = 0, cg = 0, line_cuts = 0;
+};
+
 void write_report(const std::string& file, const mpm::VariantInfo& info, const Options& o, std::size_t particles,
                   int steps, double dt, const std::vector<double>& step_s, const std::string& date,
-                  const mpm::SimParams& params, const mpm::GridPathCounts& tiles) {
+                  const mpm::SimParams& params, const mpm::GridPathCounts& tiles, const ImplicitTotals* imp) {
   double wall = 0;
   std::vector<double> per_particle;
   for (double s : step_s) {  // the wall time of each transfer->step()
@@ -107,6 +120,12 @@ void write_report(const std::string& file, const mpm::VariantInfo& info, const O
   field("grid_tiles_plain", std::to_string(tiles.plain));
   field("grid_tiles_edge", std::to_string(tiles.edge));
   field("grid_edge_fraction", json_number(tiles.plain + tiles.edge > 0 ? double(tiles.edge) / double(tiles.plain + tiles.edge) : NAN));
+  field("integrator", json_string(imp ? "implicit" : "explicit"));
+  if (imp) {
+    field("newton_iterations", std::to_string(imp->newton));
+    field("cg_iterations", std::to_string(imp->cg));
+    field("line_search_cuts", std::to_string(imp->line_cuts));
+  }
   field("cpu", json_string(mpm::cpu_model()));
   field("compiler", json_string(mpm::compiler_id()));
   field("flags", json_string(flags));
@@ -186,22 +205,34 @@ int run(const Options& o) {
                                       "or a smaller [grid] size",
                                       o.scene, params.dx, nodes, nodes * node_bytes / 1073741824.0, ram / 1073741824.0));
 
+  const bool implicit = scene.integrator == mpm::Integrator::implicit_euler;
+  std::unique_ptr<mpm::ImplicitOps> ops;
+  if (implicit) ops = mpm::make_implicit(info.name);  // UsageError (exit 2) for a variant without them
+
   double speed = 0;
   const double dt_max = cfl_dt(params, particles, &speed);
-  if (params.dt > dt_max)
+  if (implicit) {
+    if (!o.quiet && params.dt > dt_max)
+      fmt::print(stderr, "simulate: implicit: dt = {:g} is {:.3g} times the explicit CFL estimate {:g}\n", params.dt,
+                 params.dt / dt_max, dt_max);
+  } else if (params.dt > dt_max)
     fmt::print(stderr,
                "simulate: warning: dt = {:g} exceeds the CFL estimate dx / (|v|max + c) = {:g} (speed {:g} m/s); "
                "expect a blow-up\n",
                params.dt, dt_max, speed);
 
-  auto transfer = mpm::make_variant(info);
+  auto transfer = implicit ? nullptr : mpm::make_variant(info);
   if (!o.quiet)
-    fmt::print(stderr, "simulate: {} particles, {} steps of dt = {:g}, variant {}, material {}{}{}\n", particles.size(),
-               scene.steps, params.dt, info.name, mpm::to_string(params.material.model),
+    fmt::print(stderr, "simulate: {} particles, {} {}steps of dt = {:g}, variant {}, material {}{}{}\n", particles.size(),
+               scene.steps, implicit ? "implicit " : "", params.dt, info.name, mpm::to_string(params.material.model),
                params.effects.colliders.empty() ? "" : fmt::format(", {} collider(s)", params.effects.colliders.size()),
                info.threading == mpm::Threading::serial && o.threads > 1 ? " (single-threaded: --threads has no effect)" : "");
   const std::string date = mpm::utc_now();
-  transfer->set_up(params, particles);
+  if (implicit)
+    ops->set_up(params, particles);
+  else
+    transfer->set_up(params, particles);
+  ImplicitTotals totals;
 
   const bool with_jp = mpm::is_plastic(params.material.model);  // DESIGN 9: jp is written for the plastic models
   std::vector<double> step_s;
@@ -211,11 +242,25 @@ int run(const Options& o) {
   mpm::GridPathCounts tiles;
   for (int s = 1; s <= scene.steps; ++s) {
     const auto t0 = std::chrono::steady_clock::now();
-    transfer->step();
-    step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    tiles.plain += transfer->grid_paths().plain;
-    tiles.edge += transfer->grid_paths().edge;
-    transfer->read_particles(particles);
+    if (implicit) {
+      mpm::ImplicitStats st;
+      try {
+        st = mpm::implicit_step(*ops, params, scene.implicit);
+      } catch (const mpm::SimulationError& e) {
+        throw mpm::SimulationError(fmt::format("step {}: {}", s, e.what()));
+      }
+      step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      totals.newton += st.newton;
+      totals.cg += st.cg;
+      totals.line_cuts += st.line_cuts;
+      ops->read_particles(particles);
+    } else {
+      transfer->step();
+      step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      tiles.plain += transfer->grid_paths().plain;
+      tiles.edge += transfer->grid_paths().edge;
+      transfer->read_particles(particles);
+    }
     if (auto bad = mpm::find_bad_particle(particles, params.domain))
       throw mpm::SimulationError(fmt::format("step {}: particle {}: {}", s, bad->index, bad->what));
     if (o.every > 0 && s % o.every == 0)
@@ -227,7 +272,12 @@ int run(const Options& o) {
     }
   }
   if (!o.out.empty()) mpm::write_particle_csv(o.out, particles, with_jp);
-  if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date, params, tiles);
+  if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date, params, tiles,
+                                     implicit ? &totals : nullptr);
+  if (!o.quiet && implicit)
+    fmt::print(stderr, "simulate: implicit: {} Newton iterations, {} CG iterations, {} line-search halvings ({:.2f} Newton, "
+               "{:.1f} CG per step)\n", totals.newton, totals.cg, totals.line_cuts,
+               scene.steps ? double(totals.newton) / scene.steps : 0.0, scene.steps ? double(totals.cg) / scene.steps : 0.0);
   if (!o.quiet)
     fmt::print(stderr, "simulate: done in {:.2f} s{}{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
                o.out.empty() ? "" : ", wrote " + o.out, o.report.empty() ? "" : ", report " + o.report);

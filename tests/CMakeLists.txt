@@ -3,7 +3,7 @@ include(GoogleTest)
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
   test_stability.cpp test_exact_positions.cpp test_materials.cpp test_material_variants.cpp test_effects.cpp
-  test_materials_avx2.cpp)
+  test_implicit.cpp test_materials_avx2.cpp)
 # The F8 material tests only: AVX2 + FMA in their own per-target namespace (kernels/mpm/target.hpp);
 # each test skips itself where the processor lacks them. Kept last in the list above so that
 # the linker meets the baseline copy of any shared inline function (GoogleTest's) first.
@@ -30,5 +30,7 @@ add_test(NAME scenes COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_scen
 add_test(NAME reference_model COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_reference_model.py)
 add_test(NAME accuracy COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy.py
          --simulate $<TARGET_FILE:simulate> --bench $<TARGET_FILE:bench>)
+add_test(NAME implicit_cli COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_implicit.py
+         --simulate $<TARGET_FILE:simulate> --hessian-check $<TARGET_FILE:hessian_check>)
 add_test(NAME accuracy_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy_scripts.py)
-set_tests_properties(cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy PROPERTIES TIMEOUT 900)
+set_tests_properties(cli implicit_cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy PROPERTIES TIMEOUT 900)

@@ -25,6 +25,7 @@ MAIN = ["ref-mls", "ref-apic", "avx2-mls", "avx2-apic", "avx512-mls", "baseline-
 # The scenes to watch run for minutes: here only their first steps (WATCH_STEPS).
 WATCH = {"jello_drop", "snowball_wall", "sand_column", "dam_break", "sphere_through_sand"}
 WATCH_STEPS = 2
+IMPLICIT = {"ref-mls", "avx2-mls"}  # the variants with implicit ops (mpm/implicit/ops.hpp)
 # render_frames.py needs matplotlib: Debian's python3-matplotlib, for /usr/bin/python3.
 PLOT_PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
 
@@ -48,6 +49,8 @@ class Scenes(unittest.TestCase):
         with tempfile.TemporaryDirectory() as tmp:
             for scene in scenes:
                 name = os.path.basename(scene)[:-5]
+                with open(scene) as f:
+                    implicit = 'integrator = "implicit"' in f.read()
                 for v in MAIN:
                     if v not in have:
                         continue
@@ -58,6 +61,10 @@ class Scenes(unittest.TestCase):
                             self.assertEqual(r.returncode, 1, r.stderr)
                             self.assertIn("exceeds the CFL estimate", r.stderr)
                             self.assertRegex(r.stderr, r"simulation failed: step [0-9]+: particle [0-9]+: ")
+                            self.assertFalse(os.path.exists(out))
+                        elif implicit and v not in IMPLICIT:  # DESIGN 10: only some variants have implicit ops
+                            self.assertEqual(r.returncode, 2, r.stderr)
+                            self.assertIn("has no implicit ops", r.stderr)
                             self.assertFalse(os.path.exists(out))
                         else:
                             self.assertEqual(r.returncode, 0, r.stderr)

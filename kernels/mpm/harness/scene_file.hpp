@@ -7,12 +7,19 @@
 #include <string>
 
 #include "mpm/harness/scene.hpp"
+#include "mpm/implicit/solver.hpp"
 #include "mpm/types.hpp"
 
 namespace mpm {
 
+enum class Integrator { explicit_euler, implicit_euler };
+
 struct SceneFile {
   SimParams params;
+  // [time] integrator (DESIGN 11): "explicit" (the default) or "implicit" (backward Euler,
+  // mpm/implicit/solver.hpp, with the keys newton_tol, cg_tol, max_newton, max_cg).
+  Integrator integrator = Integrator::explicit_euler;
+  ImplicitSettings implicit;
   int steps = 1;
   double density = 400.0;
   std::optional<std::filesystem::path> particle_file;  // resolved against the scene's folder

@@ -137,13 +137,40 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
   }
 
   const toml::table& time = *r.table(root, "time", true);
-  r.only(time, "[time]", {"dt", "steps"});
+  r.only(time, "[time]", {"dt", "steps", "integrator", "newton_tol", "cg_tol", "max_newton", "max_cg"});
   p.dt = *r.number(time, "[time]", "dt", true);
   if (p.dt <= 0) r.fail(time.get("dt"), "[time] dt: must be positive");
   if (auto st = r.integer(time, "[time]", "steps")) {
     if (*st < 0) r.fail(time.get("steps"), "[time] steps: must be >= 0");
     s.steps = int(*st);
   }
+
+  if (auto integ = r.string(time, "[time]", "integrator")) {
+    if (*integ == "explicit") s.integrator = Integrator::explicit_euler;
+    else if (*integ == "implicit") s.integrator = Integrator::implicit_euler;
+    else r.fail(time.get("integrator"), fmt::format("[time] integrator: unknown value '{}'; valid: explicit, implicit", *integ));
+  }
+  // The implicit solver's keys (DESIGN 11): an error with the explicit integrator.
+  const bool implicit = s.integrator == Integrator::implicit_euler;
+  const auto implicit_only = [&](std::string_view key) {
+    const toml::node* n = time.get(key);
+    if (n && !implicit)
+      r.fail(n, fmt::format("[time] {}: used by integrator = \"implicit\" only, and this scene's integrator is "
+                            "\"explicit\" (add integrator = \"implicit\" or remove the key)", key));
+    return n;
+  };
+  for (std::string_view key : {"newton_tol", "cg_tol"})
+    if (const toml::node* n = implicit_only(key)) {
+      const double v = *r.number(time, "[time]", key, true);
+      if (!(v > 0 && v < 1)) r.fail(n, fmt::format("[time] {}: must be in (0, 1) (a relative residual), got {}", key, v));
+      (key == "newton_tol" ? s.implicit.newton_tol : s.implicit.cg_tol) = v;
+    }
+  for (std::string_view key : {"max_newton", "max_cg"})
+    if (const toml::node* n = implicit_only(key)) {
+      const std::int64_t v = *r.integer(time, "[time]", key);
+      if (v < 1 || v > 1000000) r.fail(n, fmt::format("[time] {}: must be an integer in [1, 1000000], got {}", key, v));
+      (key == "max_newton" ? s.implicit.max_newton : s.implicit.max_cg) = int(v);
+    }
 
   const toml::table& mat = *r.table(root, "material", true);
   r.only(mat, "[material]", {"model", "E", "nu", "density", "theta_c", "theta_s", "hardening", "friction_angle"});
@@ -280,6 +307,19 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
       }
       p.effects.colliders.push_back(c);
     }
+  }
+
+  if (implicit) {
+    const toml::node* in = time.get("integrator");
+    if (model != Model::linear && model != Model::corotated && model != Model::neohookean)
+      r.fail(mat.get("model"), fmt::format("[material] model: '{}' has no stress differential for integrator = "
+                                           "\"implicit\"; implicit models: {}", to_string(model), kImplicitModels));
+    if (!p.effects.colliders.empty())
+      r.fail(in, "[time] integrator = \"implicit\": [[collider]] is not supported by the implicit step (use "
+                 "integrator = \"explicit\", or the domain boundary)");
+    if (p.effects.damping > 0)
+      r.fail(in, "[time] integrator = \"implicit\": [effects] damping is not supported by the implicit step (remove "
+                 "it, or use integrator = \"explicit\")");
   }
 
   const toml::table& parts = *r.table(root, "particles", true);

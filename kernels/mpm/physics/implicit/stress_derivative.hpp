@@ -1,0 +1,195 @@
+// The first Piola-Kirchhoff stress P(F) = d psi / dF of the hyperelastic models and its
+// differential dP = (d^2 psi / dF dF) : dF, for implicit MLS-MPM (DESIGN 10, seed Eq. 10),
+// generic on the number type T (double, float, F8, the FLOP counter's Counted).
+//
+// ElasticPoint<Md, T> is a material linearized at one F: make(mat, F) keeps what dP needs
+// (P itself, and for the nonlinear models the factors of F that dP reuses), energy() is
+// psi(F) as materials.hpp computes it, dP(dF) the action of the stress Hessian.
+//
+//   linear:     P = mu (F + F^T - 2I) + lambda (tr F - 3) I
+//               dP = mu (dF + dF^T) + lambda tr(dF) I
+//   neohookean: P = mu (F - F^-T) + lambda ln J F^-T
+//               dP = mu dF + (mu - lambda ln J) F^-T dF^T F^-T + lambda (F^-T : dF) F^-T
+//               (ln J guarded as in materials.hpp: ln(max(J, kStrainFloor)))
+//   corotated:  P = 2 mu (F - R) + lambda (J - 1) cof F,   cof F = J F^-T
+//               dP = 2 mu (dF - dR) + lambda (cof F : dF) cof F + lambda (J - 1) d(cof F)
+//               d(cof F): cof F's columns are f1 x f2, f2 x f0, f0 x f1 (f_k the columns of
+//               F), so d(cof F) = df1 x f2 + f1 x df2, ...: no inverse of F is formed.
+//               dR from the SVD F = U Sigma V^T (svd3.hpp, det U = det V = 1, R = U V^T):
+//               M = U^T dF V, dR = U Omega V^T with the skew Omega_ij = (M_ij - M_ji) /
+//               (sigma_i + sigma_j). Robustness: sigma_i + sigma_j is 0 only where two
+//               singular values cancel (F singular in two directions, or an inverted element
+//               with sigma_1 = -sigma_2); its magnitude is floored at kRotationFloor times
+//               max(sigma_0, 1), with its sign kept, so that dR stays finite (it is then the
+//               derivative of a slightly regularized R; exact wherever the floor does not act).
+// These P agree with tau F^-T of materials.hpp (tests/test_implicit.cpp checks it).
+#pragma once
+
+#include "mpm/math.hpp"
+#include "mpm/number_ops.hpp"
+#include "mpm/physics/materials/elasticity.hpp"
+#include "mpm/physics/materials/materials.hpp"
+#include "mpm/physics/materials/svd3.hpp"
+#include "mpm/target.hpp"
+#include "mpm/types.hpp"
+
+namespace mpm {
+inline namespace MPM_TARGET_NS {
+
+inline constexpr double kRotationFloor = 1e-6;
+
+// Whether a model has a stress differential here (the hyperelastic ones).
+constexpr bool has_stress_derivative(Model m) {
+  return m == Model::linear || m == Model::corotated || m == Model::neohookean;
+}
+
+namespace implicit_detail {
+
+template <class T>
+inline Mat3<T> cofactor(const Mat3<T>& F) {
+  Mat3<T> c;
+  // column k of cof F = f_{k+1} x f_{k+2}
+  for (int k = 0; k < 3; ++k) {
+    const int a = (k + 1) % 3, b = (k + 2) % 3;
+    c(0, k) = F(1, a) * F(2, b) - F(2, a) * F(1, b);
+    c(1, k) = F(2, a) * F(0, b) - F(0, a) * F(2, b);
+    c(2, k) = F(0, a) * F(1, b) - F(1, a) * F(0, b);
+  }
+  return c;
+}
+
+// d(cof F) in direction dF.
+template <class T>
+inline Mat3<T> cofactor_differential(const Mat3<T>& F, const Mat3<T>& dF) {
+  Mat3<T> c;
+  for (int k = 0; k < 3; ++k) {
+    const int a = (k + 1) % 3, b = (k + 2) % 3;
+    c(0, k) = (dF(1, a) * F(2, b) - dF(2, a) * F(1, b)) + (F(1, a) * dF(2, b) - F(2, a) * dF(1, b));
+    c(1, k) = (dF(2, a) * F(0, b) - dF(0, a) * F(2, b)) + (F(2, a) * dF(0, b) - F(0, a) * dF(2, b));
+    c(2, k) = (dF(0, a) * F(1, b) - dF(1, a) * F(0, b)) + (F(0, a) * dF(1, b) - F(1, a) * dF(0, b));
+  }
+  return c;
+}
+
+template <class T>
+inline T ddot(const Mat3<T>& A, const Mat3<T>& B) {
+  T s = A(0, 0) * B(0, 0);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c)
+      if (r || c) s = s + A(r, c) * B(r, c);
+  return s;
+}
+
+// A^T B
+template <class T>
+inline Mat3<T> mul_atb(const Mat3<T>& A, const Mat3<T>& B) {
+  Mat3<T> C;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) C(r, c) = A(0, r) * B(0, c) + A(1, r) * B(1, c) + A(2, r) * B(2, c);
+  return C;
+}
+
+}  // namespace implicit_detail
+
+template <Model Md, class T>
+struct ElasticPoint;
+
+template <class T>
+struct ElasticPoint<Model::linear, T> {
+  Mat3<T> P;
+  T psi;
+  void make(const LinearMaterial<T>& m, const Mat3<T>& F) {
+    P = linear_piola(F, m.mu, m.lambda);
+    psi = m.energy(F);
+  }
+  Mat3<T> dP(const LinearMaterial<T>& m, const Mat3<T>& dF) const {
+    const T ltr = m.lambda * (dF(0, 0) + dF(1, 1) + dF(2, 2));
+    Mat3<T> A;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) A(r, c) = m.mu * (dF(r, c) + dF(c, r));
+    for (int i = 0; i < 3; ++i) A(i, i) = A(i, i) + ltr;
+    return A;
+  }
+};
+
+template <class T>
+struct ElasticPoint<Model::neohookean, T> {
+  Mat3<T> P, FinvT;
+  T psi, c1;  // c1 = mu - lambda ln J
+  void make(const NeoHookeanMaterial<T>& m, const Mat3<T>& F) {
+    const Mat3<T> cof = implicit_detail::cofactor(F);
+    const T J = T(1) + det_minus_one(F);
+    const T inv_J = T(1) / J;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) FinvT(r, c) = cof(r, c) * inv_J;
+    const T lnJ = material_detail::log_j(det_minus_one(F));
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) P(r, c) = m.mu * (F(r, c) - FinvT(r, c)) + m.lambda * lnJ * FinvT(r, c);
+    c1 = m.mu - m.lambda * lnJ;
+    psi = m.energy(F);
+  }
+  Mat3<T> dP(const NeoHookeanMaterial<T>& m, const Mat3<T>& dF) const {
+    // F^-T dF^T F^-T = (F^-T dF^T) F^-T; (F^-T dF^T)(r, k) = sum_j FinvT(r, j) dF(k, j)
+    const Mat3<T> G = mul_abt(FinvT, dF);
+    const Mat3<T> H = matmul(G, FinvT);
+    const T tr = m.lambda * implicit_detail::ddot(FinvT, dF);
+    Mat3<T> A;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) A(r, c) = m.mu * dF(r, c) + c1 * H(r, c) + tr * FinvT(r, c);
+    return A;
+  }
+};
+
+template <class T>
+struct ElasticPoint<Model::corotated, T> {
+  Mat3<T> P, F, U, V, cof;
+  T inv_sum[3];  // 1 / (sigma_i + sigma_j) for the pairs (0,1), (1,2), (0,2), floored
+  T psi, jm1;
+  void make(const CorotatedMaterial<T>& m, const Mat3<T>& F_) {
+    F = F_;
+    const Svd3<T> d = svd3(F);
+    U = d.U;
+    V = d.V;
+    const Mat3<T> R = mul_abt(U, V);
+    cof = implicit_detail::cofactor(F);
+    jm1 = det_minus_one(F);
+    const T floor = T(kRotationFloor) * max_of(d.sigma[0], T(1));
+    const int pi[3] = {0, 1, 0}, pj[3] = {1, 2, 2};
+    for (int q = 0; q < 3; ++q) {
+      const T s = d.sigma[pi[q]] + d.sigma[pj[q]];
+      const T safe = select(abs_of(s) < floor, select(s < T(0), T(0) - floor, floor), s);
+      inv_sum[q] = T(1) / safe;
+    }
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) P(r, c) = T(2) * m.mu * (F(r, c) - R(r, c)) + m.lambda * jm1 * cof(r, c);
+    T dev = T(0);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) dev = dev + (F(r, c) - R(r, c)) * (F(r, c) - R(r, c));
+    psi = m.mu * dev + T(0.5) * m.lambda * jm1 * jm1;
+  }
+  Mat3<T> dP(const CorotatedMaterial<T>& m, const Mat3<T>& dF) const {
+    using namespace implicit_detail;
+    const Mat3<T> M = matmul(mul_atb(U, dF), V);  // U^T dF V
+    Mat3<T> Om = Mat3<T>::zero();
+    const T w01 = (M(0, 1) - M(1, 0)) * inv_sum[0];
+    const T w12 = (M(1, 2) - M(2, 1)) * inv_sum[1];
+    const T w02 = (M(0, 2) - M(2, 0)) * inv_sum[2];
+    Om(0, 1) = w01;
+    Om(1, 0) = T(0) - w01;
+    Om(1, 2) = w12;
+    Om(2, 1) = T(0) - w12;
+    Om(0, 2) = w02;
+    Om(2, 0) = T(0) - w02;
+    const Mat3<T> dR = mul_abt(matmul(U, Om), V);  // U Omega V^T
+    const Mat3<T> dcof = cofactor_differential(F, dF);
+    const T dJ = m.lambda * ddot(cof, dF);
+    const T lj = m.lambda * jm1;
+    Mat3<T> A;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) A(r, c) = T(2) * m.mu * (dF(r, c) - dR(r, c)) + dJ * cof(r, c) + lj * dcof(r, c);
+    return A;
+  }
+};
+
+}  // namespace MPM_TARGET_NS
+}  // namespace mpm

@@ -1,0 +1,186 @@
+#!/usr/bin/env python3
+"""Implicit MLS-MPM from the command line (DESIGN 10-11): the scene keys' errors, a variant
+without implicit ops, a Newton or CG that does not converge (exit 1, nothing written), the
+stiff scene far past the explicit limit (explicit blows up, implicit finishes and agrees
+with a small-dt run), and hessian_check on generated particles."""
+import argparse
+import csv
+import math
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import mpm_reference as ref  # noqa: E402
+
+SIMULATE = HESSIAN = None
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENE = """[grid]
+dx = 0.0625
+[time]
+dt = {dt}
+steps = {steps}
+{time}
+[material]
+{material}
+E = 1e6
+nu = 0.3
+density = 400
+[effects]
+gravity = [0.0, -9.8, 0.0]
+boundary = "slip"
+{effects}
+[particles]
+lattice = {{ lower = [0.25, 0.125, 0.25], upper = [0.5, 0.375, 0.5], per_cell = 8 }}
+"""
+
+
+def run(*args):
+    return subprocess.run([str(a) for a in args], capture_output=True, text=True, timeout=600)
+
+
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return [{k: float(v) for k, v in r.items()} for r in rows]
+
+
+class Implicit(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.dir = self.tmp.name
+        self.out = os.path.join(self.dir, "out.csv")
+
+    def tearDown(self):
+        self.tmp.cleanup()
+
+    def scene(self, time='integrator = "implicit"', material='model = "linear"', effects="", dt="3.2e-2", steps=2):
+        path = os.path.join(self.dir, "scene.toml")
+        with open(path, "w") as f:
+            f.write(SCENE.format(time=time, material=material, effects=effects, dt=dt, steps=steps))
+        return path
+
+    def assert_fails(self, r, code, *fragments):
+        self.assertEqual(r.returncode, code, r.stderr)
+        for frag in fragments:
+            self.assertIn(frag, r.stderr)
+        self.assertFalse(os.path.exists(self.out), "a failed run wrote --out")
+
+    # Bad keys: each names the file, the key and the valid values.
+    def test_bad_integrator(self):
+        r = run(SIMULATE, self.scene(time='integrator = "verlet"'), "--out", self.out)
+        self.assert_fails(r, 2, "scene.toml:6", "[time] integrator", "unknown value 'verlet'", "valid: explicit, implicit")
+
+    def test_implicit_key_with_explicit(self):
+        r = run(SIMULATE, self.scene(time="newton_tol = 1e-6"), "--out", self.out)
+        self.assert_fails(r, 2, "[time] newton_tol", 'used by integrator = "implicit" only')
+
+    def test_bad_tolerances_and_counts(self):
+        for time, frags in [('cg_tol = 2.0', ["[time] cg_tol", "must be in (0, 1)"]),
+                            ('newton_tol = 0.0', ["[time] newton_tol", "must be in (0, 1)"]),
+                            ('newton_tol = "tight"', ["[time] newton_tol", "expected a number"]),
+                            ('max_cg = 0', ["[time] max_cg", "must be an integer in [1, 1000000]"]),
+                            ('max_newton = 2.5', ["[time] max_newton", "expected an integer"])]:
+            with self.subTest(time=time):
+                r = run(SIMULATE, self.scene(time='integrator = "implicit"\n' + time), "--out", self.out)
+                self.assert_fails(r, 2, *frags)
+
+    def test_implicit_model_without_derivative(self):
+        r = run(SIMULATE, self.scene(material='model = "snow"'), "--out", self.out)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertTrue("implicit models: linear, corotated, neohookean" in r.stderr or "not in this build" in r.stderr,
+                        r.stderr)
+
+    def test_implicit_refuses_colliders_and_damping(self):
+        r = run(SIMULATE, self.scene(effects="damping = 1.0"), "--out", self.out)
+        self.assert_fails(r, 2, "damping is not supported by the implicit step")
+        col = '[[collider]]\nshape = "sphere"\ncenter = [0.5, 0.1, 0.5]\nradius = 0.05\n'
+        path = self.scene()
+        with open(path, "a") as f:
+            f.write(col)
+        r = run(SIMULATE, path, "--out", self.out)
+        self.assert_fails(r, 2, "[[collider]] is not supported by the implicit step")
+
+    def test_variant_without_implicit_ops(self):
+        r = run(SIMULATE, self.scene(), "--variant=scalar-mls", "--out", self.out)
+        self.assert_fails(r, 2, "variant 'scalar-mls' has no implicit ops", "ref-mls")
+
+    def test_newton_not_converging_is_exit_1(self):
+        r = run(SIMULATE, self.scene(time='integrator = "implicit"\nmax_newton = 1\nnewton_tol = 1e-12\ncg_tol = 1e-2'),
+                "--out", self.out)
+        self.assert_fails(r, 1, "step 1", "Newton did not converge in max_newton = 1", "relative residual")
+
+    def test_cg_not_converging_is_exit_1(self):
+        r = run(SIMULATE, self.scene(time='integrator = "implicit"\nmax_cg = 2'), "--out", self.out)
+        self.assert_fails(r, 1, "step 1", "Newton iteration 1: CG did not converge in max_cg = 2", "relative residual")
+
+    # The stiff scene at 30x the explicit limit, as a new user runs it.
+    def test_stiff_scene_implicit_finishes_where_explicit_blows_up(self):
+        scene = os.path.join(ROOT, "scenes", "stiff_implicit.toml")
+        explicit = os.path.join(self.dir, "explicit.toml")
+        with open(scene) as f, open(explicit, "w") as g:
+            g.write(f.read().replace('integrator = "implicit"', 'integrator = "explicit"').replace("newton_tol", "# ")
+                    .replace("cg_tol", "# ").replace("max_newton", "# ").replace("max_cg", "# "))
+        r = run(SIMULATE, explicit, "--out", self.out)
+        self.assert_fails(r, 1, "simulation failed")
+        for variant in ["ref-mls", "avx2-mls"]:
+            with self.subTest(variant=variant):
+                out = os.path.join(self.dir, f"{variant}.csv")
+                r = run(SIMULATE, scene, f"--variant={variant}", "--out", out)
+                if r.returncode == 2 and "has no implicit ops" in r.stderr:
+                    continue
+                self.assertEqual(r.returncode, 0, r.stderr)
+                big = read_csv(out)
+                self.assertTrue(all(math.isfinite(v) for row in big for v in row.values()))
+                # The same physical time (0.32 s) at dt = 1e-3, implicit.
+                small = os.path.join(self.dir, f"{variant}-small.csv")
+                r = run(SIMULATE, scene, f"--variant={variant}", "--dt=1e-3", "--steps=320", "--out", small, "-q")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                fine = read_csv(small)
+                # Positions agree to a fraction of a cell (dx = 0.0625): the stated tolerance,
+                # results/IMPLICIT.md, is 0.25 dx RMS and 0.5 dx at worst.
+                d2 = [sum((a[k] - b[k]) ** 2 for k in ("x", "y", "z")) for a, b in zip(big, fine)]
+                rms = math.sqrt(sum(d2) / len(d2))
+                self.assertLess(rms, 0.25 * 0.0625, f"RMS position difference {rms}")
+                self.assertLess(math.sqrt(max(d2)), 0.5 * 0.0625)
+
+    def test_hessian_check_on_generated_particles(self):
+        rng = random.Random(3)
+        path = os.path.join(self.dir, "p.csv")
+        with open(path, "w") as f:
+            f.write(",".join(ref.COLUMNS) + "\n")
+            for _ in range(300):
+                x = [rng.uniform(0.4, 0.6) for _ in range(3)]
+                v = [rng.uniform(-0.1, 0.1) for _ in range(3)]
+                F = [[(1.0 if i == j else 0.0) + rng.uniform(-0.15, 0.15) for j in range(3)] for i in range(3)]
+                row = x + v + [0.0] * 9 + [F[i][j] for i in range(3) for j in range(3)] + [1e-5, 2.5e-8]
+                f.write(",".join(repr(a) for a in row) + "\n")
+        for model in ["linear", "corotated", "neohookean"]:
+            with self.subTest(model=model):
+                r = run(HESSIAN, path, f"--model={model}", "--dx=0.02")
+                if "not in this build" in r.stderr:
+                    continue
+                self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
+                self.assertIn("symmetry:", r.stdout)
+                self.assertIn("rayleigh:", r.stdout)
+                if model == "linear":
+                    self.assertIn("linearity:", r.stdout)
+                else:
+                    slope = float(r.stdout.split("fd: slope of log(error) over log(h): ")[1].split()[0])
+                    self.assertGreater(slope, 1.8)
+                    self.assertLess(slope, 2.2)
+        r = run(HESSIAN, path, "--model=snow")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("valid: linear, corotated, neohookean", r.stderr)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--simulate", required=True)
+    ap.add_argument("--hessian-check", required=True)
+    args, rest = ap.parse_known_args()
+    SIMULATE, HESSIAN = args.simulate, args.hessian_check
+    unittest.main(argv=[sys.argv[0]] + rest)
