@@ -43,6 +43,8 @@
 #include "mpm/harness/scene.hpp"
 #include "mpm/harness/scene_file.hpp"
 #include "mpm/harness/sysinfo.hpp"
+#include "mpm/implicit/ops.hpp"
+#include "mpm/implicit/solver.hpp"
 #include "mpm/transfer.hpp"
 #include "mpm/harness/verify.hpp"
 
@@ -104,6 +106,9 @@ struct Options {
   std::string scene;          // a scene file to time instead of the benchmark scene
   bool lazy_effects = false;  // EffectSet::lazy: the grid update tests each effect per node
   bool no_peak = false;       // skip the peak and bandwidth measurements (sweeps that do not use them)
+  bool hvp = false;           // also time implicit MLS-MPM's Hessian action and step (time_implicit)
+  int hvp_reps = 5;
+  int implicit_steps = 2;
 };
 
 // One variant, set up on the benchmark scene, shared by its phase benchmarks.
@@ -177,6 +182,62 @@ void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
     const double gflops = run->flops[int(phase)] * n * it / total * 1e-9;
     st.counters["GFLOPS"] = benchmark::Counter(gflops);
     if (run->peak.gflops > 0) st.counters["FPU_util"] = benchmark::Counter(gflops / run->peak.gflops);
+  }
+}
+
+// --hvp: implicit MLS-MPM (DESIGN 10) for each timed variant with implicit ops
+// (mpm/implicit/ops.hpp), on the same scene, after its explicit phases:
+//   hvp            one Hessian action (Eq. 9-10) at the state after begin_step and a force()
+//                  at v*: the median of --hvp-reps applications, ns per particle, useful
+//                  FLOPs per particle counted (count_hvp_flops), GFLOP/s and utilization of
+//                  the variant's peak (the ops are single-threaded: compare with --threads=1)
+//   implicit_step  --implicit-steps backward-Euler steps (mpm/implicit/solver.hpp, default
+//                  tolerances) from the scene's initial state: ns per particle per step
+//                  (median), Newton and CG iterations per step
+// Printed as its own table; not part of the CSV or the summary above.
+void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
+                   const mpm::Particles<double>& scene, const std::map<std::string, VariantRun>& runs, const Options& o) {
+  const double n = double(scene.size());
+  const double flops = mpm::count_hvp_flops(params.material.model);
+  fmt::print("\nimplicit MLS-MPM ({} particles, model {}, dt = {:g}): hvp = one Hessian action, {} useful FLOPs per particle\n",
+             scene.size(), mpm::to_string(params.material.model), params.dt, flops);
+  fmt::print("{:<12} {:>14} {:>9} {:>7} {:>16} {:>8} {:>8}\n", "variant", "hvp ns/part", "GFLOP/s", "util", "step ns/part",
+             "newton", "cg");
+  for (const mpm::VariantInfo* v : timed) {
+    if (!mpm::find_implicit(v->name)) continue;
+    auto ops = mpm::make_implicit(v->name);
+    ops->set_up(params, scene);
+    const std::size_t na = ops->begin_step();
+    std::vector<double> vel(ops->node_velocity().begin(), ops->node_velocity().end()), f(3 * na), du(3 * na), out(3 * na);
+    ops->force(vel, f);
+    for (std::size_t i = 0; i < du.size(); ++i) du[i] = params.dx * 1e-3 * std::sin(0.37 * double(i));
+    std::vector<double> t;
+    for (int r = 0; r < std::max(1, o.hvp_reps); ++r) t.push_back(seconds_of([&] { ops->hessian_action(du, out); }));
+    std::sort(t.begin(), t.end());
+    const double hvp_s = t[t.size() / 2];
+    const double gflops = flops * n / hvp_s * 1e-9;
+    const double peak = runs.at(v->name).peak.gflops;
+    ops->set_up(params, scene);
+    std::vector<double> step_s;
+    long newton = 0, cg = 0;
+    std::string failed;
+    for (int s = 0; s < std::max(1, o.implicit_steps); ++s) {
+      try {
+        mpm::ImplicitStats st;
+        step_s.push_back(seconds_of([&] { st = mpm::implicit_step(*ops, params, mpm::ImplicitSettings{}); }));
+        newton += st.newton;
+        cg += st.cg;
+      } catch (const mpm::SimulationError& e) {
+        failed = e.what();
+        break;
+      }
+    }
+    std::sort(step_s.begin(), step_s.end());
+    const double steps = double(step_s.size());
+    fmt::print("{:<12} {:>14.1f} {:>9.2f} {:>6.1f}% {:>16.1f} {:>8.2f} {:>8.1f}\n", v->name, hvp_s * 1e9 / n, gflops,
+               peak > 0 ? 100 * gflops / peak : NAN, step_s.empty() ? NAN : step_s[step_s.size() / 2] * 1e9 / n,
+               steps > 0 ? double(newton) / steps : NAN, steps > 0 ? double(cg) / steps : NAN);
+    if (!failed.empty()) fmt::print("{:<12} implicit step failed: {}\n", v->name, failed);
   }
 }
 
@@ -578,6 +639,10 @@ int run(int argc, char** argv) {
   app.add_flag("--lazy-effects", o.lazy_effects,
                "run the grid update the lazy way: one kernel that tests each effect's flag at every node, instead of the "
                "instantiation compiled for the scene's effects (measures what compiling them in saves)");
+  app.add_flag("--hvp", o.hvp, "also time implicit MLS-MPM's Hessian action (hvp) and backward-Euler step for the "
+               "variants with implicit ops (ref-mls, avx2-mls); printed as a table of its own");
+  app.add_option("--hvp-reps", o.hvp_reps, "Hessian actions timed per variant with --hvp (median)")->capture_default_str();
+  app.add_option("--implicit-steps", o.implicit_steps, "implicit steps timed per variant with --hvp")->capture_default_str();
   app.add_flag("--no-peak", o.no_peak,
                "skip measuring the FMA peak and the memory bandwidth (about 13 s here): the CSV's peak_gflops, "
                "fpu_utilization and bandwidth_gbs are then empty (for sweeps that compare times only)");
@@ -813,6 +878,7 @@ int run(int argc, char** argv) {
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
   print_summary(timed, samples, runs);
+  if (o.hvp) time_implicit(timed, params, scene, runs, o);
 
   if (!o.csv.empty() && !samples.empty()) {
     write_csv(o.csv, samples, runs, peak_rss, facts);

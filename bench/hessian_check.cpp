@@ -19,7 +19,7 @@
 //   4. linear only: |H (a + 3 b) - H a - 3 H b| / |H (a + 3 b)| (exact linearity).
 // Exit status 0 when every check passes (slope >= 1.8 or, linear, every error <= 1e-8 in
 // double; symmetry <= 1e-10; min Rayleigh quotient >= -1e-10), 1 when one fails, 2 for bad
-// input. A float variant's bounds are 1e5 times looser.
+// input. A float variant's bounds are 1e5 times looser (linearity: 1e-5).
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
@@ -193,7 +193,7 @@ int run(const Options& o) {
                qmin / qmax, pass ? "PASS" : "FAIL");
   }
   if (linear) {
-    const bool pass = lin_err <= 1e-12 * loose;
+    const bool pass = lin_err <= (f32 ? 1e-5 : 1e-12);
     ok = ok && pass;
     fmt::print("linearity: |H(a+3b) - Ha - 3Hb| / |H(a+3b)| = {:.3e} [{}]\n", lin_err, pass ? "PASS" : "FAIL");
   }

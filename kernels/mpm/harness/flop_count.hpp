@@ -28,6 +28,11 @@ struct FlopCounts {
 // for a model the build leaves out.
 FlopCounts count_flops(Scheme s, int order = 2, Model model = Model::linear);
 
+// Useful FLOPs per particle of one Hessian action of implicit MLS-MPM (hessian_particle,
+// DESIGN 10: the gather, dF, dP, the stress factor, the 27-node scatter, quadratic), for
+// the models with a stress differential; 0 for the others.
+double count_hvp_flops(Model model = Model::linear);
+
 // The convention above in one line, for bench's output.
 std::string flop_convention();
 

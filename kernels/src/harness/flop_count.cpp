@@ -8,6 +8,7 @@
 #include "mpm/physics/polypic.hpp"
 #include "mpm/harness/scene.hpp"
 #include "mpm/physics/transfer_kernels.hpp"
+#include "mpm/physics/implicit/implicit_kernels.hpp"
 
 namespace mpm {
 
@@ -106,7 +107,39 @@ FlopCounts count() {
   return f;
 }
 
+// The Hessian action of implicit MLS-MPM (physics/implicit/implicit_kernels.hpp) on one
+// particle: the gather of B, dF, the material's dP (at a point linearized beforehand, not
+// counted: force() does that once per Newton iteration), the stress factor and the scatter.
+template <Model Md>
+double count_hvp() {
+  if constexpr (!has_stress_derivative(Md)) {
+    return 0.0;
+  } else {
+    SimParams params = benchmark_params();
+    params.material.model = Md;
+    const StepConstants<Counted, 2, Md> k(params);
+    const ParticleState<Counted> p = sample_particle();
+    const Stencil<Counted, 2> s = stencil_at<2>(p.x, k.inv_dx);
+    ElasticPoint<Md, Counted> pt;
+    pt.make(k.mat, p.F);
+    Counted node[3] = {Counted(0.25), Counted(-0.5), Counted(0.125)}, out[3];
+    g_flops = 0;
+    hessian_particle(
+        s, p.F, p.volume, k, pt, [&](const auto&) { return node; },
+        [&](const auto&, const Counted v[3]) {
+          for (int r = 0; r < 3; ++r) out[r] += v[r];
+        });
+    return double(g_flops);
+  }
+}
+
 }  // namespace
+
+double count_hvp_flops(Model model) {
+  double f = 0;
+  with_model(model, [&]<Model Md>() { f = count_hvp<Md>(); });
+  return f;
+}
 
 FlopCounts count_flops(Scheme s, int order, Model model) {
   FlopCounts f;
