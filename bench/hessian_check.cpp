@@ -19,7 +19,8 @@
 //   4. linear only: |H (a + 3 b) - H a - 3 H b| / |H (a + 3 b)| (exact linearity).
 // Exit status 0 when every check passes (slope >= 1.8 or, linear, every error <= 1e-8 in
 // double; symmetry <= 1e-10; min Rayleigh quotient >= -1e-10), 1 when one fails, 2 for bad
-// input. A float variant's bounds are 1e5 times looser (linearity: 1e-5).
+// input; a float variant's differences show no slope (rounding / h everywhere): its best
+// error must be <= 1e-3. A float variant's bounds are 1e5 times looser (linearity: 1e-5).
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
@@ -124,7 +125,7 @@ int run(const Options& o) {
   const double eps = f32 ? 6e-8 : 1.1e-16;
   fmt::print("\n  {:>10}  {:>12}  {:>12}\n", "h", "rel. error", "rounding");
   std::vector<double> lh, le;
-  double max_err = 0;
+  double max_err = 0, min_err = INFINITY;
   double h = 0.1;
   for (int k = 0; k < 10; ++k, h *= 0.5) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -143,6 +144,7 @@ int run(const Options& o) {
     const double rounding = eps * std::sqrt(fscale) / (h * hn);
     fmt::print("  {:>10.4e}  {:>12.4e}  {:>12.4e}\n", h, err, rounding);
     max_err = std::max(max_err, err);
+    min_err = std::min(min_err, err);
     if (err > 100 * rounding) {
       lh.push_back(std::log(h));
       le.push_back(std::log(err));
@@ -173,13 +175,16 @@ int run(const Options& o) {
     fmt::print("fd: linear material: the force is linear in v, the error is rounding at every h: max {:.3e} [{}]\n",
                max_err, pass ? "PASS" : "FAIL");
   } else {
-    const bool pass = std::isfinite(slope) ? slope >= 1.8 : max_err <= 1e-8 * loose;
+    // A float variant's central differences are float rounding / h at every h (its force's
+    // node sums cancel): no slope shows; its best h must still agree to 1e-3.
+    const bool pass = std::isfinite(slope) ? slope >= 1.8 : f32 ? min_err <= 1e-3 : max_err <= 1e-8;
     ok = ok && pass;
     if (std::isfinite(slope))
       fmt::print("fd: slope of log(error) over log(h): {:.3f} over {} values of h (O(h^2): 2) [{}]\n", slope, lh.size(),
                  pass ? "PASS" : "FAIL");
     else
-      fmt::print("fd: the error is at rounding for every h (max {:.3e}): no slope [{}]\n", max_err, pass ? "PASS" : "FAIL");
+      fmt::print("fd: the error is at rounding for every h (min {:.3e}, max {:.3e}): no slope{} [{}]\n", min_err, max_err,
+                 f32 ? " (float: check the slope with --variant=ref-mls)" : "", pass ? "PASS" : "FAIL");
   }
   {
     const bool pass = sym <= 1e-10 * loose;
