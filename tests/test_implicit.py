@@ -146,6 +146,13 @@ class Implicit(unittest.TestCase):
                 rms = math.sqrt(sum(d2) / len(d2))
                 self.assertLess(rms, 0.25 * 0.0625, f"RMS position difference {rms}")
                 self.assertLess(math.sqrt(max(d2)), 0.5 * 0.0625)
+                # And with explicit at a stable dt = 2.5e-4 (1280 steps): 0.5 dx RMS.
+                fine_exp = os.path.join(self.dir, f"{variant}-explicit.csv")
+                r = run(SIMULATE, explicit, f"--variant={variant}", "--dt=2.5e-4", "--steps=1280", "--out", fine_exp, "-q")
+                self.assertEqual(r.returncode, 0, r.stderr)
+                d2 = [sum((a[k] - b[k]) ** 2 for k in ("x", "y", "z")) for a, b in zip(big, read_csv(fine_exp))]
+                rms = math.sqrt(sum(d2) / len(d2))
+                self.assertLess(rms, 0.5 * 0.0625, f"RMS position difference from explicit {rms}")
 
     def test_hessian_check_on_generated_particles(self):
         rng = random.Random(3)
