@@ -259,11 +259,14 @@ void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm:
   }
 }
 
-// Iterations per repetition: enough for the phase to reach min_time of timed work, but no
-// more full steps than fit in max_wall seconds (a cheap phase, such as the grid update of
-// a large scene, would otherwise need hundreds of untimed steps).
+// Iterations per repetition: at least one reset cycle (kResetSteps steps), so that every
+// repetition times the same mix of states (each round sets its variant up afresh, and the
+// sort's work grows over a cycle as the body speeds up); more where the phase needs them to
+// reach min_time of timed work; but no more full steps than fit in max_wall seconds (a cheap
+// phase, such as the grid update of a large scene, would otherwise need hundreds of untimed
+// steps, and a slow variant fewer than a cycle).
 benchmark::IterationCount iterations_for(double phase_s, double step_s, double min_time, double max_wall) {
-  const double want = std::ceil(min_time / std::max(phase_s, 1e-9));
+  const double want = std::max<double>(kResetSteps, std::ceil(min_time / std::max(phase_s, 1e-9)));
   const double cap = std::floor(max_wall / std::max(step_s, 1e-9));
   return benchmark::IterationCount(std::max(1.0, std::min(want, cap)));
 }

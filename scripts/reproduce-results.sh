@@ -23,8 +23,10 @@ cmake --preset release >/dev/null
 cmake --build --preset release >&2
 bench=build/release/bench/bench
 threaded=$($bench --list | awk 'NR > 1 && $8 == "tbb" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
-# The blocked and dense float variants of quadratic B-splines, for the arrangements.
-arranged=$($bench --list | awk 'NR > 1 && $3 == 2 && $4 != "ref" && ($5 == "blocked" || $5 == "dense") && $6 == "f32" && $9 == "yes" && $1 !~ /polypic/ {printf "%s%s", sep, $1; sep = ","}')
+# The blocked and dense float SIMD variants of quadratic B-splines, for the arrangements
+# (the scalar, auto-vectorized and baseline rungs are left out for time: their lattice rows
+# are in bench-1thread.csv).
+arranged=$($bench --list | awk 'NR > 1 && $3 == 2 && ($4 == "avx2" || $4 == "avx512") && ($5 == "blocked" || $5 == "dense") && $6 == "f32" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
 # 3 rounds of every variant (bench's repetitions are interleaved rounds) and 0.2 s of timed
 # work per phase and round: the whole script then fits in about 35 minutes on 2 cores.
 common=(--benchmark_color=false --benchmark_repetitions=3 --benchmark_min_time=0.2)
