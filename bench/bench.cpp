@@ -259,17 +259,19 @@ void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm:
   }
 }
 
-// Iterations per repetition: at least one reset cycle (kResetSteps steps), so that every
-// repetition times the same mix of states (each round sets its variant up afresh, and the
-// sort's work grows over a cycle as the body speeds up); more where the phase needs them to
-// reach min_time of timed work; but no more full steps than fit in max_wall seconds (a cheap
-// phase, such as the grid update of a large scene, would otherwise need hundreds of untimed
-// steps, and a slow variant fewer than a cycle).
+// Iterations per repetition: enough for the phase to reach min_time of timed work, but no
+// more full steps than fit in max_wall seconds (a cheap phase, such as the grid update of
+// a large scene, would otherwise need hundreds of untimed steps).
 benchmark::IterationCount iterations_for(double phase_s, double step_s, double min_time, double max_wall) {
-  const double want = std::max<double>(kResetSteps, std::ceil(min_time / std::max(phase_s, 1e-9)));
+  const double want = std::ceil(min_time / std::max(phase_s, 1e-9));
   const double cap = std::floor(max_wall / std::max(step_s, 1e-9));
   return benchmark::IterationCount(std::max(1.0, std::min(want, cap)));
 }
+
+// Untimed steps after a round's set-up: 1, 4, 7, 10 (then 3, 6, 9, ...) steps for rounds 0,
+// 1, 2, 3, ..., so that the rounds time different parts of the 10-step reset cycle (the
+// sort's work grows over it as the body speeds up) instead of all its first steps.
+int warm_up_steps(int round) { return 1 + (3 * round) % kResetSteps; }
 
 // A CSV row's identity; its repetitions are collected under it.
 struct PhaseKey {
@@ -650,7 +652,8 @@ int run(int argc, char** argv) {
       "Phases: p2g (stress, scatter; grid cleared first), grid (normalize, gravity, boundary), g2p (gather, F update,\n"
       "advection), step (all of them, and sort where a variant sorts). Counters: ns_per_particle and particles_per_s;\n"
       "Repetitions (--benchmark_repetitions=N, default 5) run in rounds: each round sets up and times every variant\n"
-      "once, in an order rotated by one per round (--no-interleave: a variant's repetitions back to back). The summary\n"
+      "once, in an order rotated by one per round, after 1, 4, 7, 10, 3, ... untimed steps (so that the rounds see\n"
+      "different parts of the 10-step reset cycle; --no-interleave: a variant's repetitions back to back). The summary\n"
       "at the end gives per variant and phase the median ns per particle, the coefficient of variation over the\n"
       "repetitions, the FPU utilization and the ratio to the first variant named, and what the sorts did.\n"
       "Every variant is checked against the double reference of its scheme first; a FAIL is not timed (exit 1).\n"
@@ -898,6 +901,11 @@ int run(int argc, char** argv) {
       const StepTimes warm = timed_step(run);
       const double warm_s = warm.phase[int(Phase::step)];
       run.steps_since_reset = 1;
+      for (int w = 1; w < warm_up_steps(o.no_interleave ? 0 : round); ++w) {
+        run.maybe_reset();
+        timed_step(run);
+        ++run.steps_since_reset;
+      }
       if (round == 0) {
         run.grid_paths = run.transfer->grid_paths();
         // Useful FLOPs per particle of each phase; the grid update's are per node with mass.
