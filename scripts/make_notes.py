@@ -26,8 +26,13 @@ def main():
     ap.add_argument("--out", default="results/NOTES.md")
     ap.add_argument("--one", default="results/bench-1thread.csv")
     ap.add_argument("--two", default="results/bench-2threads.csv")
+    ap.add_argument("--peer", default="results/peer-taichi.csv", help="the Taichi peer's rows (optional: skipped if absent)")
     args = ap.parse_args()
     one, two = load(args.one), load(args.two)
+    peer = {}
+    if os.path.exists(args.peer):
+        with open(args.peer, newline="") as f:
+            peer = {(r["threads"], r["phase"]): float(r["ns_per_particle_median"]) for r in csv.DictReader(f)}
 
     def ns(v, p, t=one):
         if (v, p) not in t:
@@ -94,6 +99,40 @@ def main():
     targets.append(("state of any variant <= 2.2x the float particle state (0.83 GB)", f"{worst:.2f}x",
                     "met" if worst <= 2.2 else "missed"))
     fields["TARGETS"] = "\n".join(f"| {a} | {b} | {c} |" for a, b, c in targets)
+
+    # Issue 11's targets, each a ratio within one run (one CSV).
+    def util(v, ph):
+        return float(one[(v, ph)]["fpu_utilization"])
+
+    def verdict(ok, miss):
+        return "met" if ok else f"missed: {miss}"
+
+    t11 = []
+    r = ns("avx2-mls", "step") / ns("avx2-mls-dense", "step")
+    t11.append(("avx2-mls step <= 0.6x avx2-mls-dense step, 1 thread", f"{r:.2f}x", verdict(r <= 0.6, f"{r / 0.6:.2f}x the target")))
+    f = ns("avx2-mls", "sort") / ns("avx2-mls", "step")
+    t11.append(("avx2-mls sort <= 15 % of its step, 1 thread", f"{100 * f:.0f} % ({f1(ns('avx2-mls', 'sort'))} of "
+                f"{f1(ns('avx2-mls', 'step'))} ns)", verdict(f <= 0.15, f"{f / 0.15:.1f}x the target")))
+    f2 = ns("avx2-mls", "sort", two) / ns("avx2-mls", "step", two)
+    t11.append(("avx2-mls sort <= 15 % of its step, 2 threads", f"{100 * f2:.0f} %", verdict(f2 <= 0.15, f"{f2 / 0.15:.1f}x the target")))
+    r = ns("avx512-mls", "step") / ns("avx2-mls", "step")
+    t11.append(("avx512-mls step <= 0.75x avx2-mls step, 1 thread", f"{r:.2f}x", verdict(r <= 0.75, f"{r / 0.75:.2f}x the target")))
+    for ph in ("p2g", "g2p"):
+        u = util("avx2-mls", ph)
+        t11.append((f"avx2-mls {ph.upper()} >= 50 % of the AVX2 FMA peak, 1 thread", f"{100 * u:.0f} % ({f1(ns('avx2-mls', ph))} ns)",
+                    verdict(u >= 0.5, f"by {100 * (0.5 - u):.0f} points")))
+    for v in sorted({k[0] for k in two if two[k]["layout"] == "blocked"}):
+        sp = ns(v, "step") / ns(v, "step", two)
+        t11.append((f"{v}: 2 threads >= 1.9x one thread (step)", f"{sp:.2f}x", verdict(sp >= 1.9, f"{sp:.2f}x")))
+    if peer:
+        for threads, table in (("1", one), ("2", two)):
+            if (threads, "step") not in peer:
+                continue
+            best = min((ns(k[0], "step", table), k[0]) for k in table if k[1] == "step")
+            ratio = peer[(threads, "step")] / best[0]
+            t11.append((f"best step ({best[1]}) >= 8x faster than the Taichi peer's, {threads} thread(s)",
+                        f"{ratio:.1f}x ({f1(best[0])} vs {f1(peer[(threads, 'step')])} ns)", verdict(ratio >= 8, f"{ratio:.1f}x")))
+    fields["TARGETS11"] = "\n".join(f"| {a} | {b} | {c} |" for a, b, c in t11)
 
     th = ["| variant | phase | 1 thread ns | 2 threads ns | speedup |", "|---|---|---|---|---|"]
     for v in sorted({k[0] for k in two}):
