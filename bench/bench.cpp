@@ -901,9 +901,12 @@ int run(int argc, char** argv) {
       const StepTimes warm = timed_step(run);
       const double warm_s = warm.phase[int(Phase::step)];
       run.steps_since_reset = 1;
-      for (int w = 1; w < warm_up_steps(o.no_interleave ? 0 : round); ++w) {
+      // (At most about max_wall seconds of them: a slow variant starts earlier in the cycle.)
+      const double warm_cap = std::max(3.0, 6 * min_time);
+      double warmed = warm_s;
+      for (int w = 1; w < warm_up_steps(o.no_interleave ? 0 : round) && warmed < warm_cap; ++w) {
         run.maybe_reset();
-        timed_step(run);
+        warmed += timed_step(run).phase[int(Phase::step)];
         ++run.steps_since_reset;
       }
       if (round == 0) {

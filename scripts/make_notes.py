@@ -55,6 +55,7 @@ def main():
         "AV_P2G": f1(ns("autovec-mls", "p2g")), "AV_G2P": f1(ns("autovec-mls", "g2p")),
         "AVA_G2P": f1(ns("autovec-apic", "g2p")), "SA_G2P": f1(ns("scalar-apic", "g2p")),
         "SORT": f1(ns("avx2-mls", "sort")),
+        "RS_P2G": f1(ns("avx2-mls-resort", "p2g")), "RS_G2P": f1(ns("avx2-mls-resort", "g2p")),
         "SORT2": f1(ns("avx2-mls", "sort", two)),
         "SORT_SCALE": f"{ns('avx2-mls', 'sort') / ns('avx2-mls', 'sort', two):.2f}",
         "BW2": f1(float(two[("avx2-mls", "p2g")]["bandwidth_gbs"])),

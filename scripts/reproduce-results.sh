@@ -3,7 +3,8 @@
 # (8,000,000 particles, lattice) at one thread, the threaded ones at two threads, the
 # blocked and dense float variants on jittered and shuffled particles, and the README's
 # tables from those CSVs. Then the paper's claims (claims.py), the plots and
-# results/NOTES.md. Takes about 35 minutes on 2 cores; run it on an otherwise idle machine.
+# results/NOTES.md. Takes about an hour on 2 cores (the PolyPIC and reference rungs are
+# slow at 8M particles); run it on an otherwise idle machine.
 #
 # The Taichi peer (scripts/peer_taichi.sh: installs Taichi from PyPI into .venv-peer/, about
 # 2 more minutes) runs only when asked: MPM_PEER=1 scripts/reproduce-results.sh, or
@@ -28,7 +29,7 @@ threaded=$($bench --list | awk 'NR > 1 && $8 == "tbb" && $9 == "yes" {printf "%s
 # are in bench-1thread.csv).
 arranged=$($bench --list | awk 'NR > 1 && $3 == 2 && ($4 == "avx2" || $4 == "avx512") && ($5 == "blocked" || $5 == "dense") && $6 == "f32" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
 # 3 rounds of every variant (bench's repetitions are interleaved rounds) and 0.2 s of timed
-# work per phase and round: the whole script then fits in about 35 minutes on 2 cores.
+# work per phase and round.
 common=(--benchmark_color=false --benchmark_repetitions=3 --benchmark_min_time=0.2)
 $bench "${common[@]}" --variant=all --threads=1 --csv=results/bench-1thread.csv 2>&1 | tee results/bench-1thread.log
 $bench "${common[@]}" --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv 2>&1 | tee results/bench-2threads.log
