@@ -220,7 +220,10 @@ void BlockedStateT<T>::rebuild() {
   if (!in_place) {
     // Each field gathered into tmp_ by new slot, then copied back; blocks in parallel.
     tmp_.resize(slots);
-    std::vector<std::uint32_t> order_tmp(slots);
+    // The input order's scratch: src_ (by_place), whose work is done; grown once, not
+    // allocated and zeroed (36 MB at 8M particles) inside every timed rebuild.
+    std::vector<std::uint32_t>& order_tmp = src_;
+    if (order_tmp.size() < slots) order_tmp.resize(slots);
     auto over_blocks = [&](auto&& f) {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nb, 64), [&](const auto& r) {
         for (std::size_t b = r.begin(); b < r.end(); ++b) f(begin_[b], begin_[b] + count_[b]);
