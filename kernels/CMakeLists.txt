@@ -12,7 +12,7 @@ add_library(mpm_core STATIC
   src/core/particles.cpp src/core/grid.cpp src/core/registry.cpp src/harness/scene.cpp src/harness/compare.cpp
   src/harness/particle_io.cpp src/harness/scene_file.cpp src/harness/sysinfo.cpp src/harness/verify.cpp src/layouts/blocked.cpp src/harness/flop_count.cpp src/harness/peak.cpp
   src/harness/peak_sse.cpp src/harness/peak_avx2.cpp src/harness/peak_avx512.cpp src/implicit/solver.cpp
-  src/implicit/registry.cpp ${MPM_GIT_REV_CPP})
+  src/implicit/registry.cpp src/implicit/implicit_blocked.cpp ${MPM_GIT_REV_CPP})
 # The peak kernels are the only files of mpm_core built for an instruction set; peak.cpp
 # calls each only where the processor has it.
 set_source_files_properties(src/harness/peak_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")

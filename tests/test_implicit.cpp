@@ -7,6 +7,8 @@
 #include <cmath>
 #include <random>
 
+#include <tbb/global_control.h>
+
 #include "mpm/harness/errors.hpp"
 #include "mpm/harness/particle_io.hpp"
 #include "mpm/implicit/ops.hpp"
@@ -244,10 +246,12 @@ TEST(ImplicitStep, TinyDtMatchesExplicit) {
 // initial velocity field: backward Euler stays finite, in the domain, and conserves the total
 // momentum sum m_p v_p (sum_i f_i = 0 by sum_i N_i (x_i - x_p) = 0; the solver's residual
 // is the only source of a change).
-// The double reference only: the float ops' Newton stalls above its tolerance on this state
-// (results/IMPLICIT.md); they run the stiff scene in tests/test_implicit.py.
+// Every variant with implicit ops. The float ops' Newton stops at the floor the float force's
+// precision sets (solver.hpp: 32 dt^2 |H dv|, about 2e-3 of the step's residual here), and the
+// momentum changes by the residual's sum each step: 1.9e-3 of sum m |v| after 10 steps,
+// against 1e-8 in double with tight tolerances.
 TEST(ImplicitStep, StiffAt30xStaysFiniteAndConservesMomentum) {
-  for (const char* variant : {"ref-mls"}) {
+  for (const char* variant : {"ref-mls", "avx2-mls"}) {
     const mpm::ImplicitInfo* info = mpm::find_implicit(variant);
     if (!info || !mpm::isa_available(info->isa)) continue;
     mpm::SimParams p = mpm_test::small_params();
@@ -282,8 +286,99 @@ TEST(ImplicitStep, StiffAt30xStaysFiniteAndConservesMomentum) {
     double m1[3] = {0, 0, 0};
     for (std::size_t i = 0; i < out.size(); ++i)
       for (int d = 0; d < 3; ++d) m1[d] += out.mass()[i] * out.v(d)[i];
-    for (int d = 0; d < 3; ++d) EXPECT_NEAR(m1[d], m0[d], (f32 ? 1e-3 : 1e-8) * mscale) << variant << " axis " << d;
+    for (int d = 0; d < 3; ++d) EXPECT_NEAR(m1[d], m0[d], (f32 ? 5e-3 : 1e-8) * mscale) << variant << " axis " << d;
   }
+}
+
+// Particles where users put them: exactly on a node, exactly at a cell centre, next to the
+// domain's faces (stencils reaching into the padding), several at one point, one alone. Every
+// variant's force and Hessian action against the double reference, for every model with a
+// stress differential.
+TEST(ImplicitOps, HardPositionsMatchTheReference) {
+  const double dx = 1.0 / 16.0;
+  const std::vector<std::vector<std::array<double, 3>>> sets = {
+      {{8 * dx, 8 * dx, 8 * dx}},                                               // on a node, alone
+      {{8.5 * dx, 8.5 * dx, 8.5 * dx}},                                         // a cell centre, alone
+      {{0.3 * dx, 0.5 * dx, 15.7 * dx}, {15.5 * dx, 0.1 * dx, 8 * dx}},         // at the faces
+      {{6 * dx, 6 * dx, 6 * dx}, {6 * dx, 6 * dx, 6 * dx}, {6.5 * dx, 6 * dx, 6 * dx}},  // coincident
+  };
+  for (const char* variant : {"avx2-mls"}) {
+    const mpm::ImplicitInfo* info = mpm::find_implicit(variant);
+    if (!info || !mpm::isa_available(info->isa)) continue;
+    for (Model model : {Model::linear, Model::corotated, Model::neohookean}) {
+      if (!mpm::model_built(model)) continue;
+      for (std::size_t t = 0; t < sets.size(); ++t) {
+        mpm::SimParams p = mpm_test::small_params();
+        p.material.model = model;
+        mpm::Particles<double> ps(sets[t].size());
+        for (std::size_t i = 0; i < ps.size(); ++i) {
+          for (int d = 0; d < 3; ++d) {
+            ps.x(d)[i] = sets[t][i][d];
+            ps.v(d)[i] = 0.1 * (d + 1) - 0.05 * double(i);
+            for (int c = 0; c < 3; ++c) ps.F(d, c)[i] = (d == c ? 1.0 : 0.0) + 0.01 * (d - c);
+          }
+          ps.mass()[i] = ps.volume()[i] = dx * dx * dx / 8;
+        }
+        auto ops = mpm::make_implicit(variant);
+        auto ref = mpm::make_implicit("ref-mls");
+        ops->set_up(p, ps);
+        ref->set_up(p, ps);
+        const std::size_t na = ref->begin_step();
+        ASSERT_EQ(ops->begin_step(), na) << variant << " set " << t;
+        for (std::size_t s = 0; s < na; ++s) {
+          ASSERT_EQ(ops->node_index(s), ref->node_index(s)) << variant << " set " << t << " slot " << s;
+          EXPECT_NEAR(ops->node_mass()[s], ref->node_mass()[s], 1e-6 * ps.mass()[0]);
+        }
+        std::mt19937_64 rng(3 + t);
+        const std::vector<double> v0 = random_vec(rng, 3 * na, 0.5), du = random_vec(rng, 3 * na, dx / 2);
+        std::vector<double> f(3 * na), fr(3 * na), H(3 * na), Hr(3 * na);
+        ops->force(v0, f);
+        ref->force(v0, fr);
+        ops->hessian_action(du, H);
+        ref->hessian_action(du, Hr);
+        double ef = 0, eh = 0;
+        for (std::size_t i = 0; i < 3 * na; ++i) {
+          ef += (f[i] - fr[i]) * (f[i] - fr[i]);
+          eh += (H[i] - Hr[i]) * (H[i] - Hr[i]);
+        }
+        EXPECT_LE(std::sqrt(ef), 1e-4 * norm(fr) + 1e-30) << variant << " " << mpm::to_string(model) << " set " << t;
+        EXPECT_LE(std::sqrt(eh), 1e-4 * norm(Hr) + 1e-30) << variant << " " << mpm::to_string(model) << " set " << t;
+        // And a step: the particles agree with the reference's.
+        ops->finish_step(v0);
+        ref->finish_step(v0);
+        mpm::Particles<double> a, b;
+        ops->read_particles(a);
+        ref->read_particles(b);
+        for (std::size_t i = 0; i < a.size(); ++i)
+          for (int d = 0; d < 3; ++d) {
+            EXPECT_NEAR(a.x(d)[i], b.x(d)[i], 1e-6) << variant << " set " << t << " particle " << i;
+            EXPECT_NEAR(a.v(d)[i], b.v(d)[i], 1e-5) << variant << " set " << t << " particle " << i;
+          }
+      }
+    }
+  }
+}
+
+// The blocked float ops run the blocks of one parity colour in parallel: one and two threads
+// give the same particles, bit for bit, after implicit steps that move particles across blocks.
+TEST(ImplicitOps, ThreadCountDoesNotChangeTheResult) {
+  const mpm::ImplicitInfo* info = mpm::find_implicit("avx2-mls");
+  if (!info || !mpm::isa_available(info->isa)) GTEST_SKIP() << "no avx2-mls implicit ops here";
+  mpm::SimParams p = mpm_test::small_params();
+  p.material.model = Model::corotated;
+  p.dt = 2e-3;
+  mpm::Particles<double> ps = random_particles(0.05);
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.v(0)[i] += 3.0;  // ~0.1 cell per step
+  mpm::Particles<double> out[2];
+  for (int t = 0; t < 2; ++t) {
+    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, std::size_t(t + 1));
+    auto ops = mpm::make_implicit("avx2-mls");
+    ops->set_up(p, ps);
+    for (int s = 0; s < 4; ++s) mpm::implicit_step(*ops, p, mpm::ImplicitSettings{});
+    ops->read_particles(out[t]);
+  }
+  for (int f = 0; f < mpm::kNumFields; ++f)
+    for (std::size_t i = 0; i < ps.size(); ++i) ASSERT_EQ(out[0].field(f)[i], out[1].field(f)[i]) << "field " << f << " particle " << i;
 }
 
 TEST(ImplicitRegistry, UnknownVariantNamesTheOnesWithOps) {

@@ -7,7 +7,7 @@
 
 namespace {
 constexpr mpm::ImplicitInfo kInfo{"avx2-mls", mpm::Precision::f32, mpm::Isa::avx2,
-                                  "implicit MLS-MPM: float, AVX2+FMA, 8 particles at a time (F8), sorted, serial",
+                                  "implicit MLS-MPM: float, AVX2+FMA, 8 particles at a time (F8), blocked 4x4x8, TBB",
                                   []() -> std::unique_ptr<mpm::ImplicitOps> {
                                     return std::make_unique<mpm::ImplicitF8>();
                                   }};

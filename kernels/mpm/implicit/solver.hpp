@@ -14,10 +14,15 @@
 //   Newton converged:  |g| <= newton_tol max(|g_0|, |M v*|) (the relative residual: against
 //                      the initial residual, or the step's momentum where that is larger, as
 //                      for a body at rest, whose g_0 is 0 to rounding), or |g| at the rounding
-//                      level of its terms (|g| <= 4096 eps (|M (v - v*)| + |M v*| + dt |f|), eps
-//                      of the ops' precision: a float force's node sums cancel, and its
-//                      residual stalls at 1e-5 to 2e-4 of the scale: float newton_tol is in effect
-//                      at least 4.9e-4; in double the floor is 9e-13); newton_tol itself is
+//                      level of its terms: |g| <= 4096 eps (|M (v - v*)| + |M v*| + dt |f|)
+//                      + 32 dt^2 |H dv|, eps of the ops' precision. The first part: a float
+//                      force's node sums cancel, and its residual stalls at 1e-5 to 2e-4 of the
+//                      scale (float newton_tol is in effect at least 4.9e-4; in double the floor
+//                      is 9e-13). The second: how much the force moves when the velocities move
+//                      at their rounding level, dv_i = +-eps |v*_i| (one extra Hessian action per
+//                      step): a stiff material's float force is no more precise than that (the
+//                      27-node gathers of a drifting body round v), and its Newton stalls there
+//                      (tests/test_implicit.cpp, the stiff state at 30x). newton_tol itself is
 //                      floored at 4096 eps the same way
 //   CG converged:      |r| <= cg_tol |g| (relative to its right-hand side); cg_tol floored at
 //                      1024 eps of the ops' precision (a float Hessian action's node sums

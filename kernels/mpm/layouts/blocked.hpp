@@ -74,6 +74,7 @@ class BlockedStateT {
   Particles<T>& particles() { return parts_; }
   const Particles<T>& particles() const { return parts_; }
   DenseGrid<T>& grid() { return grid_; }
+  const DenseGrid<T>& grid() const { return grid_; }
   const SimParams& params() const { return params_; }
 
   // Blocks that hold particles, all of them or those of one parity colour (0..7).
@@ -83,8 +84,12 @@ class BlockedStateT {
   std::uint32_t end_particle(std::uint32_t block) const { return begin_[block] + count_[block]; }
   std::array<int, 3> block_origin(std::uint32_t block) const;  // global index of its first node
 
-  void load_arena(std::uint32_t block, T* arena) const;  // arena <- grid (6 x 6 x 10 nodes)
-  void add_arena(std::uint32_t block, const T* arena);   // grid += arena
+  void load_arena(std::uint32_t block, T* arena) const { load_arena(block, grid_.data(), arena); }  // arena <- grid (6 x 6 x 10 nodes)
+  void add_arena(std::uint32_t block, const T* arena) { add_arena(block, arena, grid_.data()); }     // grid += arena
+  // The same with another array of grid()'s shape and indexing (4 values a node): the node
+  // vectors of the implicit ops (mpm/implicit/implicit_f8.hpp).
+  void load_arena(std::uint32_t block, const T* nodes, T* arena) const;
+  void add_arena(std::uint32_t block, const T* arena, T* nodes) const;
 
   // Runs f(block) for every block in the list, in parallel with TBB (blocks of one list
   // must not share grid nodes when f writes to the grid).

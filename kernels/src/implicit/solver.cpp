@@ -12,6 +12,11 @@ namespace mpm {
 
 namespace {
 
+// The residual's floor from the force's precision: kVelocityFloor times dt^2 |H dv| for a
+// velocity perturbation dv_i = +-eps |v*_i| at the rounding level of the ops' precision (a
+// float force's 27-node gathers round the velocities by about that much).
+constexpr double kVelocityFloor = 32;
+
 double dot(std::span<const double> a, std::span<const double> b) {
   double s = 0;
   for (std::size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
@@ -85,12 +90,20 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   std::vector<double> mvstar(n);
   for (std::size_t i = 0; i < n; ++i) mvstar[i] = mask[i] * m[i / 3] * vstar[i];
   const double momentum = norm(mvstar);
+  double velocity_floor = 0;  // set after the first force(): kVelocityFloor dt^2 |H dv|
   const auto rounding_floor = [&](const std::vector<double>& in, const std::vector<double>& ff) {
-    return 4096 * eps * (norm(in) + momentum + dt * norm(ff));
+    return 4096 * eps * (norm(in) + momentum + dt * norm(ff)) + velocity_floor;
   };
-
   double kin = 0;
   double energy = ops.force(v, f);
+  {
+    // The force's sensitivity to the velocities at their rounding level (signs alternate
+    // pseudo-randomly, so that a uniform v does not make dv a rigid motion, which H ignores).
+    for (std::size_t i = 0; i < n; ++i)
+      p[i] = mask[i] * eps * std::abs(vstar[i]) * (((i * 2654435761u) >> 7) & 1 ? 1.0 : -1.0);
+    ops.hessian_action(p, Hp);
+    velocity_floor = kVelocityFloor * dt2 * norm(Hp);
+  }
   residual(v, f, g, inert, &kin);
   double phi = kin + energy;
   // The residual's scale: the initial residual, or the momentum the step starts from where

@@ -404,22 +404,22 @@ void BlockedStateT<T>::update_lists() {
 }
 
 template <class T>
-void BlockedStateT<T>::load_arena(std::uint32_t b, T* arena) const {
+void BlockedStateT<T>::load_arena(std::uint32_t b, const T* nodes, T* arena) const {
   const auto o = block_origin(b);
   for (int i = 0; i < kArena[0]; ++i)
     for (int j = 0; j < kArena[1]; ++j) {
-      const T* src = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
+      const T* src = nodes + 4 * grid_.id(o[0] + i, o[1] + j, o[2]);
       T* dst = arena + (i * kArena[1] + j) * kArena[2] * 4;
       std::copy(src, src + kArena[2] * 4, dst);
     }
 }
 
 template <class T>
-void BlockedStateT<T>::add_arena(std::uint32_t b, const T* arena) {
+void BlockedStateT<T>::add_arena(std::uint32_t b, const T* arena, T* nodes) const {
   const auto o = block_origin(b);
   for (int i = 0; i < kArena[0]; ++i)
     for (int j = 0; j < kArena[1]; ++j) {
-      T* dst = grid_.node(grid_.id(o[0] + i, o[1] + j, o[2]));
+      T* dst = nodes + 4 * grid_.id(o[0] + i, o[1] + j, o[2]);
       const T* src = arena + (i * kArena[1] + j) * kArena[2] * 4;
       for (int k = 0; k < kArena[2] * 4; ++k) dst[k] += src[k];
     }
