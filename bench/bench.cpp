@@ -54,7 +54,12 @@ using Clock = std::chrono::steady_clock;
 constexpr int kResetSteps = 10;  // 10 steps of dt 1e-2 under gravity move a particle < 6 cells
 constexpr const char* kPreferredDefaults[] = {"avx2-mls", "scalar-mls"};
 
-enum class Phase { sort, p2g, grid, g2p, step };
+// The explicit step's phases, then (--hvp) implicit MLS-MPM's: one Hessian action and one
+// backward-Euler step (time_implicit).
+enum class Phase { sort, p2g, grid, g2p, step, hvp, implicit_step };
+constexpr int kPhases = 7;
+constexpr Phase kAllPhases[kPhases] = {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p,
+                                       Phase::step, Phase::hvp, Phase::implicit_step};
 const char* phase_name(Phase p) {
   switch (p) {
     case Phase::sort: return "sort";
@@ -62,6 +67,8 @@ const char* phase_name(Phase p) {
     case Phase::grid: return "grid";
     case Phase::g2p: return "g2p";
     case Phase::step: return "step";
+    case Phase::hvp: return "hvp";
+    case Phase::implicit_step: return "implicit_step";
   }
   return "?";
 }
@@ -121,11 +128,12 @@ struct VariantRun {
   int steps_since_reset = 0;
   double verify_error = 0;
   std::size_t state_bytes = 0;
-  double flops[5] = {0, 0, 0, 0, 0};  // useful FLOPs per particle, per Phase
+  double flops[kPhases] = {};  // useful FLOPs per particle, per Phase
   mpm::Peak peak;
   mpm::GridPathCounts grid_paths;  // the grid update's tiles per path, after the warm-up step
   const Markers* markers = nullptr;
-  std::string region[5];  // "VARIANT/PHASE"
+  std::string region[kPhases];  // "VARIANT/PHASE"
+  double newton_per_step = -1, cg_per_step = -1;  // the implicit_step phase's (--hvp); -1: none
   mpm::RebinStats rebin;  // summed over the set-ups (each starts its own count)
   std::size_t peak_rss = 0;
 
@@ -203,62 +211,6 @@ void run_phase(benchmark::State& st, VariantRun* run, Phase phase) {
   }
 }
 
-// --hvp: implicit MLS-MPM (DESIGN 10) for each timed variant with implicit ops
-// (mpm/implicit/ops.hpp), on the same scene, after its explicit phases:
-//   hvp            one Hessian action (Eq. 9-10) at the state after begin_step and a force()
-//                  at v*: the median of --hvp-reps applications, ns per particle, useful
-//                  FLOPs per particle counted (count_hvp_flops), GFLOP/s and utilization of
-//                  the variant's peak (the ops are single-threaded: compare with --threads=1)
-//   implicit_step  --implicit-steps backward-Euler steps (mpm/implicit/solver.hpp, default
-//                  tolerances) from the scene's initial state: ns per particle per step
-//                  (median), Newton and CG iterations per step
-// Printed as its own table; not part of the CSV or the summary above.
-void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
-                   const mpm::Particles<double>& scene, const std::map<std::string, VariantRun>& runs, const Options& o) {
-  const double n = double(scene.size());
-  const double flops = mpm::count_hvp_flops(params.material.model);
-  fmt::print("\nimplicit MLS-MPM ({} particles, model {}, dt = {:g}): hvp = one Hessian action, {} useful FLOPs per particle\n",
-             scene.size(), mpm::to_string(params.material.model), params.dt, flops);
-  fmt::print("{:<12} {:>14} {:>9} {:>7} {:>16} {:>8} {:>8}\n", "variant", "hvp ns/part", "GFLOP/s", "util", "step ns/part",
-             "newton", "cg");
-  for (const mpm::VariantInfo* v : timed) {
-    if (!mpm::find_implicit(v->name)) continue;
-    auto ops = mpm::make_implicit(v->name);
-    ops->set_up(params, scene);
-    const std::size_t na = ops->begin_step();
-    std::vector<double> vel(ops->node_velocity().begin(), ops->node_velocity().end()), f(3 * na), du(3 * na), out(3 * na);
-    ops->force(vel, f);
-    for (std::size_t i = 0; i < du.size(); ++i) du[i] = params.dx * 1e-3 * std::sin(0.37 * double(i));
-    std::vector<double> t;
-    for (int r = 0; r < std::max(1, o.hvp_reps); ++r) t.push_back(seconds_of([&] { ops->hessian_action(du, out); }));
-    std::sort(t.begin(), t.end());
-    const double hvp_s = t[t.size() / 2];
-    const double gflops = flops * n / hvp_s * 1e-9;
-    const double peak = runs.at(v->name).peak.gflops;
-    ops->set_up(params, scene);
-    std::vector<double> step_s;
-    long newton = 0, cg = 0;
-    std::string failed;
-    for (int s = 0; s < std::max(1, o.implicit_steps); ++s) {
-      try {
-        mpm::ImplicitStats st;
-        step_s.push_back(seconds_of([&] { st = mpm::implicit_step(*ops, params, mpm::ImplicitSettings{}); }));
-        newton += st.newton;
-        cg += st.cg;
-      } catch (const mpm::SimulationError& e) {
-        failed = e.what();
-        break;
-      }
-    }
-    std::sort(step_s.begin(), step_s.end());
-    const double steps = double(step_s.size());
-    fmt::print("{:<12} {:>14.1f} {:>9.2f} {:>6.1f}% {:>16.1f} {:>8.2f} {:>8.1f}\n", v->name, hvp_s * 1e9 / n, gflops,
-               peak > 0 ? 100 * gflops / peak : NAN, step_s.empty() ? NAN : step_s[step_s.size() / 2] * 1e9 / n,
-               steps > 0 ? double(newton) / steps : NAN, steps > 0 ? double(cg) / steps : NAN);
-    if (!failed.empty()) fmt::print("{:<12} implicit step failed: {}\n", v->name, failed);
-  }
-}
-
 // Iterations per repetition: enough for the phase to reach min_time of timed work, but no
 // more full steps than fit in max_wall seconds (a cheap phase, such as the grid update of
 // a large scene, would otherwise need hundreds of untimed steps).
@@ -317,7 +269,7 @@ class Reporter : public benchmark::ConsoleReporter {
 
  private:
   static Phase parse_phase(const std::string& s) {
-    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
+    for (Phase p : kAllPhases)
       if (s == phase_name(p)) return p;
     return Phase::step;
   }
@@ -416,7 +368,7 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
                "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
                "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date,"
-               "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction\n");
+               "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step\n");
     for (const auto& [key, values] : samples) {
       const VariantRun& r = runs.at(key.variant);
       const mpm::VariantInfo& v = *r.info;
@@ -429,13 +381,17 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
       // reported none (a variant or build that does not count them).
       const double tiles = double(r.grid_paths.plain + r.grid_paths.edge);
       const auto fraction = [&](std::uint64_t n) { return tiles > 0 ? fmt::format("{:.4g}", double(n) / tiles) : std::string(); };
+      // Newton and CG iterations per step, on the implicit_step rows only.
+      const auto iters = [&](double x) {
+        return key.phase == Phase::implicit_step && x >= 0 ? fmt::format("{:.4g}", x) : std::string();
+      };
       // The peak, utilization and bandwidth; empty when not measured (--no-peak).
       const auto measured = [&](double x, const char* spec) {
         return r.peak.gflops > 0 ? fmt::format(fmt::runtime(spec), x) : std::string();
       };
       fmt::print(out,
                  "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{},{},{},{},,{},{},{},"
-                 "{},{},{},{},{},{},{},{},{},{},{}\n",
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
                  v.name, mpm::to_string(v.scheme), v.order, v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
                  f.particles, f.grid_nodes, threads, values.size(), med,
@@ -444,9 +400,91 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                  measured(gflops / r.peak.gflops, "{:.4g}"), measured(f.bandwidth.count(threads) ? f.bandwidth.at(threads) : 0.0, "{:.4g}"),
                  csv_field(f.hw_note), r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
                  csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date, csv_field(f.scene), f.model,
-                 csv_field(f.effects), f.dispatch, fraction(r.grid_paths.plain), fraction(r.grid_paths.edge));
+                 csv_field(f.effects), f.dispatch, fraction(r.grid_paths.plain), fraction(r.grid_paths.edge), iters(r.newton_per_step),
+                 iters(r.cg_per_step));
     }
   });
+}
+
+// The state the implicit_step phase starts from: the benchmark scene with a shear wave on
+// top of its velocities, v_x += 0.1 (dx / dt) sin(2 pi (y - y_min) / height), so that Newton
+// and CG have work (the scene at rest falls rigidly: its first backward-Euler step is solved
+// by v* itself, with no Newton iteration).
+mpm::Particles<double> sheared(const mpm::Particles<double>& scene, const mpm::SimParams& params) {
+  mpm::Particles<double> ps = scene;
+  if (ps.size() == 0) return ps;
+  const auto [lo, hi] = std::minmax_element(ps.x(1), ps.x(1) + ps.size());
+  const double h = std::max(*hi - *lo, params.dx), amp = 0.1 * params.dx / params.dt;
+  for (std::size_t i = 0; i < ps.size(); ++i) ps.v(0)[i] += amp * std::sin(2 * M_PI * (ps.x(1)[i] - *lo) / h);
+  return ps;
+}
+
+// --hvp: implicit MLS-MPM (DESIGN 10) for each timed variant with implicit ops
+// (mpm/implicit/ops.hpp), on the same scene, after its explicit phases; two more phases in
+// the CSV and the summary:
+//   hvp            one Hessian action (Eq. 9-10) at the state after begin_step and a force()
+//                  at v*: --hvp-reps applications (each a repetition), ns per particle, useful
+//                  FLOPs per particle counted (count_hvp_flops), so GFLOP/s and utilization
+//   implicit_step  --implicit-steps backward-Euler steps (mpm/implicit/solver.hpp, default
+//                  tolerances) from the sheared scene (above), each a repetition: ns per
+//                  particle per step, and Newton and CG iterations per step (CSV columns
+//                  newton_per_step, cg_per_step)
+// The ops use the threads of --threads where they are threaded (avx2-mls's are; ref-mls's
+// are serial, like its explicit transfer).
+void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
+                   const mpm::Particles<double>& scene, std::map<std::string, VariantRun>& runs,
+                   std::map<PhaseKey, std::vector<double>>& samples, const Options& o) {
+  const double n = double(scene.size());
+  const double flops = mpm::count_hvp_flops(params.material.model);
+  const mpm::Particles<double> start = sheared(scene, params);
+  fmt::print("\nimplicit MLS-MPM ({} particles, model {}, dt = {:g}): hvp = one Hessian action, {} useful FLOPs per particle;"
+             " implicit_step from the sheared scene\n",
+             scene.size(), mpm::to_string(params.material.model), params.dt, flops);
+  fmt::print("{:<12} {:>14} {:>9} {:>7} {:>16} {:>8} {:>8}\n", "variant", "hvp ns/part", "GFLOP/s", "util", "step ns/part",
+             "newton", "cg");
+  for (const mpm::VariantInfo* v : timed) {
+    if (!mpm::find_implicit(v->name)) continue;
+    VariantRun& run = runs.at(v->name);
+    auto ops = mpm::make_implicit(v->name);
+    ops->set_up(params, scene);
+    const std::size_t na = ops->begin_step();
+    std::vector<double> vel(ops->node_velocity().begin(), ops->node_velocity().end()), f(3 * na), du(3 * na), out(3 * na);
+    ops->force(vel, f);
+    for (std::size_t i = 0; i < du.size(); ++i) du[i] = params.dx * 1e-3 * std::sin(0.37 * double(i));
+    ops->hessian_action(du, out);  // untimed: first touch of the arrays
+    std::vector<double>& t = samples[PhaseKey{v->name, Phase::hvp}];
+    for (int r = 0; r < std::max(1, o.hvp_reps); ++r)
+      t.push_back(seconds_of([&] { ops->hessian_action(du, out); }) * 1e9 / n);
+    run.flops[int(Phase::hvp)] = flops;
+    const double hvp_ns = median(t);
+    const double gflops = flops / hvp_ns;
+    ops->set_up(params, start);
+    std::vector<double> step_ns;
+    long newton = 0, cg = 0;
+    std::string failed;
+    for (int s = 0; s < std::max(1, o.implicit_steps); ++s) {
+      try {
+        mpm::ImplicitStats st;
+        step_ns.push_back(seconds_of([&] { st = mpm::implicit_step(*ops, params, mpm::ImplicitSettings{}); }) * 1e9 / n);
+        newton += st.newton;
+        cg += st.cg;
+      } catch (const mpm::SimulationError& e) {
+        failed = e.what();
+        break;
+      }
+    }
+    const double steps = double(step_ns.size());
+    if (!step_ns.empty()) {
+      samples[PhaseKey{v->name, Phase::implicit_step}] = step_ns;
+      run.newton_per_step = double(newton) / steps;
+      run.cg_per_step = double(cg) / steps;
+    }
+    fmt::print("{:<12} {:>14.1f} {:>9.2f} {:>7} {:>16.1f} {:>8.2f} {:>8.1f}\n", v->name, hvp_ns, gflops,
+               run.peak.gflops > 0 ? fmt::format("{:.1f}%", 100 * gflops / run.peak.gflops) : std::string("-"),
+               step_ns.empty() ? NAN : median(step_ns), steps > 0 ? run.newton_per_step : NAN,
+               steps > 0 ? run.cg_per_step : NAN);
+    if (!failed.empty()) fmt::print("{:<12} implicit step failed: {}\n", v->name, failed);
+  }
 }
 
 // The short table at the end of a run: per variant and phase, the median ns per particle
@@ -465,9 +503,9 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
   fmt::print("\nsummary: ns per particle, median of {} repetition(s); cv = stddev / mean over them; util = useful "
              "FLOPs / measured peak; ratio = time / {}'s\n",
              reps, first);
-  fmt::print("{:<22} {:<5} {:>10} {:>7} {:>7} {:>8}\n", "variant", "phase", "median", "cv", "util", "ratio");
+  fmt::print("{:<22} {:<13} {:>10} {:>7} {:>7} {:>8}\n", "variant", "phase", "median", "cv", "util", "ratio");
   for (const mpm::VariantInfo* v : timed)
-    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step}) {
+    for (Phase p : kAllPhases) {
       const auto it = samples.find(PhaseKey{v->name, p});
       if (it == samples.end()) continue;
       const std::vector<double>& x = it->second;
@@ -478,7 +516,7 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
       const VariantRun& r = runs.at(v->name);
       const double flops = r.flops[int(p)];
       const auto base = samples.find(PhaseKey{first, p});
-      fmt::print("{:<22} {:<5} {:>10.2f} {:>6.1f}% {:>7} {:>8}\n", v->name, phase_name(p), med,
+      fmt::print("{:<22} {:<13} {:>10.2f} {:>6.1f}% {:>7} {:>8}\n", v->name, phase_name(p), med,
                  x.size() > 1 ? 100 * std::sqrt(var) / mean : 0.0,
                  flops > 0 && r.peak.gflops > 0 ? fmt::format("{:.0f}%", 100 * flops / med / r.peak.gflops)
                                                 : std::string("-"),
@@ -696,10 +734,17 @@ int run(int argc, char** argv) {
                "run each variant's repetitions back to back (one set-up per variant) instead of in rounds: by default "
                "every repetition is a round that sets up and times each variant once, in an order rotated from round "
                "to round, so that a slow minute of a shared machine hits every variant alike");
-  app.add_flag("--hvp", o.hvp, "also time implicit MLS-MPM's Hessian action (hvp) and backward-Euler step for the "
-               "variants with implicit ops (ref-mls, avx2-mls); printed as a table of its own");
-  app.add_option("--hvp-reps", o.hvp_reps, "Hessian actions timed per variant with --hvp (median)")->capture_default_str();
-  app.add_option("--implicit-steps", o.implicit_steps, "implicit steps timed per variant with --hvp")->capture_default_str();
+  app.add_flag("--hvp", o.hvp, "also time implicit MLS-MPM for the variants with implicit ops (ref-mls, avx2-mls): "
+               "phases hvp (one Hessian action: ns per particle, 1495 useful FLOPs per particle counted, utilization) "
+               "and implicit_step (one backward-Euler step from the scene with a shear wave added to its velocities; "
+               "Newton and CG iterations per step in the CSV's newton_per_step, cg_per_step), in the CSV and summary");
+  app.add_option("--hvp-reps", o.hvp_reps, "Hessian actions timed per variant with --hvp (repetitions of phase hvp)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--implicit-steps", o.implicit_steps,
+                 "backward-Euler steps timed per variant with --hvp (repetitions of phase implicit_step)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_flag("--no-peak", o.no_peak,
                "skip measuring the FMA peak and the memory bandwidth (about 13 s here): the CSV's peak_gflops, "
                "fpu_utilization and bandwidth_gbs are then empty (for sweeps that compare times only)");
@@ -878,7 +923,7 @@ int run(int argc, char** argv) {
     run.scene = &scene;
     run.markers = &markers;
     run.peak = peaks.at({v->isa, threads_of(*v, facts)});
-    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
+    for (Phase p : kAllPhases)
       run.region[int(p)] = fmt::format("{}/{}", v->name, phase_name(p));
   }
   // Rounds: each sets up every variant afresh and times it once (one repetition of each of
@@ -957,8 +1002,8 @@ int run(int argc, char** argv) {
   for (const auto& [name, run] : runs) peak_rss[name] = run.peak_rss;
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
+  if (o.hvp) time_implicit(timed, params, scene, runs, samples, o);
   print_summary(timed, samples, runs);
-  if (o.hvp) time_implicit(timed, params, scene, runs, o);
 
   if (!o.csv.empty() && !samples.empty()) {
     write_csv(o.csv, samples, runs, peak_rss, facts);

@@ -3,7 +3,7 @@ plot_results.py): every required column present, every row complete, the named c
 numbers; errors name the file and line."""
 import csv
 
-PHASES = ["sort", "p2g", "grid", "g2p", "step"]
+PHASES = ["sort", "p2g", "grid", "g2p", "step", "hvp", "implicit_step"]
 
 
 class BadInput(Exception):

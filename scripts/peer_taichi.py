@@ -63,7 +63,7 @@ HEADER = ("variant,scheme,order,impl,layout,precision,isa,threading,phase,arrang
           "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
           "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
           "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date,"
-          "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction").split(",")
+          "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step").split(",")
 PHASES = ("p2g", "grid", "g2p", "step")
 TOLERANCE = 1e-4  # tolerance_for(Precision::f32), kernels/src/harness/verify.cpp
 RESET_STEPS = 10   # bench's kResetSteps
@@ -415,6 +415,7 @@ def rows_for(res, llvm, date, flops, threads_note):
                      f"verified against {res['verify_reference']}",
             "git_revision": git_revision(), "date": date, "scene": "benchmark", "model": "linear", "effects": "gravity",
             "dispatch": "compiled", "grid_plain_tile_fraction": "", "grid_edge_tile_fraction": "",
+            "newton_per_step": "", "cg_per_step": "",
         }
 
 
