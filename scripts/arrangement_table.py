@@ -11,7 +11,6 @@ Fails with a message naming the file and line on a malformed CSV (bench_csv.read
 import argparse
 import os
 import sys
-import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_csv  # noqa: E402
@@ -54,14 +53,6 @@ def table(by, layout, order):
     return "\n".join(lines) + "\n"
 
 
-def write_atomic(path, text):
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)))
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs=3, help="bench CSVs: lattice, jittered, shuffled (in that order)")
@@ -71,14 +62,9 @@ def main():
     try:
         text = table(*load(args.csv))
         if args.out:
-            write_atomic(args.out, "# Arrangements: ns per particle, median, one thread\n\n" + text)
+            bench_csv.write_atomic(args.out, "# Arrangements: ns per particle, median, one thread\n\n" + text)
         if args.readme:
-            with open(args.readme) as f:
-                s = f.read()
-            if BEGIN not in s or END not in s:
-                raise bench_csv.BadInput(f"{args.readme}: markers {BEGIN} and {END} not found")
-            a, b = s.index(BEGIN) + len(BEGIN), s.index(END)
-            write_atomic(args.readme, s[:a] + "\n" + text + s[b:])
+            bench_csv.replace_between(args.readme, BEGIN, END, text)
         if not args.out and not args.readme:
             sys.stdout.write(text)
     except bench_csv.BadInput as e:

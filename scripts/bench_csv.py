@@ -36,3 +36,24 @@ def read(path, required, numeric=()):
     if not rows:
         raise BadInput(f"{path}: no result rows")
     return rows
+
+
+def write_atomic(path, text):
+    """Writes text to path through a temporary file in the same folder and a rename."""
+    import os
+    import tempfile
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)))
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def replace_between(path, begin, end, text):
+    """Replaces what lies between the markers begin and end in the file at path."""
+    with open(path) as f:
+        s = f.read()
+    if begin not in s or end not in s:
+        raise BadInput(f"{path}: markers {begin} and {end} not found")
+    a, b = s.index(begin) + len(begin), s.index(end)
+    write_atomic(path, s[:a] + "\n" + text + s[b:])

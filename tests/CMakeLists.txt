@@ -36,6 +36,7 @@ add_test(NAME reference_model COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/
 add_test(NAME accuracy COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy.py
          --simulate $<TARGET_FILE:simulate> --bench $<TARGET_FILE:bench>)
 add_test(NAME implicit_cli COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_implicit.py
-         --simulate $<TARGET_FILE:simulate> --hessian-check $<TARGET_FILE:hessian_check>)
+         --simulate $<TARGET_FILE:simulate> --hessian-check $<TARGET_FILE:hessian_check>
+         --bench $<TARGET_FILE:bench>)
 add_test(NAME accuracy_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy_scripts.py)
 set_tests_properties(cli implicit_cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy PROPERTIES TIMEOUT 900)

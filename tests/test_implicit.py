@@ -2,7 +2,8 @@
 """Implicit MLS-MPM from the command line (DESIGN 10-11): the scene keys' errors, a variant
 without implicit ops, a Newton or CG that does not converge (exit 1, nothing written), the
 stiff scene far past the explicit limit (explicit blows up, implicit finishes and agrees
-with a small-dt run), and hessian_check on generated particles."""
+with a small-dt run), hessian_check on generated particles, and bench --hvp's phases in the
+CSV with scripts/implicit_bench_table.py."""
 import argparse
 import csv
 import math
@@ -16,7 +17,7 @@ import unittest
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mpm_reference as ref  # noqa: E402
 
-SIMULATE = HESSIAN = None
+SIMULATE = HESSIAN = BENCH = None
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = """[grid]
 dx = 0.0625
@@ -183,11 +184,58 @@ class Implicit(unittest.TestCase):
         self.assertEqual(r.returncode, 2)
         self.assertIn("valid: linear, corotated, neohookean", r.stderr)
 
+    def test_bench_hvp_phases(self):
+        csv_path = os.path.join(self.dir, "hvp.csv")
+        r = run(BENCH, "--variant=avx2-mls,ref-mls", "--cells=3", "--threads=2", "--hvp", "--hvp-reps=3",
+                "--implicit-steps=2", "--benchmark_repetitions=1", "--benchmark_min_time=0.005", "--no-peak",
+                f"--csv={csv_path}")
+        if "lacks" in r.stderr:
+            self.skipTest("no AVX2 here")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(csv_path) as f:
+            rows = {(x["variant"], x["phase"]): x for x in csv.DictReader(f)}
+        for v in ("avx2-mls", "ref-mls"):
+            h, i = rows[(v, "hvp")], rows[(v, "implicit_step")]
+            self.assertEqual(h["repetitions"], "3")
+            self.assertGreater(float(h["useful_flops_per_particle"]), 1000)
+            self.assertGreater(float(h["ns_per_particle_median"]), 0)
+            self.assertEqual(h["newton_per_step"], "")  # only on implicit_step rows
+            self.assertEqual(i["repetitions"], "2")
+            self.assertGreaterEqual(float(i["newton_per_step"]), 1)  # the shear wave gives Newton work
+            self.assertGreaterEqual(float(i["cg_per_step"]), 1)
+            self.assertEqual(rows[(v, "p2g")]["cg_per_step"], "")
+        self.assertIn("implicit_step", r.stdout)  # the summary
+        self.assertEqual(rows[("avx2-mls", "hvp")]["threads"], "2")
+        self.assertEqual(rows[("ref-mls", "hvp")]["threads"], "1")  # serial ops
+        table = os.path.join(ROOT, "scripts", "implicit_bench_table.py")
+        doc = os.path.join(self.dir, "doc.md")
+        with open(doc, "w") as f:
+            f.write("a\n<!-- implicit-bench:begin -->\nold\n<!-- implicit-bench:end -->\nb\n")
+        r = run(sys.executable, table, csv_path, f"--doc={doc}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(doc) as f:
+            text = f.read()
+        self.assertIn("| `avx2-mls` | 2 |", text)
+        self.assertNotIn("old", text)
+        self.assertTrue(text.startswith("a\n") and text.endswith("b\n"))
+        # Without --hvp there are no hvp rows: a clear error naming the file.
+        plain = os.path.join(self.dir, "plain.csv")
+        r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--benchmark_repetitions=1", "--benchmark_min_time=0.005",
+                "--no-peak", f"--csv={plain}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        r = run(sys.executable, table, plain)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("plain.csv: no hvp rows", r.stderr)
+        r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--hvp", "--hvp-reps=0")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("--hvp-reps", r.stderr)
+
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--simulate", required=True)
     ap.add_argument("--hessian-check", required=True)
+    ap.add_argument("--bench", required=True)
     args, rest = ap.parse_known_args()
-    SIMULATE, HESSIAN = args.simulate, args.hessian_check
+    SIMULATE, HESSIAN, BENCH = args.simulate, args.hessian_check, args.bench
     unittest.main(argv=[sys.argv[0]] + rest)
