@@ -186,29 +186,73 @@ class ImplicitF8 final : public ImplicitBlocked {
       });
   }
 
-  // Gathers the 3 components of each lane's node q from the arena (4 floats a node).
+  // Node values (x, y, z, pad) of lanes 0..7 as one F8 per component: 8 loads of 128 bits and
+  // a 4 x 8 transpose.
+  [[gnu::always_inline]] static void load_transposed(const float* arena, const int* base, int off, F8 out[3]) {
+    __m256 r[4];
+    for (int l = 0; l < 4; ++l)
+      r[l] = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(arena + 4 * (base[l] + off))),
+                                  _mm_load_ps(arena + 4 * (base[l + 4] + off)), 1);
+    const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+    const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+    out[0] = F8(_mm256_shuffle_ps(t0, t2, 0x44));
+    out[1] = F8(_mm256_shuffle_ps(t0, t2, 0xEE));
+    out[2] = F8(_mm256_shuffle_ps(t1, t3, 0x44));
+  }
+
+  // A batch whose occupied lanes share one base node (a run: 8 particles of a lattice cell,
+  // binned together) reads and writes one node per stencil node for all its lanes.
+  static bool one_base(const Batch& in) {
+    const __m256i first = _mm256_permutevar8x32_epi32(in.arena0, _mm256_setzero_si256());
+    const __m256i eq = _mm256_or_si256(_mm256_cmpeq_epi32(in.arena0, first), _mm256_xor_si256(lane_mask(in.m), _mm256_set1_epi32(-1)));
+    return _mm256_movemask_epi8(eq) == -1;
+  }
+
+  // Gathers the 3 components of each lane's node q from the arena (4 floats a node): for a
+  // run, three broadcasts of its one node; otherwise 8 node loads and a transpose.
   static auto gatherer(const Batch& in, const float* arena) {
-    return [arena, base = in.arena0, q = 0, buf = std::array<F8, 3>{}](const ImplicitNode<F8>&) mutable -> const F8* {
-      const __m256i idx = _mm256_slli_epi32(_mm256_add_epi32(base, _mm256_set1_epi32(implicit_f8::kOffset[q++])), 2);
-      buf[0] = _mm256_i32gather_ps(arena, idx, 4);
-      buf[1] = _mm256_i32gather_ps(arena + 1, idx, 4);
-      buf[2] = _mm256_i32gather_ps(arena + 2, idx, 4);
+    alignas(32) int base[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
+    return [arena, run = one_base(in), q = 0, base = std::to_array(base), buf = std::array<F8, 3>{}](
+               const ImplicitNode<F8>&) mutable -> const F8* {
+      const int off = implicit_f8::kOffset[q++];
+      if (run) {
+        const float* p = arena + 4 * (base[0] + off);
+        for (int r = 0; r < 3; ++r) buf[r] = F8(_mm256_broadcast_ss(p + r));
+      } else {
+        load_transposed(arena, base.data(), off, buf.data());
+      }
       return buf.data();
     };
   }
-  // Adds each occupied lane's 3 values to its node q in the arena.
+  // Adds each occupied lane's 3 values to its node q in the arena: for a run, the sums over
+  // the lanes (empty lanes hold zeros) in one read-modify-write; otherwise a 3 x 8 transpose
+  // into one (x, y, z, 0) per lane and a read-modify-write per lane, in lane order (lanes may
+  // share a node).
   static auto scatterer(const Batch& in, float* arena) {
     alignas(32) int base[8];
     _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
-    return [arena, m = in.m, q = 0, base = std::to_array(base)](const ImplicitNode<F8>&, const F8 val[3]) mutable {
-      alignas(32) float t[3][8];
-      _mm256_store_ps(t[0], val[0].v);
-      _mm256_store_ps(t[1], val[1].v);
-      _mm256_store_ps(t[2], val[2].v);
+    return [arena, m = in.m, run = one_base(in), q = 0, base = std::to_array(base)](const ImplicitNode<F8>&,
+                                                                                   const F8 val[3]) mutable {
       const int off = implicit_f8::kOffset[q++];
+      if (run) {
+        const __m256 a = _mm256_hadd_ps(val[0].v, val[1].v);  // x01 x23 y01 y23 | x45 x67 y45 y67
+        const __m256 b = _mm256_hadd_ps(val[2].v, _mm256_setzero_ps());
+        const __m256 c = _mm256_hadd_ps(a, b);  // x0123 y0123 z0123 0 | x4567 y4567 z4567 0
+        const __m128 sum = _mm_add_ps(_mm256_castps256_ps128(c), _mm256_extractf128_ps(c, 1));
+        float* o = arena + 4 * (base[0] + off);
+        _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), sum));
+        return;
+      }
+      const __m256 t0 = _mm256_unpacklo_ps(val[0].v, val[1].v), t1 = _mm256_unpackhi_ps(val[0].v, val[1].v);
+      const __m256 t2 = _mm256_unpacklo_ps(val[2].v, _mm256_setzero_ps());
+      const __m256 t3 = _mm256_unpackhi_ps(val[2].v, _mm256_setzero_ps());
+      const __m256 r[4] = {_mm256_shuffle_ps(t0, t2, 0x44), _mm256_shuffle_ps(t0, t2, 0xEE),
+                           _mm256_shuffle_ps(t1, t3, 0x44), _mm256_shuffle_ps(t1, t3, 0xEE)};
       for (int l = 0; l < m; ++l) {
+        const __m128 x = l < 4 ? _mm256_castps256_ps128(r[l]) : _mm256_extractf128_ps(r[l - 4], 1);
         float* o = arena + 4 * (base[l] + off);
-        _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), _mm_setr_ps(t[0][l], t[1][l], t[2][l], 0.0f)));
+        _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), x));
       }
     };
   }
