@@ -37,6 +37,16 @@ for a in jittered shuffled; do
   $bench "${common[@]}" --variant="$arranged" --arrangement=$a --threads=1 \
     --csv=results/bench-$a-1thread.csv 2>&1 | tee results/bench-$a-1thread.log
 done
+# Implicit MLS-MPM (results/IMPLICIT.md): the Hessian action and the backward-Euler step of
+# the variants with implicit ops at 1 thread, the threaded one at 2, and the study on the
+# stiff scene (results/implicit.csv, implicit.png).
+$bench "${common[@]}" --variant=avx2-mls,ref-mls --hvp --implicit-steps=3 --threads=1 \
+  --csv=results/implicit-bench-1thread.csv 2>&1 | tee results/implicit-bench-1thread.log
+$bench "${common[@]}" --variant=avx2-mls --hvp --implicit-steps=3 --threads=2 \
+  --csv=results/implicit-bench-2threads.csv 2>&1 | tee results/implicit-bench-2threads.log
+scripts/implicit_bench_table.py results/implicit-bench-1thread.csv results/implicit-bench-2threads.csv \
+  --doc results/IMPLICIT.md
+scripts/implicit.py
 scripts/arrangement_table.py results/bench-1thread.csv results/bench-jittered-1thread.csv results/bench-shuffled-1thread.csv \
   --out results/arrangements.md --readme README.md
 peer_args=()

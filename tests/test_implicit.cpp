@@ -310,12 +310,14 @@ TEST(ImplicitOps, HardPositionsMatchTheReference) {
       for (std::size_t t = 0; t < sets.size(); ++t) {
         mpm::SimParams p = mpm_test::small_params();
         p.material.model = model;
+        // F: a stretch and a shear, not only the near-rotation of an antisymmetric perturbation
+        // (corotated's stress vanishes there, and float's relative error with it grows).
         mpm::Particles<double> ps(sets[t].size());
         for (std::size_t i = 0; i < ps.size(); ++i) {
           for (int d = 0; d < 3; ++d) {
             ps.x(d)[i] = sets[t][i][d];
             ps.v(d)[i] = 0.1 * (d + 1) - 0.05 * double(i);
-            for (int c = 0; c < 3; ++c) ps.F(d, c)[i] = (d == c ? 1.0 : 0.0) + 0.01 * (d - c);
+            for (int c = 0; c < 3; ++c) ps.F(d, c)[i] = (d == c ? 1.0 : 0.0) + 0.01 * (d - c) + 0.004 * (d + c + 1);
           }
           ps.mass()[i] = ps.volume()[i] = dx * dx * dx / 8;
         }
