@@ -498,11 +498,21 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
                    const std::map<std::string, VariantRun>& runs) {
   if (samples.empty()) return;
   const std::string first = timed.front()->name;
-  std::size_t reps = 0;
-  for (const auto& [k, v] : samples) reps = std::max(reps, v.size());
-  fmt::print("\nsummary: ns per particle, median of {} repetition(s); cv = stddev / mean over them; util = useful "
+  // The repetitions: the explicit phases' count, and --hvp's own where they differ.
+  std::map<std::size_t, std::vector<std::string>> reps;
+  for (const auto& [k, v] : samples) {
+    auto& names = reps[v.size()];
+    if (std::find(names.begin(), names.end(), phase_name(k.phase)) == names.end()) names.push_back(phase_name(k.phase));
+  }
+  std::string counts;
+  for (const auto& [n, names] : reps) {
+    std::string list;
+    for (const std::string& p : names) list += (list.empty() ? "" : ", ") + p;
+    counts += fmt::format("{}{} ({})", counts.empty() ? "" : "; ", n, reps.size() > 1 ? list : "all phases");
+  }
+  fmt::print("\nsummary: ns per particle, median of the repetitions [{}]; cv = stddev / mean over them; util = useful "
              "FLOPs / measured peak; ratio = time / {}'s\n",
-             reps, first);
+             counts, first);
   fmt::print("{:<22} {:<13} {:>10} {:>7} {:>7} {:>8}\n", "variant", "phase", "median", "cv", "util", "ratio");
   for (const mpm::VariantInfo* v : timed)
     for (Phase p : kAllPhases) {

@@ -4,7 +4,10 @@ largest stable dt against backward Euler at 10x, 30x and 100x that dt: the wall 
 simulate the same physical time, and the error against a fine-dt reference.
 
     scripts/implicit.py [--simulate PATH] [--out results/implicit.csv] [--plot results/implicit.png]
-                        [--variants ref-mls,avx2-mls] [--end-time 0.96] [--quick]
+                        [--doc results/IMPLICIT.md] [--variants ref-mls,avx2-mls] [--end-time 0.96] [--quick]
+
+With --doc, the table of the runs replaces the text between <!-- implicit-study:begin --> and
+<!-- implicit-study:end --> in that file.
 
 The scene is scenes/stiff.toml's block (E = 1e6 Pa, nu = 0.3, rho = 400 kg/m^3, P-wave
 speed c = 58 m/s, dx = 0.0625 m, 512 particles, gravity, slip floor), started with a
@@ -21,12 +24,16 @@ units of dx, velocity RMS in m/s. Wall time from simulate --report (the steps al
 """
 import argparse
 import csv
+import io
 import json
 import math
 import os
 import subprocess
 import sys
 import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import bench_csv  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DX, E, NU, RHO = 0.0625, 1e6, 0.3, 400.0
@@ -107,6 +114,7 @@ def main():
     ap.add_argument("--simulate", default=os.path.join(ROOT, "build/release/bench/simulate"))
     ap.add_argument("--out", default=os.path.join(ROOT, "results/implicit.csv"))
     ap.add_argument("--plot", default=os.path.join(ROOT, "results/implicit.png"))
+    ap.add_argument("--doc", help="a Markdown file whose implicit-study markers get the table")
     ap.add_argument("--variants", default="ref-mls,avx2-mls")
     ap.add_argument("--end-time", type=float, default=0.96)
     ap.add_argument("--quick", action="store_true", help="a shorter end time (0.2 s), for tests")
@@ -171,14 +179,38 @@ def main():
                          f"{row['newton_per_step']:.2f} Newton, {row['cg_per_step']:.1f} CG per step"
                          if ps is not None else f"failed: {err}"))
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in COLUMNS})
+    out = io.StringIO()
+    w = csv.DictWriter(out, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in COLUMNS})
+    bench_csv.write_atomic(a.out, out.getvalue())
     print(f"implicit.py: wrote {a.out}")
+    if a.doc:
+        bench_csv.replace_between(a.doc, "<!-- implicit-study:begin -->", "<!-- implicit-study:end -->", table(rows))
+        print(f"implicit.py: wrote the table into {a.doc}")
     if a.plot:
         plot(rows, a.plot, T)
+
+
+def table(rows):
+    """The runs as a Markdown table: the explicit ones that finished, and every implicit one."""
+    lines = ["| run | dt / dt_max | wall (s) | Newton/step | CG/step | position RMS error (dx) |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["integrator"] == "explicit" and not r["finite"]:
+            continue
+        head = f"| {r['integrator']} {r['variant']} | {r['dt_over_explicit_max']:.3g} | "
+        if not r["finite"]:
+            lines.append(head + "failed | | | |")
+            continue
+        it = r["integrator"] == "implicit"
+        lines.append(head + f"{r['wall_s']:.2f} | "
+                     + (f"{r['newton_per_step']:.2f} | {r['cg_per_step']:.1f} | " if it else " |  | ")
+                     + f"{r['position_rms_error_dx']:.3f} |")
+    first = next(r for r in rows if r["finite"])
+    return ("\n".join(lines) + f"\n\nSource: results/implicit.csv ({first['cpu']}, revision {first['git_revision']}, "
+            f"{first['date']}).\n")
 
 
 def plot(rows, path, T):

@@ -110,7 +110,7 @@ class Cli(unittest.TestCase):
         self.assertNotIn("-fno-tree-vectorize", flags["ref-apic"])
         self.assertEqual({x["order"] for x in rows}, {"2"})
         # The summary at the end: one line per variant and phase, ratios to the first variant.
-        self.assertIn("summary: ns per particle, median of 3 repetition(s)", r.stdout)
+        self.assertIn("summary: ns per particle, median of the repetitions [3 (all phases)]", r.stdout)
         self.assertRegex(r.stdout, r"\nscalar-mls +p2g +[0-9.]+ +[0-9.]+% +[0-9]+% +1\.00x")
         self.assertRegex(r.stdout, r"\nref-apic +g2p +[0-9.]+ +[0-9.]+% +[0-9]+% +[0-9.]+x")
         self.assertNotIn("nan", r.stdout.lower())
