@@ -230,6 +230,31 @@ class Implicit(unittest.TestCase):
         self.assertEqual(r.returncode, 2)
         self.assertIn("--hvp-reps", r.stderr)
 
+    def test_study_script(self):
+        """scripts/implicit.py --quick: every row of the study, its CSV and the table it writes
+        between the markers (--plot= to skip the plot, which needs matplotlib)."""
+        out, doc = os.path.join(self.dir, "implicit.csv"), os.path.join(self.dir, "doc.md")
+        with open(doc, "w") as f:
+            f.write("x\n<!-- implicit-study:begin -->\nold\n<!-- implicit-study:end -->\ny\n")
+        r = run(sys.executable, os.path.join(ROOT, "scripts", "implicit.py"), f"--simulate={SIMULATE}", f"--out={out}",
+                "--plot=", f"--doc={doc}", "--quick")
+        self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
+        with open(out) as f:
+            rows = list(csv.DictReader(f))
+        implicit = [x for x in rows if x["integrator"] == "implicit"]
+        self.assertEqual(len({x["variant"] for x in implicit}), len({x["variant"] for x in rows}))
+        mults = sorted({float(x["dt_over_explicit_max"]) for x in implicit})  # step counts are rounded
+        self.assertEqual(len(mults), 4)
+        for got, want in zip(mults, (1, 10, 30, 100)):
+            self.assertAlmostEqual(got / want, 1, delta=0.1)
+        for x in implicit:
+            self.assertEqual(x["finite"], "1", x)
+            self.assertGreater(float(x["newton_per_step"]), 0.5)  # float: some steps start at its floor
+        with open(doc) as f:
+            text = f.read()
+        self.assertIn("| implicit ref-mls | 1 |", text)
+        self.assertNotIn("old", text)
+
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
