@@ -426,7 +426,8 @@ mpm::Particles<double> sheared(const mpm::Particles<double>& scene, const mpm::S
 //                  at v*: --hvp-reps applications (each a repetition), ns per particle, useful
 //                  FLOPs per particle counted (count_hvp_flops), so GFLOP/s and utilization
 //   implicit_step  --implicit-steps backward-Euler steps (mpm/implicit/solver.hpp, default
-//                  tolerances) from the sheared scene (above), each a repetition: ns per
+//                  tolerances) from the sheared scene (above) after one untimed step (the first
+//                  touch of the solver's vectors, kept between steps), each a repetition: ns per
 //                  particle per step, and Newton and CG iterations per step (CSV columns
 //                  newton_per_step, cg_per_step)
 // The ops use the threads of --threads where they are threaded (avx2-mls's are; ref-mls's
@@ -462,10 +463,13 @@ void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm:
     std::vector<double> step_ns;
     long newton = 0, cg = 0;
     std::string failed;
-    for (int s = 0; s < std::max(1, o.implicit_steps); ++s) {
+    mpm::ImplicitWorkspace ws;  // kept between steps, as simulate keeps it
+    for (int s = -1; s < std::max(1, o.implicit_steps); ++s) {  // step -1: untimed (first touch of the vectors)
       try {
         mpm::ImplicitStats st;
-        step_ns.push_back(seconds_of([&] { st = mpm::implicit_step(*ops, params, mpm::ImplicitSettings{}); }) * 1e9 / n);
+        const double t = seconds_of([&] { st = mpm::implicit_step(*ops, params, mpm::ImplicitSettings{}, ws); });
+        if (s < 0) continue;
+        step_ns.push_back(t * 1e9 / n);
         newton += st.newton;
         cg += st.cg;
       } catch (const mpm::SimulationError& e) {

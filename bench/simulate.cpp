@@ -240,12 +240,13 @@ int run(const Options& o) {
   const auto start = std::chrono::steady_clock::now();
   auto last_report = start;
   mpm::GridPathCounts tiles;
+  mpm::ImplicitWorkspace workspace;  // the implicit solver's vectors, kept between steps
   for (int s = 1; s <= scene.steps; ++s) {
     const auto t0 = std::chrono::steady_clock::now();
     if (implicit) {
       mpm::ImplicitStats st;
       try {
-        st = mpm::implicit_step(*ops, params, scene.implicit);
+        st = mpm::implicit_step(*ops, params, scene.implicit, workspace);
       } catch (const mpm::SimulationError& e) {
         throw mpm::SimulationError(fmt::format("step {}: {}", s, e.what()));
       }

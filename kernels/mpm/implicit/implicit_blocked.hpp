@@ -10,8 +10,8 @@
 // node) cross into and out of dense 4-float node arrays of the bins' grid shape (in4, out4),
 // which the kernels read and write through block arenas.
 // begin_step: the bins' sort (a no-op unless the last finish_step moved the particles), the
-// batches, the active nodes, and P2G of mass and momentum (no stress) in float, one parity
-// colour of blocks at a time, the blocks of a colour in parallel (TBB).
+// batches, the active nodes, and P2G of mass and momentum (no stress, the subclass's
+// p2g_mass) in float.
 #pragma once
 
 #include <cstdint>
@@ -45,6 +45,9 @@ class ImplicitBlocked : public ImplicitOps {
   void from_node4(std::span<double> a);      // out4 into the solver's vector; out4 zeroed again
   double& block_energy(std::uint32_t b) { return block_energy_[b]; }
   double total_energy() const;  // sum of block_energy over the blocks, in a fixed order
+  // begin_step's P2G of mass and momentum (no stress) into st_.grid(), which it has zeroed:
+  // node i receives N_i m_p (v_p + C_p d_i) (x, y, z) and N_i m_p (w); the subclass's SIMD.
+  virtual void p2g_mass() = 0;
 
   SimParams params_;
   BlockedState st_;

@@ -225,36 +225,75 @@ class ImplicitF8 final : public ImplicitBlocked {
       return buf.data();
     };
   }
-  // Adds each occupied lane's 3 values to its node q in the arena: for a run, the sums over
-  // the lanes (empty lanes hold zeros) in one read-modify-write; otherwise a 3 x 8 transpose
-  // into one (x, y, z, 0) per lane and a read-modify-write per lane, in lane order (lanes may
-  // share a node).
+  // Adds each occupied lane's 4 values (x, y, z, w) to its node at arena offset base[l] + off:
+  // for a run, the sums over the lanes (empty lanes hold zeros) in one read-modify-write;
+  // otherwise a 4 x 8 transpose into one __m128 per lane and a read-modify-write per lane, in
+  // lane order (lanes may share a node).
+  [[gnu::always_inline]] static void add_node4(float* arena, const int* base, bool run, int m, int off, __m256 x,
+                                               __m256 y, __m256 z, __m256 w) {
+    if (run) {
+      const __m256 a = _mm256_hadd_ps(x, y);  // x01 x23 y01 y23 | x45 x67 y45 y67
+      const __m256 b = _mm256_hadd_ps(z, w);
+      const __m256 c = _mm256_hadd_ps(a, b);  // x0123 y0123 z0123 w0123 | x4567 ...
+      const __m128 sum = _mm_add_ps(_mm256_castps256_ps128(c), _mm256_extractf128_ps(c, 1));
+      float* o = arena + 4 * (base[0] + off);
+      _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), sum));
+      return;
+    }
+    const __m256 t0 = _mm256_unpacklo_ps(x, y), t1 = _mm256_unpackhi_ps(x, y);
+    const __m256 t2 = _mm256_unpacklo_ps(z, w), t3 = _mm256_unpackhi_ps(z, w);
+    const __m256 r[4] = {_mm256_shuffle_ps(t0, t2, 0x44), _mm256_shuffle_ps(t0, t2, 0xEE),
+                         _mm256_shuffle_ps(t1, t3, 0x44), _mm256_shuffle_ps(t1, t3, 0xEE)};
+    for (int l = 0; l < m; ++l) {
+      const __m128 v = l < 4 ? _mm256_castps256_ps128(r[l]) : _mm256_extractf128_ps(r[l - 4], 1);
+      float* o = arena + 4 * (base[l] + off);
+      _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), v));
+    }
+  }
+
+  // Adds each occupied lane's 3 values to its node q in the arena (add_node4 with w = 0).
   static auto scatterer(const Batch& in, float* arena) {
     alignas(32) int base[8];
     _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
     return [arena, m = in.m, run = one_base(in), q = 0, base = std::to_array(base)](const ImplicitNode<F8>&,
                                                                                    const F8 val[3]) mutable {
-      const int off = implicit_f8::kOffset[q++];
-      if (run) {
-        const __m256 a = _mm256_hadd_ps(val[0].v, val[1].v);  // x01 x23 y01 y23 | x45 x67 y45 y67
-        const __m256 b = _mm256_hadd_ps(val[2].v, _mm256_setzero_ps());
-        const __m256 c = _mm256_hadd_ps(a, b);  // x0123 y0123 z0123 0 | x4567 y4567 z4567 0
-        const __m128 sum = _mm_add_ps(_mm256_castps256_ps128(c), _mm256_extractf128_ps(c, 1));
-        float* o = arena + 4 * (base[0] + off);
-        _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), sum));
-        return;
-      }
-      const __m256 t0 = _mm256_unpacklo_ps(val[0].v, val[1].v), t1 = _mm256_unpackhi_ps(val[0].v, val[1].v);
-      const __m256 t2 = _mm256_unpacklo_ps(val[2].v, _mm256_setzero_ps());
-      const __m256 t3 = _mm256_unpackhi_ps(val[2].v, _mm256_setzero_ps());
-      const __m256 r[4] = {_mm256_shuffle_ps(t0, t2, 0x44), _mm256_shuffle_ps(t0, t2, 0xEE),
-                           _mm256_shuffle_ps(t1, t3, 0x44), _mm256_shuffle_ps(t1, t3, 0xEE)};
-      for (int l = 0; l < m; ++l) {
-        const __m128 x = l < 4 ? _mm256_castps256_ps128(r[l]) : _mm256_extractf128_ps(r[l - 4], 1);
-        float* o = arena + 4 * (base[l] + off);
-        _mm_store_ps(o, _mm_add_ps(_mm_load_ps(o), x));
-      }
+      add_node4(arena, base.data(), run, m, implicit_f8::kOffset[q++], val[0].v, val[1].v, val[2].v,
+                _mm256_setzero_ps());
     };
+  }
+
+  // P2G of mass and momentum (no stress) for ImplicitBlocked::begin_step, 8 particles at a
+  // time: node i receives N_i m_p (v_p + C_p d_i) and N_i m_p.
+  void p2g_mass() override {
+    with_model(params_.material.model, [&]<Model Md>() {
+      const StepConstants<F8, kOrder, Md> k(params_);
+      const Particles<float>& ps = st_.particles();
+      for (int c = 0; c < 8; ++c)
+        BlockedState::for_each_block(st_.colour(c), [&](std::uint32_t b) {
+          alignas(64) float arena[kArenaValues] = {};
+          const auto o = st_.block_origin(b);
+          for (std::uint32_t i = st_.first_particle(b); i < st_.end_particle(b); i += 8) {
+            Batch in;
+            in.m = int(std::min<std::uint32_t>(8, st_.end_particle(b) - i));
+            const __m256i mask = lane_mask(in.m);
+            const ParticleState<F8> pp = load_particles8(ps, i, mask);
+            in.s = stencil_at<kOrder>(pp.x, k.inv_dx);
+            in.arena0 = arena_base(in.s, mask, o);
+            alignas(32) int base[8];
+            _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
+            const bool run = one_base(in);
+            int q = 0;
+            for_each_implicit_node(in.s, k, [&](const ImplicitNode<F8>& n) {
+              const F8 mN = n.N * pp.mass;
+              F8 mv[3];
+              for (int r = 0; r < 3; ++r)
+                mv[r] = mN * (pp.v[r] + pp.C(r, 0) * n.dpos[0] + pp.C(r, 1) * n.dpos[1] + pp.C(r, 2) * n.dpos[2]);
+              add_node4(arena, base, run, in.m, implicit_f8::kOffset[q++], mv[0].v, mv[1].v, mv[2].v, mN.v);
+            });
+          }
+          st_.add_arena(b, arena);
+        });
+    });
   }
 
   template <Model Md>

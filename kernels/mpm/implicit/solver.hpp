@@ -63,8 +63,17 @@ struct ImplicitStats {
   std::size_t nodes = 0; // active nodes
 };
 
+// The solver's vectors (3 values per active node each), kept between steps by a caller that
+// passes the same workspace to every step: a step with as many active nodes as the last one
+// then allocates and zeroes nothing (at 8M particles these are 17 vectors of 25 MB).
+struct ImplicitWorkspace {
+  std::vector<double> v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar;
+};
+
 // One backward-Euler step: begin_step, the Newton solve, finish_step (G2P). Throws
 // SimulationError on a failure above, with the step's state left unchanged.
+ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const ImplicitSettings& s, ImplicitWorkspace& ws);
+// The same with a workspace of its own.
 ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const ImplicitSettings& s);
 
 // The constraint mask (1 free, 0 fixed) of the active nodes for the scene's boundary.

@@ -82,27 +82,7 @@ std::size_t ImplicitBlocked::begin_step() {
   // Mass and momentum (P2G without stress) in float into the bins' grid.
   DenseGrid<float>& g = st_.grid();
   g.clear();
-  with_model(params_.material.model, [&]<Model Md>() {
-    const StepConstants<float, kOrder, Md> k(params_);
-    for (int c = 0; c < 8; ++c)
-      BlockedState::for_each_block(st_.colour(c), [&](std::uint32_t b) {
-        alignas(64) float arena[kArenaValues] = {};
-        const auto o = st_.block_origin(b);
-        for (std::uint32_t p = st_.first_particle(b); p < st_.end_particle(b); ++p) {
-          const ParticleState<float> pp = load_state<float>(ps, [p](const float* f) { return f[p]; });
-          const Stencil<float, kOrder> s = stencil_at<kOrder>(pp.x, k.inv_dx);
-          float* base = arena + 4 * arena_node(s.base[0] - o[0], s.base[1] - o[1], s.base[2] - o[2]);
-          for_each_node<false, true>(s, k, [&](const StencilNode<float>& n) {
-            float* out = base + 4 * arena_node(n.i - s.base[0], n.j - s.base[1], n.k - s.base[2]);
-            for (int r = 0; r < 3; ++r)
-              out[r] += n.N * (pp.mass * pp.v[r] +
-                               pp.mass * (pp.C(r, 0) * n.dpos[0] + pp.C(r, 1) * n.dpos[1] + pp.C(r, 2) * n.dpos[2]));
-            out[3] += n.N * pp.mass;
-          });
-        }
-        st_.add_arena(b, arena);
-      });
-  });
+  p2g_mass();
   mass_.assign(na, 0.0);
   vstar_.assign(3 * na, 0.0);
   for_each_index(na, [&](std::size_t s) {

@@ -52,6 +52,11 @@ std::vector<double> boundary_mask(const ImplicitOps& ops, const SimParams& param
 }
 
 ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const ImplicitSettings& st) {
+  ImplicitWorkspace ws;
+  return implicit_step(ops, params, st, ws);
+}
+
+ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const ImplicitSettings& st, ImplicitWorkspace& ws) {
   ImplicitStats stats;
   const std::size_t na = ops.begin_step();
   stats.nodes = na;
@@ -67,8 +72,12 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   // Likewise Newton's, at 4096 eps (4.9e-4 in float, 9e-13 in double).
   const double newton_tol = std::max(st.newton_tol, 4096 * eps);
 
-  std::vector<double> v(n), f(n), g(n), inert(n), diag(n), precond(n);
-  std::vector<double> x(n), r(n), z(n), p(n), Ap(n), Hp(n), vt(n), ft(n), gt(n), inert_t(n);
+  // Every element of these is written before it is read: resizing to the last step's size
+  // costs nothing.
+  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar] = ws;
+  for (std::vector<double>* a : {&v, &f, &g, &inert, &diag, &precond, &x, &r, &z, &p, &Ap, &Hp, &vt, &ft, &gt, &inert_t,
+                                 &mvstar})
+    a->resize(n);
   for (std::size_t i = 0; i < n; ++i) v[i] = vstar[i] * mask[i];
   ops.diagonal(diag);
   for (std::size_t i = 0; i < n; ++i) {
@@ -87,7 +96,6 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
     }
     *kinetic = kin;
   };
-  std::vector<double> mvstar(n);
   for (std::size_t i = 0; i < n; ++i) mvstar[i] = mask[i] * m[i / 3] * vstar[i];
   const double momentum = norm(mvstar);
   double velocity_floor = 0;  // set after the first force(): kVelocityFloor dt^2 |H dv|
