@@ -4,10 +4,10 @@ action (hvp: ns per particle, GFLOP/s, utilization), the explicit step of the sa
 backward-Euler step (implicit_step: ns per particle per step, Newton and CG iterations per
 step) and their ratios.
 
-    scripts/implicit_bench_table.py A.csv [B.csv ...] [--doc results/IMPLICIT.md]
+    scripts/implicit_bench_table.py A.csv [B.csv ...] [--doc results/IMPLICIT.md [--doc README.md]]
 
-Prints the table; with --doc, also replaces the text between <!-- implicit-bench:begin -->
-and <!-- implicit-bench:end --> in that file. A CSV without hvp rows is an error naming it."""
+Prints the table; with --doc (repeatable), also replaces the text between
+<!-- implicit-bench:begin --> and <!-- implicit-bench:end --> in each such file. A CSV without hvp rows is an error naming it."""
 import argparse
 import os
 import sys
@@ -50,13 +50,13 @@ def table(paths):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs="+", help="bench CSVs written with --hvp")
-    ap.add_argument("--doc", help="a Markdown file with the implicit-bench markers to update")
+    ap.add_argument("--doc", action="append", default=[], help="a Markdown file with the implicit-bench markers to update")
     args = ap.parse_args()
     try:
         text = table(args.csv)
         print(text, end="")
-        if args.doc:
-            bench_csv.replace_between(args.doc, BEGIN, END, text)
+        for doc in args.doc:
+            bench_csv.replace_between(doc, BEGIN, END, text)
     except bench_csv.BadInput as e:
         print(f"implicit_bench_table.py: error: {e}", file=sys.stderr)
         return 2

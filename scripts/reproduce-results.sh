@@ -45,7 +45,7 @@ $bench "${common[@]}" --variant=avx2-mls,ref-mls --hvp --implicit-steps=3 --thre
 $bench "${common[@]}" --variant=avx2-mls --hvp --implicit-steps=3 --threads=2 \
   --csv=results/implicit-bench-2threads.csv 2>&1 | tee results/implicit-bench-2threads.log
 scripts/implicit_bench_table.py results/implicit-bench-1thread.csv results/implicit-bench-2threads.csv \
-  --doc results/IMPLICIT.md
+  --doc results/IMPLICIT.md --doc README.md
 scripts/implicit.py --doc results/IMPLICIT.md
 scripts/arrangement_table.py results/bench-1thread.csv results/bench-jittered-1thread.csv results/bench-shuffled-1thread.csv \
   --out results/arrangements.md --readme README.md

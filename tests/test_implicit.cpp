@@ -193,9 +193,8 @@ TEST_P(ImplicitOpsTest, ForceDifferential) {
 
 std::vector<std::tuple<std::string, Model>> ops_cases() {
   std::vector<std::tuple<std::string, Model>> out;
-  for (const char* v : {"ref-mls", "avx2-mls"})
-    if (mpm::find_implicit(v))
-      for (Model m : {Model::linear, Model::corotated, Model::neohookean}) out.emplace_back(v, m);
+  for (const mpm::ImplicitInfo* v : mpm::implicit_variants())
+    for (Model m : {Model::linear, Model::corotated, Model::neohookean}) out.emplace_back(v->name, m);
   return out;
 }
 INSTANTIATE_TEST_SUITE_P(All, ImplicitOpsTest, testing::ValuesIn(ops_cases()), [](const auto& info) {
@@ -251,9 +250,9 @@ TEST(ImplicitStep, TinyDtMatchesExplicit) {
 // momentum changes by the residual's sum each step: 1.9e-3 of sum m |v| after 10 steps,
 // against 1e-8 in double with tight tolerances.
 TEST(ImplicitStep, StiffAt30xStaysFiniteAndConservesMomentum) {
-  for (const char* variant : {"ref-mls", "avx2-mls"}) {
-    const mpm::ImplicitInfo* info = mpm::find_implicit(variant);
-    if (!info || !mpm::isa_available(info->isa)) continue;
+  for (const mpm::ImplicitInfo* info : mpm::implicit_variants()) {
+    const char* variant = info->name;
+    if (!mpm::isa_available(info->isa)) continue;
     mpm::SimParams p = mpm_test::small_params();
     p.E = 1e6;
     mpm::Particles<double> ps = mpm::make_lattice(mpm_test::small_lattice(mpm::Arrangement::lattice), p.dx);
@@ -302,9 +301,9 @@ TEST(ImplicitOps, HardPositionsMatchTheReference) {
       {{0.3 * dx, 0.5 * dx, 15.7 * dx}, {15.5 * dx, 0.1 * dx, 8 * dx}},         // at the faces
       {{6 * dx, 6 * dx, 6 * dx}, {6 * dx, 6 * dx, 6 * dx}, {6.5 * dx, 6 * dx, 6 * dx}},  // coincident
   };
-  for (const char* variant : {"avx2-mls"}) {
-    const mpm::ImplicitInfo* info = mpm::find_implicit(variant);
-    if (!info || !mpm::isa_available(info->isa)) continue;
+  for (const mpm::ImplicitInfo* info : mpm::implicit_variants()) {
+    const char* variant = info->name;
+    if (!mpm::isa_available(info->isa) || std::string_view(variant) == "ref-mls") continue;  // ref-mls: the reference
     for (Model model : {Model::linear, Model::corotated, Model::neohookean}) {
       if (!mpm::model_built(model)) continue;
       for (std::size_t t = 0; t < sets.size(); ++t) {
@@ -364,23 +363,25 @@ TEST(ImplicitOps, HardPositionsMatchTheReference) {
 // The blocked float ops run the blocks of one parity colour in parallel: one and two threads
 // give the same particles, bit for bit, after implicit steps that move particles across blocks.
 TEST(ImplicitOps, ThreadCountDoesNotChangeTheResult) {
-  const mpm::ImplicitInfo* info = mpm::find_implicit("avx2-mls");
-  if (!info || !mpm::isa_available(info->isa)) GTEST_SKIP() << "no avx2-mls implicit ops here";
   mpm::SimParams p = mpm_test::small_params();
   p.material.model = Model::corotated;
   p.dt = 2e-3;
   mpm::Particles<double> ps = random_particles(0.05);
   for (std::size_t i = 0; i < ps.size(); ++i) ps.v(0)[i] += 3.0;  // ~0.1 cell per step
-  mpm::Particles<double> out[2];
-  for (int t = 0; t < 2; ++t) {
-    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, std::size_t(t + 1));
-    auto ops = mpm::make_implicit("avx2-mls");
-    ops->set_up(p, ps);
-    for (int s = 0; s < 4; ++s) mpm::implicit_step(*ops, p, mpm::ImplicitSettings{});
-    ops->read_particles(out[t]);
+  for (const mpm::ImplicitInfo* info : mpm::implicit_variants()) {
+    if (!mpm::isa_available(info->isa)) continue;
+    mpm::Particles<double> out[2];
+    for (int t = 0; t < 2; ++t) {
+      tbb::global_control threads(tbb::global_control::max_allowed_parallelism, std::size_t(t + 1));
+      auto ops = mpm::make_implicit(info->name);
+      ops->set_up(p, ps);
+      for (int s = 0; s < 4; ++s) mpm::implicit_step(*ops, p, mpm::ImplicitSettings{});
+      ops->read_particles(out[t]);
+    }
+    for (int f = 0; f < mpm::kNumFields; ++f)
+      for (std::size_t i = 0; i < ps.size(); ++i)
+        ASSERT_EQ(out[0].field(f)[i], out[1].field(f)[i]) << info->name << " field " << f << " particle " << i;
   }
-  for (int f = 0; f < mpm::kNumFields; ++f)
-    for (std::size_t i = 0; i < ps.size(); ++i) ASSERT_EQ(out[0].field(f)[i], out[1].field(f)[i]) << "field " << f << " particle " << i;
 }
 
 TEST(ImplicitRegistry, UnknownVariantNamesTheOnesWithOps) {

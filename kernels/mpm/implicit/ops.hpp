@@ -26,6 +26,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "mpm/particles.hpp"
 #include "mpm/transfer.hpp"
@@ -61,6 +62,7 @@ struct ImplicitInfo {
 bool register_implicit(const ImplicitInfo& info);
 const ImplicitInfo* find_implicit(std::string_view variant);
 std::string implicit_names();  // "avx2-mls, ref-mls": the variants that have implicit ops
+std::vector<const ImplicitInfo*> implicit_variants();  // the same, in name order
 // Creates the ops; throws UsageError naming the variants that have them, or when the
 // processor lacks the instruction set.
 std::unique_ptr<ImplicitOps> make_implicit(std::string_view variant);

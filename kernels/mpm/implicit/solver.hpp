@@ -68,6 +68,7 @@ struct ImplicitStats {
 // then allocates and zeroes nothing (at 8M particles these are 17 vectors of 25 MB).
 struct ImplicitWorkspace {
   std::vector<double> v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar;
+  std::vector<double> mask;  // boundary_mask's
 };
 
 // One backward-Euler step: begin_step, the Newton solve, finish_step (G2P). Throws
@@ -78,5 +79,6 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
 
 // The constraint mask (1 free, 0 fixed) of the active nodes for the scene's boundary.
 std::vector<double> boundary_mask(const ImplicitOps& ops, const SimParams& params);
+void boundary_mask(const ImplicitOps& ops, const SimParams& params, std::vector<double>& mask);  // into mask
 
 }  // namespace mpm

@@ -83,8 +83,12 @@ std::size_t ImplicitBlocked::begin_step() {
   DenseGrid<float>& g = st_.grid();
   g.clear();
   p2g_mass();
-  mass_.assign(na, 0.0);
-  vstar_.assign(3 * na, 0.0);
+  if (mass_.capacity() < na) {  // slack: the active nodes change by a few from step to step
+    mass_.reserve(na + na / 8 + 64);
+    vstar_.reserve(3 * (na + na / 8 + 64));
+  }
+  mass_.resize(na);
+  vstar_.resize(3 * na);
   for_each_index(na, [&](std::size_t s) {
     const float* nd = g.node(std::ptrdiff_t(active_[s]));
     const float m = nd[3];

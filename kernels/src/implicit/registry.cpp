@@ -28,6 +28,8 @@ const ImplicitInfo* find_implicit(std::string_view variant) {
   return nullptr;
 }
 
+std::vector<const ImplicitInfo*> implicit_variants() { return table(); }
+
 std::string implicit_names() {
   std::string s;
   for (const ImplicitInfo* i : table()) s += (s.empty() ? "" : ", ") + std::string(i->name);

@@ -27,11 +27,18 @@ double norm(std::span<const double> a) { return std::sqrt(dot(a, a)); }
 }  // namespace
 
 std::vector<double> boundary_mask(const ImplicitOps& ops, const SimParams& params) {
+  std::vector<double> mask;
+  boundary_mask(ops, params, mask);
+  return mask;
+}
+
+void boundary_mask(const ImplicitOps& ops, const SimParams& params, std::vector<double>& mask) {
   const std::span<const double> vstar = ops.node_velocity();
   const std::size_t na = vstar.size() / 3;
-  std::vector<double> mask(3 * na, 1.0);
+  if (mask.capacity() < 3 * na) mask.reserve(3 * na + 3 * na / 8 + 64);
+  mask.assign(3 * na, 1.0);
   const Boundary b = params.effects.boundary;
-  if (b == Boundary::none) return mask;
+  if (b == Boundary::none) return;
   const NodeRange dom = domain_nodes(params.domain, params.dx);
   for (std::size_t s = 0; s < na; ++s) {
     const std::array<int, 3> ijk = ops.node_index(s);
@@ -48,7 +55,6 @@ std::vector<double> boundary_mask(const ImplicitOps& ops, const SimParams& param
         if ((lo[a] && vstar[3 * s + a] < 0) || (hi[a] && vstar[3 * s + a] > 0)) mask[3 * s + a] = 0.0;
     }
   }
-  return mask;
 }
 
 ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const ImplicitSettings& st) {
@@ -63,7 +69,8 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   const std::size_t n = 3 * na;
   const std::span<const double> m = ops.node_mass();
   const std::span<const double> vstar = ops.node_velocity();
-  const std::vector<double> mask = boundary_mask(ops, params);
+  std::vector<double>& mask = ws.mask;
+  boundary_mask(ops, params, mask);
   const double dt = params.dt, dt2 = dt * dt;
   const double eps = ops.epsilon();
   // A float variant's Hessian action is accurate to about 1e-5 (its node sums cancel): CG's
@@ -72,12 +79,15 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   // Likewise Newton's, at 4096 eps (4.9e-4 in float, 9e-13 in double).
   const double newton_tol = std::max(st.newton_tol, 4096 * eps);
 
-  // Every element of these is written before it is read: resizing to the last step's size
-  // costs nothing.
-  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar] = ws;
+  // Every element of these is written before it is read, so resizing within the capacity
+  // costs nothing; the capacity gets an eighth of slack, since the active nodes change by a
+  // few from one step to the next (a resize by one past the capacity would reallocate all).
+  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar, mask_unused] = ws;
   for (std::vector<double>* a : {&v, &f, &g, &inert, &diag, &precond, &x, &r, &z, &p, &Ap, &Hp, &vt, &ft, &gt, &inert_t,
-                                 &mvstar})
+                                 &mvstar}) {
+    if (a->capacity() < n) a->reserve(n + n / 8 + 64);
     a->resize(n);
+  }
   for (std::size_t i = 0; i < n; ++i) v[i] = vstar[i] * mask[i];
   ops.diagonal(diag);
   for (std::size_t i = 0; i < n; ++i) {
