@@ -97,18 +97,23 @@ def roofline(rows, out, plt):
         ax.plot(xs, [min(pk, bw * x) for x in xs], color="0.55", lw=0.9)
         ax.text(xs[-1], pk, f"peak {pk:.0f} GFLOP/s", ha="right", va="bottom", fontsize=7)
     ax.text(0.6, 0.62 * bw, f"copy bandwidth {bw:.0f} GB/s", fontsize=7, rotation=33)
+    # Each point against its own roof: min(its variant's peak, bandwidth x intensity).
+    best = max(one, key=lambda r: r["gflops_median"] / min(r["peak_gflops"], bw * r["useful_flops_per_particle"]
+                                                            / BYTES[r["phase"]]))
     for r in one:
         ai = r["useful_flops_per_particle"] / BYTES[r["phase"]]
         ax.plot(ai, r["gflops_median"], "o" if r["phase"] == "p2g" else "s", ms=5,
                 color="#c44" if "mls" in r["variant"] else "#46a")
-        if r["variant"] in ("avx2-mls", "avx2-apic", "baseline-apic", "scalar-mls", "avx512-mls"):
+        if r["variant"] in ("avx2-mls", "avx2-apic", "baseline-apic", "scalar-mls", "avx512-mls") or r is best:
             ax.annotate(f"{r['variant']} {r['phase']}", (ai, r["gflops_median"]), fontsize=7, xytext=(4, 2),
                         textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("useful FLOPs per byte of compulsory particle traffic (circles P2G, squares G2P)")
     ax.set_ylabel("useful GFLOP/s, one thread")
-    ax.set_title("Roofline: every variant is far below its compute peak and off the bandwidth roof", fontsize=10)
+    roof = min(best["peak_gflops"], bw * best["useful_flops_per_particle"] / BYTES[best["phase"]])
+    ax.set_title(f"Roofline: the closest to its roof is {best['variant']} {best['phase']}, at "
+                 f"{100 * best['gflops_median'] / roof:.0f} % of it", fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
 
