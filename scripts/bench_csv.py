@@ -2,6 +2,8 @@
 plot_results.py): every required column present, every row complete, the named columns
 numbers; errors name the file and line."""
 import csv
+import os
+import tempfile
 
 PHASES = ["sort", "p2g", "grid", "g2p", "step", "hvp", "implicit_step"]
 
@@ -40,8 +42,6 @@ def read(path, required, numeric=()):
 
 def write_atomic(path, text):
     """Writes text to path through a temporary file in the same folder and a rename."""
-    import os
-    import tempfile
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)))
     with os.fdopen(fd, "w") as f:
         f.write(text)

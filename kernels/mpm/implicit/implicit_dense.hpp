@@ -117,19 +117,9 @@ class ImplicitDense final : public ImplicitOps {
       if constexpr (has_stress_derivative(Md)) {
         const StepConstants<T, kOrder, Md> k(params_);
         auto* pts = points<Md>();
-        for (std::size_t p = 0; p < particles_.size(); ++p) {
-          const std::int32_t* sl = &slots_[p * kNodes];
-          int qg = 0, qs = 0;
-          energy += double(force_particle(
-              stencil(p, k), load_F(p), particles_.volume()[p], k, pts[p],
-              [&](const ImplicitNode<T>&) { return &vin_[3 * std::size_t(sl[qg++])]; },
-              [&](const ImplicitNode<T>&, const T val[3]) {
-                T* o = &out_[3 * std::size_t(sl[qs++])];
-                o[0] += val[0];
-                o[1] += val[1];
-                o[2] += val[2];
-              }));
-        }
+        for (std::size_t p = 0; p < particles_.size(); ++p)
+          energy += double(force_particle(stencil(p, k), load_F(p), particles_.volume()[p], k, pts[p], gatherer(p),
+                                          scatterer(p)));
       } else {
         throw_no_derivative();
       }
@@ -145,19 +135,8 @@ class ImplicitDense final : public ImplicitOps {
       if constexpr (has_stress_derivative(Md)) {
         const StepConstants<T, kOrder, Md> k(params_);
         const auto* pts = points<Md>();
-        for (std::size_t p = 0; p < particles_.size(); ++p) {
-          const std::int32_t* sl = &slots_[p * kNodes];
-          int qg = 0, qs = 0;
-          hessian_particle(
-              stencil(p, k), load_F(p), particles_.volume()[p], k, pts[p],
-              [&](const ImplicitNode<T>&) { return &vin_[3 * std::size_t(sl[qg++])]; },
-              [&](const ImplicitNode<T>&, const T val[3]) {
-                T* o = &out_[3 * std::size_t(sl[qs++])];
-                o[0] += val[0];
-                o[1] += val[1];
-                o[2] += val[2];
-              });
-        }
+        for (std::size_t p = 0; p < particles_.size(); ++p)
+          hessian_particle(stencil(p, k), load_F(p), particles_.volume()[p], k, pts[p], gatherer(p), scatterer(p));
       } else {
         throw_no_derivative();
       }
@@ -171,17 +150,8 @@ class ImplicitDense final : public ImplicitOps {
       const StepConstants<T, kOrder, Md> k(params_);
       T mu, lambda;
       diagonal_lame<Md>(k.mat, mu, lambda);
-      for (std::size_t p = 0; p < particles_.size(); ++p) {
-        const std::int32_t* sl = &slots_[p * kNodes];
-        int qs = 0;
-        diagonal_particle(stencil(p, k), load_F(p), particles_.volume()[p], k, mu, lambda,
-                          [&](const ImplicitNode<T>&, const T val[3]) {
-                            T* o = &out_[3 * std::size_t(sl[qs++])];
-                            o[0] += val[0];
-                            o[1] += val[1];
-                            o[2] += val[2];
-                          });
-      }
+      for (std::size_t p = 0; p < particles_.size(); ++p)
+        diagonal_particle(stencil(p, k), load_F(p), particles_.volume()[p], k, mu, lambda, scatterer(p));
     });
     from_t(out_, d);
   }
@@ -192,9 +162,7 @@ class ImplicitDense final : public ImplicitOps {
       const StepConstants<T, kOrder, Md> k(params_);
       for (std::size_t p = 0; p < particles_.size(); ++p) {
         ParticleState<T> ps = load_state<T>(particles_, [p](const T* f) { return f[p]; });
-        const std::int32_t* sl = &slots_[p * kNodes];
-        int q = 0;
-        g2p_implicit(ps, k, [&](const ImplicitNode<T>&) { return &vin_[3 * std::size_t(sl[q++])]; });
+        g2p_implicit(ps, k, gatherer(p));
         store_state(particles_, ps, [p](T* f, T x) { f[p] = x; });
       }
     });
@@ -210,6 +178,21 @@ class ImplicitDense final : public ImplicitOps {
   Stencil<T, kOrder> stencil(std::size_t p, const StepConstants<T, kOrder, Md>& k) const {
     const T x[3] = {particles_.x(0)[p], particles_.x(1)[p], particles_.x(2)[p]};
     return stencil_at<kOrder>(x, k.inv_dx);
+  }
+  // Particle p's node q (in stencil order, one call per node): its 3 values in vin_, and
+  // the accumulation of 3 values into out_.
+  auto gatherer(std::size_t p) const {
+    return [this, sl = &slots_[p * kNodes], q = 0](const ImplicitNode<T>&) mutable {
+      return &vin_[3 * std::size_t(sl[q++])];
+    };
+  }
+  auto scatterer(std::size_t p) {
+    return [this, sl = &slots_[p * kNodes], q = 0](const ImplicitNode<T>&, const T val[3]) mutable {
+      T* o = &out_[3 * std::size_t(sl[q++])];
+      o[0] += val[0];
+      o[1] += val[1];
+      o[2] += val[2];
+    };
   }
   Mat3<T> load_F(std::size_t p) const {
     Mat3<T> F;

@@ -35,7 +35,6 @@ namespace mpm {
 inline namespace MPM_TARGET_NS {
 
 namespace implicit_f8 {
-constexpr int arena_node(int i, int j, int k) { return (i * kArena[1] + j) * kArena[2] + k; }
 // Arena node of stencil node q (a, b, c, c fastest) relative to the base node's.
 constexpr std::array<int, 27> kOffset = [] {
   std::array<int, 27> o{};
@@ -114,8 +113,7 @@ class ImplicitF8 final : public ImplicitBlocked {
           in.m = int(std::min<std::uint32_t>(8, st_.end_particle(b) - i));
           const __m256i mask = lane_mask(in.m);
           ParticleState<F8> pp = load_particles8(ps, i, mask);
-          in.s = stencil_at<kOrder>(pp.x, k.inv_dx);
-          in.arena0 = arena_base(in.s, mask, o);
+          place(in, stencil_at<kOrder>(pp.x, k.inv_dx), mask, o);
           g2p_implicit(pp, k, gatherer(in, ain));
           store_particles8(ps, i, mask, pp);
         }
@@ -129,12 +127,19 @@ class ImplicitF8 final : public ImplicitBlocked {
     Stencil<F8, kOrder> s;
     Mat3<F8> F;
     F8 volume;
-    __m256i arena0;  // each lane's base node in the block's arena (0 for empty lanes)
+    alignas(32) int base[8];  // each lane's base node in the block's arena (0 for empty lanes)
+    bool run;                 // the occupied lanes share one base node (one_base)
     int m;
   };
 
-  // Each lane's base node in the arena of the block with origin o; the empty lanes (mask
-  // off) read node 0 and write nothing.
+  // The batch's stencil s, and from it each lane's base node in the arena of the block with
+  // origin o (the empty lanes, mask off, read node 0 and write nothing) and whether it is a run.
+  static void place(Batch& in, const Stencil<F8, kOrder>& s, __m256i mask, const std::array<int, 3>& o) {
+    in.s = s;
+    const __m256i a = arena_base(s, mask, o);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(in.base), a);
+    in.run = one_base(a, mask);
+  }
   static __m256i arena_base(const Stencil<F8, kOrder>& s, __m256i mask, const std::array<int, 3>& o) {
     const __m256i i = _mm256_sub_epi32(s.base[0].v, _mm256_set1_epi32(o[0]));
     const __m256i j = _mm256_sub_epi32(s.base[1].v, _mm256_set1_epi32(o[1]));
@@ -153,8 +158,7 @@ class ImplicitF8 final : public ImplicitBlocked {
     in.m = m;
     const __m256i mask = lane_mask(m);
     const F8 x[3] = {load8(ps.x(0) + i, mask), load8(ps.x(1) + i, mask), load8(ps.x(2) + i, mask)};
-    in.s = stencil_at<kOrder>(x, k.inv_dx);
-    in.arena0 = arena_base(in.s, mask, o);
+    place(in, stencil_at<kOrder>(x, k.inv_dx), mask, o);
     const F8 one(1.0f);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) {
@@ -202,25 +206,23 @@ class ImplicitF8 final : public ImplicitBlocked {
 
   // A batch whose occupied lanes share one base node (a run: 8 particles of a lattice cell,
   // binned together) reads and writes one node per stencil node for all its lanes.
-  static bool one_base(const Batch& in) {
-    const __m256i first = _mm256_permutevar8x32_epi32(in.arena0, _mm256_setzero_si256());
-    const __m256i eq = _mm256_or_si256(_mm256_cmpeq_epi32(in.arena0, first), _mm256_xor_si256(lane_mask(in.m), _mm256_set1_epi32(-1)));
+  static bool one_base(__m256i base, __m256i mask) {
+    const __m256i first = _mm256_permutevar8x32_epi32(base, _mm256_setzero_si256());
+    const __m256i eq = _mm256_or_si256(_mm256_cmpeq_epi32(base, first), _mm256_xor_si256(mask, _mm256_set1_epi32(-1)));
     return _mm256_movemask_epi8(eq) == -1;
   }
 
   // Gathers the 3 components of each lane's node q from the arena (4 floats a node): for a
   // run, three broadcasts of its one node; otherwise 8 node loads and a transpose.
   static auto gatherer(const Batch& in, const float* arena) {
-    alignas(32) int base[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
-    return [arena, run = one_base(in), q = 0, base = std::to_array(base), buf = std::array<F8, 3>{}](
+    return [arena, run = in.run, q = 0, base = in.base, buf = std::array<F8, 3>{}](
                const ImplicitNode<F8>&) mutable -> const F8* {
       const int off = implicit_f8::kOffset[q++];
       if (run) {
         const float* p = arena + 4 * (base[0] + off);
         for (int r = 0; r < 3; ++r) buf[r] = F8(_mm256_broadcast_ss(p + r));
       } else {
-        load_transposed(arena, base.data(), off, buf.data());
+        load_transposed(arena, base, off, buf.data());
       }
       return buf.data();
     };
@@ -253,11 +255,8 @@ class ImplicitF8 final : public ImplicitBlocked {
 
   // Adds each occupied lane's 3 values to its node q in the arena (add_node4 with w = 0).
   static auto scatterer(const Batch& in, float* arena) {
-    alignas(32) int base[8];
-    _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
-    return [arena, m = in.m, run = one_base(in), q = 0, base = std::to_array(base)](const ImplicitNode<F8>&,
-                                                                                   const F8 val[3]) mutable {
-      add_node4(arena, base.data(), run, m, implicit_f8::kOffset[q++], val[0].v, val[1].v, val[2].v,
+    return [arena, m = in.m, run = in.run, q = 0, base = in.base](const ImplicitNode<F8>&, const F8 val[3]) mutable {
+      add_node4(arena, base, run, m, implicit_f8::kOffset[q++], val[0].v, val[1].v, val[2].v,
                 _mm256_setzero_ps());
     };
   }
@@ -277,18 +276,14 @@ class ImplicitF8 final : public ImplicitBlocked {
             in.m = int(std::min<std::uint32_t>(8, st_.end_particle(b) - i));
             const __m256i mask = lane_mask(in.m);
             const ParticleState<F8> pp = load_particles8(ps, i, mask);
-            in.s = stencil_at<kOrder>(pp.x, k.inv_dx);
-            in.arena0 = arena_base(in.s, mask, o);
-            alignas(32) int base[8];
-            _mm256_store_si256(reinterpret_cast<__m256i*>(base), in.arena0);
-            const bool run = one_base(in);
+            place(in, stencil_at<kOrder>(pp.x, k.inv_dx), mask, o);
             int q = 0;
             for_each_implicit_node(in.s, k, [&](const ImplicitNode<F8>& n) {
               const F8 mN = n.N * pp.mass;
               F8 mv[3];
               for (int r = 0; r < 3; ++r)
                 mv[r] = mN * (pp.v[r] + pp.C(r, 0) * n.dpos[0] + pp.C(r, 1) * n.dpos[1] + pp.C(r, 2) * n.dpos[2]);
-              add_node4(arena, base, run, in.m, implicit_f8::kOffset[q++], mv[0].v, mv[1].v, mv[2].v, mN.v);
+              add_node4(arena, in.base, in.run, in.m, implicit_f8::kOffset[q++], mv[0].v, mv[1].v, mv[2].v, mN.v);
             });
           }
           st_.add_arena(b, arena);

@@ -67,7 +67,7 @@ struct ImplicitStats {
 // passes the same workspace to every step: a step with as many active nodes as the last one
 // then allocates and zeroes nothing (at 8M particles these are 17 vectors of 25 MB).
 struct ImplicitWorkspace {
-  std::vector<double> v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar;
+  std::vector<double> v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t;
   std::vector<double> mask;  // boundary_mask's
 };
 

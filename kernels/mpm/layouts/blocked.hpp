@@ -41,6 +41,8 @@ inline constexpr std::array<int, 3> kBlock = {4, 4, 8};
 inline constexpr std::array<int, 3> kArena = {kBlock[0] + 2, kBlock[1] + 2, kBlock[2] + 2};
 // Values in one arena (4 per node), floats or doubles as the state's T.
 inline constexpr int kArenaValues = kArena[0] * kArena[1] * kArena[2] * 4;
+// The number of node (i, j, k) of an arena (z fastest) counted from its first node.
+inline constexpr int arena_node(int i, int j, int k) { return (i * kArena[1] + j) * kArena[2] + k; }
 
 // How the bins follow the particles from one step to the next (blocked.cpp):
 //   incremental  the bins stay valid across steps; sort() finds the particles whose block

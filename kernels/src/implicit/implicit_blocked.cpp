@@ -14,7 +14,6 @@ namespace mpm {
 namespace {
 
 constexpr int kOrder = 2;
-constexpr int arena_node(int i, int j, int k) { return (i * kArena[1] + j) * kArena[2] + k; }
 
 template <class Fn>
 void for_each_index(std::size_t n, Fn&& f) {
@@ -55,7 +54,7 @@ std::size_t ImplicitBlocked::begin_step() {
   // touched_, one colour at a time (the blocks of a colour share no node).
   for (int c = 0; c < 8; ++c)
     BlockedState::for_each_block(st_.colour(c), [&](std::uint32_t b) {
-      std::uint8_t mark[kArena[0] * kArena[1] * kArena[2]] = {};
+      std::uint8_t mark[kArenaValues / 4] = {};
       const auto o = st_.block_origin(b);
       for (std::uint32_t p = st_.first_particle(b); p < st_.end_particle(b); ++p) {
         const float x[3] = {ps.x(0)[p], ps.x(1)[p], ps.x(2)[p]};

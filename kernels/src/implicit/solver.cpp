@@ -69,8 +69,6 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   const std::size_t n = 3 * na;
   const std::span<const double> m = ops.node_mass();
   const std::span<const double> vstar = ops.node_velocity();
-  std::vector<double>& mask = ws.mask;
-  boundary_mask(ops, params, mask);
   const double dt = params.dt, dt2 = dt * dt;
   const double eps = ops.epsilon();
   // A float variant's Hessian action is accurate to about 1e-5 (its node sums cancel): CG's
@@ -82,12 +80,12 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   // Every element of these is written before it is read, so resizing within the capacity
   // costs nothing; the capacity gets an eighth of slack, since the active nodes change by a
   // few from one step to the next (a resize by one past the capacity would reallocate all).
-  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mvstar, mask_unused] = ws;
-  for (std::vector<double>* a : {&v, &f, &g, &inert, &diag, &precond, &x, &r, &z, &p, &Ap, &Hp, &vt, &ft, &gt, &inert_t,
-                                 &mvstar}) {
+  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, mask] = ws;
+  for (std::vector<double>* a : {&v, &f, &g, &inert, &diag, &precond, &x, &r, &z, &p, &Ap, &Hp, &vt, &ft, &gt, &inert_t}) {
     if (a->capacity() < n) a->reserve(n + n / 8 + 64);
     a->resize(n);
   }
+  boundary_mask(ops, params, mask);
   for (std::size_t i = 0; i < n; ++i) v[i] = vstar[i] * mask[i];
   ops.diagonal(diag);
   for (std::size_t i = 0; i < n; ++i) {
@@ -106,8 +104,9 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
     }
     *kinetic = kin;
   };
-  for (std::size_t i = 0; i < n; ++i) mvstar[i] = mask[i] * m[i / 3] * vstar[i];
-  const double momentum = norm(mvstar);
+  double momentum = 0;  // |M v*| over the free components
+  for (std::size_t i = 0; i < n; ++i) momentum += std::pow(mask[i] * m[i / 3] * vstar[i], 2);
+  momentum = std::sqrt(momentum);
   double velocity_floor = 0;  // set after the first force(): kVelocityFloor dt^2 |H dv|
   const auto rounding_floor = [&](const std::vector<double>& in, const std::vector<double>& ff) {
     return 4096 * eps * (norm(in) + momentum + dt * norm(ff)) + velocity_floor;
