@@ -10,13 +10,11 @@ add_custom_target(mpm_git_rev
 
 add_library(mpm_core STATIC
   src/core/particles.cpp src/core/grid.cpp src/core/registry.cpp src/harness/scene.cpp src/harness/compare.cpp
-  src/harness/particle_io.cpp src/harness/scene_file.cpp src/harness/sysinfo.cpp src/harness/verify.cpp src/layouts/blocked.cpp src/harness/flop_count.cpp src/harness/peak.cpp
+  src/harness/particle_io.cpp src/harness/scene_file.cpp src/harness/sysinfo.cpp src/harness/verify.cpp src/layouts/blocked.cpp src/harness/flop_count.cpp src/harness/hw_flops.cpp src/harness/peak.cpp
   src/harness/peak_sse.cpp src/harness/peak_avx2.cpp src/harness/peak_avx512.cpp src/implicit/solver.cpp
   src/implicit/registry.cpp src/implicit/implicit_blocked.cpp ${MPM_GIT_REV_CPP})
-# The peak kernels are the only files of mpm_core built for an instruction set; peak.cpp
-# calls each only where the processor has it.
-set_source_files_properties(src/harness/peak_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-set_source_files_properties(src/harness/peak_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
+# All of mpm_core is baseline x86-64; the peak kernels' functions carry a target attribute
+# (peak_avx2.cpp, peak_avx512.cpp) and peak.cpp calls each only where the processor has it.
 add_dependencies(mpm_core mpm_git_rev)
 target_include_directories(mpm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _mpm_bt)

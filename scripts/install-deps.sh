@@ -10,6 +10,7 @@ packages=(
   libeigen3-dev libtbb-dev likwid
   libcli11-dev libtomlplusplus-dev libfmt-dev
   python3 python3-matplotlib python3-numpy
+  binutils qemu-user
 )
 
 missing=()

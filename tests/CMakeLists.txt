@@ -3,22 +3,17 @@ include(GoogleTest)
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
   test_stability.cpp test_exact_positions.cpp test_materials.cpp test_material_variants.cpp test_effects.cpp
-  test_rebin.cpp test_implicit.cpp test_materials_avx2.cpp test_materials_avx512.cpp)
-# The F8 material tests: AVX2 + FMA in their own per-target namespace (kernels/mpm/target.hpp);
-# each test skips itself where the processor lacks them. Kept last in the list above so that
-# the linker meets the baseline copy of any shared inline function (GoogleTest's) first.
-set_source_files_properties(test_materials_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma"
-                            COMPILE_DEFINITIONS "MPM_TARGET_NS=avx2")
-# The F16 material tests: the avx512 variants' flags (variants/CMakeLists.txt), likewise skipped
-# where the processor lacks AVX-512.
-set_source_files_properties(test_materials_avx512.cpp PROPERTIES
-                            COMPILE_OPTIONS "-mavx512f;-mavx512vl;-mavx512dq;-mavx512bw;-mavx2;-mfma"
-                            COMPILE_DEFINITIONS "MPM_TARGET_NS=avx512")
+  test_rebin.cpp test_implicit.cpp test_hw_flops.cpp test_materials_avx2.cpp test_materials_avx512.cpp)
+# The F8 and F16 material tests: compiled for baseline x86-64 like every file, their checks a
+# region for AVX2 + FMA or AVX-512 (kernels/mpm/target.hpp), their TESTs baseline code that
+# skip where the processor lacks the instruction set.
+set_source_files_properties(test_materials_avx2.cpp PROPERTIES COMPILE_DEFINITIONS "MPM_TARGET_NS=avx2;MPM_TARGET_AVX2")
+set_source_files_properties(test_materials_avx512.cpp PROPERTIES COMPILE_DEFINITIONS "MPM_TARGET_NS=avx512;MPM_TARGET_AVX512")
 target_link_libraries(mpm_tests PRIVATE mpm_variants GTest::gtest GTest::gtest_main TBB::tbb)
 gtest_discover_tests(mpm_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # Command-line behaviour of bench and simulate (exit codes, messages, nothing half-written)
-# and a comparison of simulate's output with an independent Python implementation of DESIGN 2 and 9.
+# and a comparison of simulate's output with an independent Python implementation of docs/design.md §2 and 9.
 # Debian's python3 first: the plotting test needs its python3-matplotlib (install-deps.sh).
 find_program(MPM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(NOT MPM_PYTHON)
@@ -40,3 +35,19 @@ add_test(NAME implicit_cli COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tes
          --bench $<TARGET_FILE:bench>)
 add_test(NAME accuracy_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy_scripts.py)
 set_tests_properties(cli implicit_cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy PROPERTIES TIMEOUT 900)
+# These exit 77 when all they ran passed but they left out variants this processor cannot run
+# (named on their last line): ctest reports them as skipped, not passed.
+set_tests_properties(independent_physics scenes implicit_cli PROPERTIES SKIP_RETURN_CODE 77)
+
+# Instruction sets (docs/design.md §14). isa_regions: no function outside mpm::avx2 and
+# mpm::avx512 of any program uses an instruction beyond x86-64 baseline (objdump; both builds).
+# emulated_cpu: the test binary and bench under QEMU emulating a Haswell (no AVX-512) and bare
+# x86-64 (no AVX); not in the sanitizer build, whose shadow memory QEMU cannot map.
+add_test(NAME isa_regions COMMAND ${MPM_PYTHON} ${PROJECT_SOURCE_DIR}/scripts/check_isa.py
+         $<TARGET_FILE:mpm_tests> $<TARGET_FILE:bench> $<TARGET_FILE:simulate> $<TARGET_FILE:hessian_check>)
+set_tests_properties(isa_regions PROPERTIES TIMEOUT 600)
+if(NOT MPM_SANITIZE)
+  add_test(NAME emulated_cpu COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_emulated_cpu.py
+           --tests $<TARGET_FILE:mpm_tests> --bench $<TARGET_FILE:bench>)
+  set_tests_properties(emulated_cpu PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77)
+endif()

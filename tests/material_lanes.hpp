@@ -10,9 +10,9 @@
 //   check_projections<L>  snow's, sand's and fluid's projections
 // L describes the lanes: `using V` (the SIMD type), `n` (its lanes), `name` (for the
 // printed summary) and `static V load(const float*)` (n unaligned floats).
-// Everything here has internal linkage (an unnamed namespace): each including file is
-// compiled with its own instruction set, and no code of one may be shared with another at
-// link time (tests/test_materials_avx2.cpp says why that matters).
+// Everything here is code of the including file's target: a region (kernels/mpm/target.hpp)
+// in mpm::avx2::material_lanes or mpm::avx512::material_lanes, so that no code of one file
+// can be shared with another, or with baseline code, at link time.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -25,8 +25,10 @@
 
 #include "mpm/physics/materials/materials.hpp"
 #include "mpm/physics/materials/svd3.hpp"
+#include "mpm/target.hpp"
 
-namespace {
+namespace mpm {
+MPM_TARGET_BEGIN
 namespace material_lanes {
 
 using mpm::Mat3;
@@ -374,4 +376,5 @@ template <class L>
 }
 
 }  // namespace material_lanes
-}  // namespace
+MPM_TARGET_END
+}  // namespace mpm

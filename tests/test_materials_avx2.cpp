@@ -16,15 +16,11 @@
 //                                       det 1, polar R where it is well conditioned
 //   MaterialsD4.TauMatchesScalarDouble: every model's tau (random and hard lanes)
 //   MaterialsD4.ProjectionsMatchScalarDouble
-// This file is compiled with -mavx2 -mfma and MPM_TARGET_NS=avx2 (tests/CMakeLists.txt);
-// every test first asks mpm::isa_available (compiled for baseline x86-64, in mpm_core)
-// and skips itself on a processor without AVX2 and FMA, before any code of this file that
-// uses them runs (the test registration this file runs at start-up has no VEX instruction
-// outside its exception paths: checked with objdump). The inline functions it shares with
-// the baseline test files (GoogleTest's helpers, std::string) are few, since it uses its
-// own random numbers, and the linker keeps the copy of the first object that defines one:
-// the baseline files come first in tests/CMakeLists.txt (checked: no VEX instruction in any
-// of the shared copies in mpm_tests).
+// This file is compiled for baseline x86-64 with MPM_TARGET_AVX2 and MPM_TARGET_NS=avx2
+// (tests/CMakeLists.txt): the checks are a region for AVX2 + FMA (kernels/mpm/target.hpp,
+// mpm::avx2::material_tests), and the TESTs below it are baseline code that ask
+// mpm::isa_available and skip themselves on a processor without AVX2 and FMA before they
+// call into the region. GoogleTest's registration and helpers stay baseline code.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -39,13 +35,12 @@
 #include "mpm/transfer.hpp"
 #include "material_lanes.hpp"
 
-namespace {
+namespace mpm {
+MPM_TARGET_BEGIN
+namespace material_tests {
 
 using mpm::F8;
 using mpm::Mat3;
-
-#define MPM_SKIP_WITHOUT_AVX2() \
-  if (!mpm::isa_available(mpm::Isa::avx2)) GTEST_SKIP() << "processor lacks AVX2 and FMA"
 
 // The lanes of F8 for tests/material_lanes.hpp, whose checks this file and
 // test_materials_avx512.cpp (F16) share.
@@ -60,26 +55,6 @@ using material_lanes::max_abs;
 using material_lanes::max_diff;
 using material_lanes::rotation;
 using material_lanes::Rng;
-
-TEST(MaterialsAvx2, NumberOps) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_number_ops<F8Lanes>();
-}
-
-TEST(SvdAvx2, MatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_svd<F8Lanes>();
-}
-
-TEST(MaterialsAvx2, TauMatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_tau<F8Lanes>();
-}
-
-TEST(MaterialsAvx2, ProjectionsMatchScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_projections<F8Lanes>();
-}
 
 // --- D4: four doubles per register, against scalar double ---------------------------------
 
@@ -332,6 +307,39 @@ double tau_lanes4(const char* name, const Mat3<double> F[4], const double* jp, c
     }
   }
   std::printf("  D4 projections vs scalar double: F %.1e  jp %.1e\n", wf, wj);
+}
+
+}  // namespace material_tests
+MPM_TARGET_END
+}  // namespace mpm
+
+// The tests: baseline code that asks the processor before it calls into the region above.
+namespace {
+
+using namespace mpm::material_tests;
+namespace material_lanes = mpm::material_lanes;
+
+#define MPM_SKIP_WITHOUT_AVX2() \
+  if (!mpm::isa_available(mpm::Isa::avx2)) GTEST_SKIP() << "processor lacks AVX2 and FMA"
+
+TEST(MaterialsAvx2, NumberOps) {
+  MPM_SKIP_WITHOUT_AVX2();
+  material_lanes::check_number_ops<F8Lanes>();
+}
+
+TEST(SvdAvx2, MatchesScalarFloat) {
+  MPM_SKIP_WITHOUT_AVX2();
+  material_lanes::check_svd<F8Lanes>();
+}
+
+TEST(MaterialsAvx2, TauMatchesScalarFloat) {
+  MPM_SKIP_WITHOUT_AVX2();
+  material_lanes::check_tau<F8Lanes>();
+}
+
+TEST(MaterialsAvx2, ProjectionsMatchScalarFloat) {
+  MPM_SKIP_WITHOUT_AVX2();
+  material_lanes::check_projections<F8Lanes>();
 }
 
 TEST(MaterialsD4, NumberOps) {

@@ -10,11 +10,10 @@
 //                                         inverted) and on the hard lanes
 //   MaterialsAvx512.ProjectionsMatchScalarFloat: snow's, sand's and fluid's projections
 //   MaterialsAvx512.ParticleLoadsStores:  masked 16-lane loads and stores of ParticleState
-// This file is compiled with the avx512 variants' flags and MPM_TARGET_NS=avx512
-// (tests/CMakeLists.txt); every test first asks mpm::isa_available (baseline code in
-// mpm_core) and skips itself on a processor without AVX-512, before any code of this file
-// that uses it runs. It comes last in mpm_tests' sources, for the reason
-// test_materials_avx2.cpp gives (the linker keeps the baseline copy of shared inline code).
+// This file is compiled for baseline x86-64 with MPM_TARGET_AVX512 and MPM_TARGET_NS=avx512
+// (tests/CMakeLists.txt), as test_materials_avx2.cpp is for AVX2: the checks are a region
+// for the avx512 variants' instruction set, the TESTs baseline code that skip themselves on
+// a processor without AVX-512 before they call into it.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -30,13 +29,12 @@
 #include "mpm/transfer.hpp"
 #include "material_lanes.hpp"
 
-namespace {
+namespace mpm {
+MPM_TARGET_BEGIN
+namespace material_tests {
 
 using mpm::F16;
 using mpm::Mat3;
-
-#define MPM_SKIP_WITHOUT_AVX512() \
-  if (!mpm::isa_available(mpm::Isa::avx512)) GTEST_SKIP() << "processor lacks AVX-512 (F, VL, DQ, BW)"
 
 // The lanes of F16 for tests/material_lanes.hpp.
 struct F16Lanes {
@@ -46,26 +44,6 @@ struct F16Lanes {
   static V load(const float* v) { return _mm512_loadu_ps(v); }
 };
 using material_lanes::lane;
-
-TEST(MaterialsAvx512, NumberOps) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_number_ops<F16Lanes>();
-}
-
-TEST(SvdAvx512, MatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_svd<F16Lanes>();
-}
-
-TEST(MaterialsAvx512, TauMatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_tau<F16Lanes>();
-}
-
-TEST(MaterialsAvx512, ProjectionsMatchScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_projections<F16Lanes>();
-}
 
 // load_particles16 / store_particles16 with a mask of m lanes: the first m particles from
 // i come in, lanes m..15 are zero; stores write exactly the first m particles' x, v, C, F
@@ -108,6 +86,39 @@ TEST(MaterialsAvx512, ProjectionsMatchScalarFloat) {
         EXPECT_EQ(fo[k][q], inside ? value(int(k), q) : -1.0f) << "m " << m << " field " << k << " particle " << q;
       }
   }
+}
+
+}  // namespace material_tests
+MPM_TARGET_END
+}  // namespace mpm
+
+// The tests: baseline code that asks the processor before it calls into the region above.
+namespace {
+
+using namespace mpm::material_tests;
+namespace material_lanes = mpm::material_lanes;
+
+#define MPM_SKIP_WITHOUT_AVX512() \
+  if (!mpm::isa_available(mpm::Isa::avx512)) GTEST_SKIP() << "processor lacks AVX-512 (F, VL, DQ, BW)"
+
+TEST(MaterialsAvx512, NumberOps) {
+  MPM_SKIP_WITHOUT_AVX512();
+  material_lanes::check_number_ops<F16Lanes>();
+}
+
+TEST(SvdAvx512, MatchesScalarFloat) {
+  MPM_SKIP_WITHOUT_AVX512();
+  material_lanes::check_svd<F16Lanes>();
+}
+
+TEST(MaterialsAvx512, TauMatchesScalarFloat) {
+  MPM_SKIP_WITHOUT_AVX512();
+  material_lanes::check_tau<F16Lanes>();
+}
+
+TEST(MaterialsAvx512, ProjectionsMatchScalarFloat) {
+  MPM_SKIP_WITHOUT_AVX512();
+  material_lanes::check_projections<F16Lanes>();
 }
 
 TEST(MaterialsAvx512, ParticleLoadsStores) {

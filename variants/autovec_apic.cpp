@@ -1,4 +1,4 @@
-// autovec-apic: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// autovec-apic: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // written for the compiler: float SoA, batches of 16 particles in SoA scratch arrays, plain
 // loops over the batch that gcc vectorizes across particles for AVX2 + FMA, no intrinsics;
 // the node scatter kept scalar (kernels/mpm/layouts/autovec_dense.hpp). Dense grid.

@@ -1,4 +1,4 @@
-// autovec-mls: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// autovec-mls: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // written for the compiler: float SoA, batches of 16 particles in SoA scratch arrays, plain
 // loops over the batch that gcc vectorizes across particles for AVX2 + FMA, no intrinsics;
 // the node scatter kept scalar (kernels/mpm/layouts/autovec_dense.hpp). Dense grid.

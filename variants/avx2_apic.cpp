@@ -1,4 +1,4 @@
-// avx2-apic: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// avx2-apic: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // in the paper's full configuration (supplement 3.2): AVX2 + FMA intrinsics with a grid
 // node as one __m128, the 27-node loop unrolled so that every arena address is a
 // compile-time offset, particles binned by 4x4x8-node block each step, 6x6x10-node arenas

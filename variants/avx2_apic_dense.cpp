@@ -1,4 +1,4 @@
-// avx2-apic-dense: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// avx2-apic-dense: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // with AVX2 + FMA intrinsics, a grid node as one __m128, the 27-node loop unrolled at
 // compile time, dense grid (runtime strides). The rung that isolates hand unrolling
 // (compare avx2-apic-dense-loop).

@@ -1,4 +1,4 @@
-// avx2-apic-dense-loop: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// avx2-apic-dense-loop: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // with AVX2 + FMA intrinsics, a grid node as one __m128 (x, y, z, mass), the 27-node loop
 // kept a loop (#pragma GCC unroll 1), particles as float SoA in input order, dense grid.
 // The first SIMD rung: what vectorizing across x, y, z, mass buys over scalar-apic.

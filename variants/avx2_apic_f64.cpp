@@ -1,5 +1,5 @@
-// avx2-apic-f64: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i,
-// F_p <- (I + dt sum v_i gradN_i^T) F_p) in double precision (DESIGN 8, "Precision"), in
+// avx2-apic-f64: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i,
+// F_p <- (I + dt sum v_i gradN_i^T) F_p) in double precision (docs/design.md §8, "Precision"), in
 // the paper's full configuration (supplement 3.2): AVX2 + FMA intrinsics with a grid node
 // of 4 doubles (m v_x, m v_y, m v_z, m) as one __m256d, the 27-node loop unrolled so that
 // every arena address is a compile-time offset, particles binned by 4x4x8-node block each

@@ -1,4 +1,4 @@
-// avx2-apic-loop: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// avx2-apic-loop: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // with AVX2 + FMA intrinsics, a grid node as one __m128, the 27-node loop kept a loop, on
 // the blocked grid: particles binned by 4x4x8-node block each step (the sort phase), each
 // block scattering into / gathering from a 6x6x10-node arena in L1, blocks in 8 parity

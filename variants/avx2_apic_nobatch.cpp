@@ -1,4 +1,4 @@
-// avx2-apic-nobatch: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// avx2-apic-nobatch: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // as avx2-apic (AVX2 + FMA, node as one __m128, unrolled 27-node loop, 4x4x8 blocks with
 // 6x6x10 arenas, parity colours across TBB threads), but with everything per particle
 // (stencil, stress, affine factors, F update) computed one particle at a time in scalar

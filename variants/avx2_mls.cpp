@@ -1,4 +1,4 @@
-// avx2-mls: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx2-mls: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // with run-batched node loops (kernels/mpm/simd/simd_run8.hpp). As avx2-mls-node4 (the
 // paper's configuration, supplement 3.2: AVX2 + FMA, particles binned by 4x4x8-node block,
 // 6x6x10-node arenas in L1 with compile-time node offsets, 8 parity colours across TBB
@@ -6,7 +6,7 @@
 // but the 27-node loops work on RUNS: the lanes of an F8 batch that share a base node
 // (the blocked sort orders a block's particles by base node, so on the benchmark lattice
 // a batch is one run of 8). For a run,
-//   P2G:  node_i += sum_p N_ip (m_p v_p + Q_p (x_i - x_p), m_p)      (seed eq. 3.1's P2G)
+//   P2G:  node_i += sum_p N_ip (m_p v_p + Q_p (x_i - x_p), m_p)      (supplement eq. 3.1's P2G)
 //         computed in SoA form (one lane per particle), the lanes reduced to one __m128 per
 //         node (vhaddps tree) and ONE load-add-store per node and run;
 //   G2P:  v_p = sum_i N_ip v_i, B_p = sum_i N_ip v_i (x_i - x_p)^T, C_p = M_p^-1 B_p,

@@ -1,4 +1,4 @@
-// avx2-mls-cubic-dense: MLS-MPM (fused Q_p, F_p <- (I + dt C_p) F_p) with cubic B-splines (DESIGN 8: 64 nodes,
+// avx2-mls-cubic-dense: MLS-MPM (fused Q_p, F_p <- (I + dt C_p) F_p) with cubic B-splines (docs/design.md §8: 64 nodes,
 // M_p^-1 = 3 inv_dx^2), AVX2 + FMA intrinsics with a grid node as one __m128 (x, y, z, mass),
 // the 4 x 4 x 4 node loop unrolled by hand (simd_node4.hpp at width 4), dense grid, one
 // particle at a time: avx2-mls-dense at order 3. (The blocked variants' 6 x 6 x 10 arenas

@@ -1,4 +1,4 @@
-// avx2-mls-dense: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx2-mls-dense: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // with AVX2 + FMA intrinsics, a grid node as one __m128, the 27-node loop unrolled at
 // compile time, dense grid (runtime strides). The rung that isolates hand unrolling
 // (compare avx2-mls-dense-loop).

@@ -1,4 +1,4 @@
-// avx2-mls-dense-loop: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx2-mls-dense-loop: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // with AVX2 + FMA intrinsics, a grid node as one __m128 (x, y, z, mass), the 27-node loop
 // kept a loop (#pragma GCC unroll 1), particles as float SoA in input order, dense grid.
 // The first SIMD rung: what vectorizing across x, y, z, mass buys over scalar-mls.

@@ -1,5 +1,5 @@
-// avx2-mls-f64: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p) in
-// double precision (DESIGN 8, "Precision"), in the paper's full configuration (supplement
+// avx2-mls-f64: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p) in
+// double precision (docs/design.md §8, "Precision"), in the paper's full configuration (supplement
 // 3.2): AVX2 + FMA intrinsics with a grid node of 4 doubles (m v_x, m v_y, m v_z, m) as one
 // __m256d, the 27-node loop unrolled so that every arena address is a compile-time offset,
 // particles binned by 4x4x8-node block each step, 6x6x10-node arenas in L1 (11.3 KiB),

@@ -1,4 +1,4 @@
-// avx2-mls-loop: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx2-mls-loop: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // with AVX2 + FMA intrinsics, a grid node as one __m128, the 27-node loop kept a loop, on
 // the blocked grid: particles binned by 4x4x8-node block each step (the sort phase), each
 // block scattering into / gathering from a 6x6x10-node arena in L1, blocks in 8 parity

@@ -1,4 +1,4 @@
-// avx2-mls-nobatch: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx2-mls-nobatch: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // as avx2-mls (AVX2 + FMA, node as one __m128, unrolled 27-node loop, 4x4x8 blocks with
 // 6x6x10 arenas, parity colours across TBB threads), but with everything per particle
 // (stencil, stress, affine factors, F update) computed one particle at a time in scalar

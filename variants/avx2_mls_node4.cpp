@@ -1,4 +1,4 @@
-// avx2-mls-node4: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx2-mls-node4: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // in the paper's full configuration (supplement 3.2): AVX2 + FMA intrinsics with a grid
 // node as one __m128, the 27-node loop unrolled so that every arena address is a
 // compile-time offset, particles binned by 4x4x8-node block each step, 6x6x10-node arenas

@@ -1,4 +1,4 @@
-// avx2-mls-resort: avx2-mls (MLS-MPM, DESIGN 2; seed 3.1) with the bins rebuilt from scratch
+// avx2-mls-resort: avx2-mls (MLS-MPM, docs/design.md §2; supplement 3.1) with the bins rebuilt from scratch
 // after every step: a full stable counting sort of all particles by block and base node
 // (Rebin::every_step, kernels/src/layouts/blocked.cpp), as every blocked variant did before
 // the bins were kept across steps. The rung that shows what the incremental bins of

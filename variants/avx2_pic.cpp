@@ -1,4 +1,4 @@
-// avx2-pic: PIC (DESIGN 8: APIC + gradN with C_p = 0) in the paper's configuration:
+// avx2-pic: PIC (docs/design.md §8: APIC + gradN with C_p = 0) in the paper's configuration:
 // AVX2 + FMA, grid node as one __m128, 27-node loop unrolled, 4x4x8-node blocks with
 // 6x6x10 L1 arenas, 8 parity colours on TBB, per-particle work 8 particles at a time
 // (avx2-apic's body, blocked_transfer.hpp). The node loops drop the affine term in P2G and

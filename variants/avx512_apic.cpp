@@ -1,4 +1,4 @@
-// avx512-apic: APIC + gradN (DESIGN 2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
+// avx512-apic: APIC + gradN (docs/design.md §2; f_i = -V_p tau_p gradN_i, F_p <- (I + dt sum v_i gradN_i^T) F_p)
 // with AVX-512: the three nodes (a, b, 0..2) of the stencil, contiguous along z in the
 // arena, in one masked 512-bit register, so the 27-node loop is 9 unrolled (a, b)
 // iterations; otherwise as avx2-apic (blocked, 6x6x10 arenas, parity colours, TBB).

@@ -1,4 +1,4 @@
-// avx512-mls: MLS-MPM (DESIGN 2; seed 3.1: P2G m_i v_i += N_i(x_p) (m_p v_p + A_p (x_i - x_p)),
+// avx512-mls: MLS-MPM (docs/design.md §2; supplement 3.1: P2G m_i v_i += N_i(x_p) (m_p v_p + A_p (x_i - x_p)),
 // A_p = m_p C_p - dt V_p M_p^-1 tau_p with the fused Q_p; G2P v_p = sum N_i v_i,
 // C_p = M_p^-1 sum N_i v_i (x_i - x_p)^T, F_p <- (I + dt C_p) F_p) with AVX-512 vectorized
 // across sixteen particles: blocked as avx2-mls (4x4x8-node blocks, 6x6x10 arenas, parity

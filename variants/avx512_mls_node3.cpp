@@ -1,4 +1,4 @@
-// avx512-mls-node3: MLS-MPM (DESIGN 2; seed 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
+// avx512-mls-node3: MLS-MPM (docs/design.md §2; supplement 3.1, the fused Q_p, F_p <- (I + dt C_p) F_p)
 // with AVX-512: the three nodes (a, b, 0..2) of the stencil, contiguous along z in the
 // arena, in one masked 512-bit register, so the 27-node loop is 9 unrolled (a, b)
 // iterations; otherwise as avx2-mls (blocked, 6x6x10 arenas, parity colours, TBB). The

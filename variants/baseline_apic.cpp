@@ -1,7 +1,7 @@
 // baseline-apic: the conventional MPM code that stands in for Tampubolon et al. 2017 in
-// the paper's Table 2 (DESIGN 4).
+// the paper's Table 2 (docs/design.md §4).
 //
-// APIC + gradN (DESIGN 2): the momentum transfer m_i v_i += N_i m_p (v_p + C_p (x_i - x_p)),
+// APIC + gradN (docs/design.md §2): the momentum transfer m_i v_i += N_i m_p (v_p + C_p (x_i - x_p)),
 // the force f_i = -V_p tau_p gradN_i, and F_p = (I + dt sum_i v_i gradN_i^T) F_p. Written
 // the way such codes usually are: particles as an array of structs of Eigen fixed-size
 // types, Eigen matrix-vector products in the 27-node loop, a dense grid of 4-float nodes,
@@ -16,8 +16,13 @@
 #include "mpm/physics/grid_update.hpp"
 #include "mpm/transfer.hpp"
 #include "mpm/physics/transfer_kernels.hpp"
+#include "mpm/target.hpp"
 
-namespace {
+// The code of this file is compiled for AVX2 + FMA (a region of kernels/mpm/target.hpp);
+// Eigen's own templates, included above, stay baseline code and are inlined into it.
+namespace mpm {
+MPM_TARGET_BEGIN
+namespace baseline_apic {
 
 using Vec3 = Eigen::Vector3f;
 using Mat3 = Eigen::Matrix3f;
@@ -156,10 +161,16 @@ class BaselineApic final : public mpm::Transfer {
   mpm::DenseGrid<float> grid_;
 };
 
+std::unique_ptr<mpm::Transfer> make() { return std::make_unique<BaselineApic>(); }
+
+}  // namespace baseline_apic
+MPM_TARGET_END
+}  // namespace mpm
+
+namespace {
 constexpr mpm::VariantInfo kInfo{
     "baseline-apic", mpm::Scheme::apic, "baseline", mpm::Layout::dense, mpm::Precision::f32, mpm::Isa::avx2,
     mpm::Threading::serial, "conventional APIC + gradN: AoS of Eigen types, dense grid, compiler SIMD only",
-    []() -> std::unique_ptr<mpm::Transfer> { return std::make_unique<BaselineApic>(); }};
+    &mpm::baseline_apic::make};
 MPM_REGISTER_VARIANT(kInfo);
-
 }  // namespace

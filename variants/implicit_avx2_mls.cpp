@@ -1,4 +1,4 @@
-// Implicit ops of avx2-mls: implicit MLS-MPM (DESIGN 10, seed Eq. 5-10) in float with AVX2 +
+// Implicit ops of avx2-mls: implicit MLS-MPM (docs/design.md §10, seed Eq. 5-10) in float with AVX2 +
 // FMA, eight particles at a time with F8 (mpm/implicit/implicit_f8.hpp): the force on the
 // fictitiously moved grid (Eq. 5-7) and the Hessian action -df (Eq. 9-10) through the same
 // generic kernels as the double reference (ref-mls's, variants/implicit_ref_mls.cpp), which

@@ -1,4 +1,4 @@
-// Implicit ops of ref-mls: the implicit MLS-MPM reference (DESIGN 10, seed Eq. 5-10).
+// Implicit ops of ref-mls: the implicit MLS-MPM reference (docs/design.md §10, seed Eq. 5-10).
 //
 // In double, one particle at a time: the force on the fictitiously moved grid
 // f_i = -sum_p N_i V_p D_p^-1 P(F_p(v)) F_p^nT (x_i^n - x_p^n) with

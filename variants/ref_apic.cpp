@@ -1,7 +1,7 @@
 // ref-apic: the APIC + gradN reference (the traditional scheme), in double precision,
 // written for clarity.
 //
-// Computes one step of DESIGN 2 with the APIC momentum transfer, the force
+// Computes one step of docs/design.md §2 with the APIC momentum transfer, the force
 // f_i = -V_p tau_p gradN_i, and the F update F_p = (I + dt sum_i v_i gradN_i^T) F_p: one
 // particle at a time through kernels/mpm/physics/transfer_kernels.hpp, dense grid, no SIMD. Every
 // apic variant is checked against it before its time counts.

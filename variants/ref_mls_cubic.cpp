@@ -1,4 +1,4 @@
-// ref-mls-cubic: MLS-MPM (fused Q_p, F_p <- (I + dt C_p) F_p) with cubic B-splines (DESIGN 8: 64 nodes,
+// ref-mls-cubic: MLS-MPM (fused Q_p, F_p <- (I + dt C_p) F_p) with cubic B-splines (docs/design.md §8: 64 nodes,
 // base = floor(X - 1), M_p^-1 = 3 inv_dx^2), the reference, in double.
 //
 // The kernels of transfer_kernels.hpp at Order = 3, one particle at a time, dense grid.

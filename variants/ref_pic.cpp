@@ -1,4 +1,4 @@
-// ref-pic: PIC (DESIGN 8: APIC + gradN with C_p = 0), the reference, in double.
+// ref-pic: PIC (docs/design.md §8: APIC + gradN with C_p = 0), the reference, in double.
 //
 // P2G sends m_i += N_i m_p, (mv)_i += N_i m_p v_p + dt f_i with f_i = -V_p tau_p gradN_i;
 // G2P sets v_p = sum N_i v_i, keeps C_p = 0, and updates F_p = (I + dt sum v_i gradN_i^T) F_p

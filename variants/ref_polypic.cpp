@@ -1,7 +1,7 @@
-// ref-polypic: PolyPIC (DESIGN 8; Fu et al. 2017), the reference, in double.
+// ref-polypic: PolyPIC (docs/design.md §8; Fu et al. 2017), the reference, in double.
 //
 // MLS-MPM with the 27-mode particle velocity field of kernels/mpm/physics/polypic.hpp: the linear
-// modes and the stress exactly as MLS-MPM (seed 3.1), plus 23 higher modes projected in G2P
+// modes and the stress exactly as MLS-MPM (supplement 3.1), plus 23 higher modes projected in G2P
 // and scattered in P2G; one particle at a time, dense grid.
 #include "mpm/physics/polypic.hpp"
 

@@ -1,4 +1,4 @@
-// scalar-apic: APIC + gradN (DESIGN 2, the traditional scheme) in float, scalar code,
+// scalar-apic: APIC + gradN (docs/design.md §2, the traditional scheme) in float, scalar code,
 // vectorization off.
 //
 // The same per-particle kernels as ref-apic (kernels/mpm/physics/transfer_kernels.hpp) in float,

@@ -1,4 +1,4 @@
-// scalar-mls: MLS-MPM (DESIGN 2, seed 3.1) in float, scalar code, vectorization off.
+// scalar-mls: MLS-MPM (docs/design.md §2, supplement 3.1) in float, scalar code, vectorization off.
 //
 // The same per-particle kernels as ref-mls (kernels/mpm/physics/transfer_kernels.hpp) in float,
 // structure of arrays, dense grid, compiled with -fno-tree-vectorize -fno-tree-slp-vectorize:

@@ -1,4 +1,4 @@
-// scalar-polypic: PolyPIC (DESIGN 8) in float, scalar code, vectorization off.
+// scalar-polypic: PolyPIC (docs/design.md §8) in float, scalar code, vectorization off.
 //
 // The same kernels as ref-polypic (kernels/mpm/physics/polypic.hpp) in float, structure of arrays
 // plus 69 higher-mode coefficients per particle, dense grid.

@@ -9,7 +9,7 @@
 #include "mpm/target.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <class T>
 struct Vec3 {
@@ -64,5 +64,5 @@ inline double rounded(double x) { return __builtin_assoc_barrier(x); }
 inline float min_normal(float) { return std::numeric_limits<float>::min(); }
 inline double min_normal(double) { return std::numeric_limits<double>::min(); }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -27,7 +27,7 @@
 #include "mpm/target.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 inline float select(bool m, float a, float b) { return m ? a : b; }
 inline double select(bool m, double a, double b) { return m ? a : b; }
@@ -51,5 +51,5 @@ inline double exp_of(double x) { return std::exp(x); }
 inline float cbrt_of(float x) { return std::cbrt(x); }  // defined for x < 0: cbrt(-8) = -2
 inline double cbrt_of(double x) { return std::cbrt(x); }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

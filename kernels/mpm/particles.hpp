@@ -1,8 +1,8 @@
-// Particle state as an aligned structure of arrays (DESIGN 2 notation):
+// Particle state as an aligned structure of arrays (docs/design.md §2 notation):
 // x (3), v (3), C (3x3, row-major), F (3x3, row-major), mass, volume, jp: 27 arrays of n
 // values, 108 bytes per particle in float (jp, the plastic volume ratio, is touched only by
 // the plastic models). The field order is the column order of the particle CSV
-// (DESIGN 6).
+// (docs/design.md §6).
 //
 // All 27 arrays live in one 64-byte aligned allocation, and array k starts k * 128 bytes
 // past a 4 KiB boundary: same-sized arrays that all start on a page boundary alias in the
@@ -22,13 +22,13 @@ enum Field : int {
   kF = 15,   // f00 .. f22
   kMass = 24,
   kVolume = 25,
-  kCsvFields = 26,  // the required CSV columns (DESIGN 6) are the fields before this one
-  kJp = 26,         // plastic volume ratio (DESIGN 9): optional column, default 1, only the
+  kCsvFields = 26,  // the required CSV columns (docs/design.md §6) are the fields before this one
+  kJp = 26,         // plastic volume ratio (docs/design.md §9): optional column, default 1, only the
                     // plastic models (snow, sand) read or write it
   kNumFields = 27
 };
 
-// CSV column names, in field order (DESIGN 6; jp last, optional).
+// CSV column names, in field order (docs/design.md §6; jp last, optional).
 extern const std::array<std::string_view, kNumFields> kFieldNames;
 
 template <class T>

@@ -11,8 +11,8 @@
 
 namespace mpm {
 
-// mls: MLS-MPM (DESIGN 2); apic: APIC + gradN; pic: APIC + gradN with C_p = 0 (DESIGN 8);
-// polypic: MLS-MPM with the 27-mode velocity field of Fu et al. 2017 (DESIGN 8).
+// mls: MLS-MPM (docs/design.md §2); apic: APIC + gradN; pic: APIC + gradN with C_p = 0 (docs/design.md §8);
+// polypic: MLS-MPM with the 27-mode velocity field of Fu et al. 2017 (docs/design.md §8).
 enum class Scheme : std::uint8_t { mls, apic, pic, polypic };
 // Whether the scheme's force and F update go through gradN (APIC-style) rather than
 // through N_i and C_p (MLS-style).
@@ -32,14 +32,14 @@ std::string_view to_string(Precision);
 std::string_view to_string(Isa);
 std::string_view to_string(Threading);
 
-// The constitutive models of DESIGN 9 (kernels/mpm/physics/materials/materials.hpp).
+// The constitutive models of docs/design.md §9 (kernels/mpm/physics/materials/materials.hpp).
 enum class Model : std::uint8_t { linear, corotated, neohookean, fluid, snow, sand };
 inline constexpr int kNumModels = 6;
 // Plastic models carry the plastic volume ratio jp per particle (the CSV's jp column).
 constexpr bool is_plastic(Model m) { return m == Model::snow || m == Model::sand; }
 std::string_view to_string(Model);
 
-// A material: the model and its keys (DESIGN 11). E and nu live in SimParams.
+// A material: the model and its keys (docs/design.md §11). E and nu live in SimParams.
 struct MaterialKeys {
   Model model = Model::linear;
   double theta_c = 2.5e-2;       // snow: critical compression
@@ -48,7 +48,7 @@ struct MaterialKeys {
   double friction_angle = 30.0;  // sand: degrees
 };
 
-// Colliders (DESIGN 9, 11): analytic shapes moving rigidly with a kinematic velocity and
+// Colliders (docs/design.md §9, 11): analytic shapes moving rigidly with a kinematic velocity and
 // angular velocity, acting on grid nodes inside or on them.
 enum class Shape : std::uint8_t { plane, sphere, box };
 enum class Surface : std::uint8_t { slip, sticky };
@@ -81,7 +81,7 @@ struct EffectSet {
 
 // Tiles of the grid update (4 x 4 x 8 nodes, the blocked variants' block) holding mass, by
 // the path they took: `plain` (normalize, gravity, damping) or `edge` (also the boundary or
-// a collider, for tiles that touch them: seed 3.2's per-block kernel choice).
+// a collider, for tiles that touch them: supplement 3.2's per-block kernel choice).
 struct GridPathCounts {
   std::uint64_t plain = 0, edge = 0;
 };
@@ -96,7 +96,7 @@ struct Domain {
   }
 };
 
-// Everything a step needs besides the particles (DESIGN 2). Always held in double; a float
+// Everything a step needs besides the particles (docs/design.md §2). Always held in double; a float
 // variant converts once at set-up.
 struct SimParams {
   double dx = 1.0 / 125.0;
@@ -127,7 +127,7 @@ inline NodeRange domain_nodes(const Domain& d, double dx) {
   return r;
 }
 
-// Nodes within this many cells of a domain face get the boundary condition (DESIGN 2).
+// Nodes within this many cells of a domain face get the boundary condition (docs/design.md §2).
 inline constexpr int kBoundaryCells = 3;
 // Nodes allocated beyond the domain on each side, so that the stencil of any particle
 // inside the domain (quadratic or cubic) stays in the array.

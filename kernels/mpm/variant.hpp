@@ -8,12 +8,12 @@
 #include "mpm/transfer.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <class V>
 std::unique_ptr<Transfer> make_instance() {
   return std::make_unique<V>();
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -1,4 +1,4 @@
-// Useful FLOPs, counted (DESIGN 5): the generic kernels of transfer_kernels.hpp and
+// Useful FLOPs, counted (docs/design.md §5): the generic kernels of transfer_kernels.hpp and
 // grid_update.hpp run on one particle / one node with Counted<double>, a number that counts
 // the operations done on it. Convention: + - * / each 1 (an FMA, written a * b + c, is 2),
 // sqrt, 1/sqrt, log, exp and cbrt 1 each (the materials' number_ops.hpp set: one result
@@ -29,7 +29,7 @@ struct FlopCounts {
 FlopCounts count_flops(Scheme s, int order = 2, Model model = Model::linear);
 
 // Useful FLOPs per particle of one Hessian action of implicit MLS-MPM (hessian_particle,
-// DESIGN 10: the gather, dF, dP, the stress factor, the 27-node scatter, quadratic), for
+// docs/design.md §10: the gather, dF, dP, the stress factor, the 27-node scatter, quadratic), for
 // the models with a stress differential; 0 for the others.
 double count_hvp_flops(Model model = Model::linear);
 

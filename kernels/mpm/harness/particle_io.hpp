@@ -1,4 +1,4 @@
-// The particle CSV of DESIGN 6, and writing files so that a failed run leaves nothing
+// The particle CSV of docs/design.md §6, and writing files so that a failed run leaves nothing
 // half-written.
 #pragma once
 
@@ -19,7 +19,7 @@ namespace mpm {
 Particles<double> read_particle_csv(const std::filesystem::path& file);
 
 // Writes the particles as CSV, numbers in shortest round-trip form, rows in input order;
-// with_jp adds the jp column (for the plastic models, DESIGN 9).
+// with_jp adds the jp column (for the plastic models, docs/design.md §9).
 void write_particle_csv(const std::filesystem::path& file, const Particles<double>& ps, bool with_jp = false);
 
 // Writes through a temporary file in the same directory and renames it into place, so the

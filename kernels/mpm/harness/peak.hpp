@@ -1,4 +1,4 @@
-// The machine's single-precision peak and memory bandwidth, measured (DESIGN 5): a
+// The machine's single-precision peak and memory bandwidth, measured (docs/design.md §5): a
 // built-in FMA-chain benchmark per instruction set, always; likwid-bench where it is
 // installed. FPU utilization = useful FLOPs x particles per second / peak.
 #pragma once

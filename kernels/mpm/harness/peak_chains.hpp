@@ -4,6 +4,8 @@
 
 namespace mpm {
 double fma_chain_sse(long iters);
-double fma_chain_avx2(long iters);
-double fma_chain_avx512(long iters);
+// In the per-target namespaces of their instruction sets (kernels/mpm/target.hpp), which is
+// where scripts/check_isa.py expects code for them.
+namespace avx2 { double fma_chain_avx2(long iters); }
+namespace avx512 { double fma_chain_avx512(long iters); }
 }  // namespace mpm

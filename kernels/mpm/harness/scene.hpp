@@ -1,4 +1,4 @@
-// Particle sets: the paper's benchmark scene (DESIGN 3) and general lattices.
+// Particle sets: the paper's benchmark scene (docs/design.md §3) and general lattices.
 #pragma once
 
 #include <array>
@@ -28,7 +28,7 @@ struct LatticeSpec {
 // Particles with v = 0, C = 0, F = I.
 Particles<double> make_lattice(const LatticeSpec& spec, double dx);
 
-// DESIGN 3: dx = 1/125, particles in cells 13 .. 13+cells-1 per axis (100 for the paper:
+// docs/design.md §3: dx = 1/125, particles in cells 13 .. 13+cells-1 per axis (100 for the paper:
 // 8,000,000 particles), 8 per cell, density 400, E 100, nu 0.3, dt 1e-2, gravity
 // (0, -9.8, 0), no boundary (the particles never reach it). The domain is [0, (cells + 25) dx]^3:
 // the paper's [0,1]^3 for 100 cells, and a grid that shrinks with a smaller cube, so that

@@ -1,4 +1,4 @@
-// The TOML scene file of DESIGN 6, read strictly: an unknown key, a missing required key
+// The TOML scene file of docs/design.md §6, read strictly: an unknown key, a missing required key
 // or a value of the wrong type is an error that names the key and its line.
 #pragma once
 
@@ -16,7 +16,7 @@ enum class Integrator { explicit_euler, implicit_euler };
 
 struct SceneFile {
   SimParams params;
-  // [time] integrator (DESIGN 11): "explicit" (the default) or "implicit" (backward Euler,
+  // [time] integrator (docs/design.md §11): "explicit" (the default) or "implicit" (backward Euler,
   // mpm/implicit/solver.hpp, with the keys newton_tol, cg_tol, max_newton, max_cg).
   Integrator integrator = Integrator::explicit_euler;
   ImplicitSettings implicit;

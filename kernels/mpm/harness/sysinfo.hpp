@@ -1,4 +1,4 @@
-// Facts recorded with every result (DESIGN 5), and memory figures.
+// Facts recorded with every result (docs/design.md §5), and memory figures.
 #pragma once
 
 #include <cstddef>

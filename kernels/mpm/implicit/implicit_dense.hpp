@@ -9,6 +9,8 @@
 // factors) for the hessian_action calls that follow it.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <algorithm>
 #include <cstdint>
 #include <stdexcept>
@@ -21,7 +23,7 @@
 #include "mpm/physics/materials/model.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <class T>
 class ImplicitDense final : public ImplicitOps {
@@ -229,5 +231,5 @@ class ImplicitDense final : public ImplicitOps {
   std::vector<unsigned char> points_;
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -17,6 +17,8 @@
 // threads. force()'s energy is summed per block, then over the blocks in a fixed order.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <immintrin.h>
 
 #include <algorithm>
@@ -32,7 +34,7 @@
 #include "mpm/simd/simd_f8_ops.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 namespace implicit_f8 {
 // Arena node of stencil node q (a, b, c, c fastest) relative to the base node's.
@@ -302,5 +304,5 @@ class ImplicitF8 final : public ImplicitBlocked {
 
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -1,4 +1,4 @@
-// Implicit MLS-MPM (DESIGN 10-11): what a variant supplies to the shared backward-Euler
+// Implicit MLS-MPM (docs/design.md §10-11): what a variant supplies to the shared backward-Euler
 // solver (solver.hpp), and the registry of the variants that supply it.
 //
 // Its own registry, keyed by variant name, so that a variant's explicit transfer

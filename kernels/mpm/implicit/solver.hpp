@@ -1,4 +1,4 @@
-// Backward Euler for MLS-MPM on the grid (DESIGN 10-11), written once for every variant
+// Backward Euler for MLS-MPM on the grid (docs/design.md §10-11), written once for every variant
 // that supplies ImplicitOps (ops.hpp).
 //
 // Unknowns: the node velocities v. Newton minimizes the incremental potential
@@ -10,7 +10,7 @@
 // halving; a step that lowers |g| is also taken, since near the solution Phi's change is
 // below its rounding). Initial guess v = v*.
 //
-// Stopping rules (DESIGN 11):
+// Stopping rules (docs/design.md §11):
 //   Newton converged:  |g| <= newton_tol max(|g_0|, |M v*|) (the relative residual: against
 //                      the initial residual, or the step's momentum where that is larger, as
 //                      for a body at rest, whose g_0 is 0 to rounding), or |g| at the rounding
@@ -33,7 +33,7 @@
 //   CG meeting a direction of non-positive curvature (p^T A p <= 0, possible for corotated
 //   and neohookean far from rest) stops there and uses its iterate so far (the
 //   preconditioned gradient if it is the first), the usual truncated-Newton rule.
-// Boundary (DESIGN 2's nodes within kBoundaryCells of a face): sticky fixes all three
+// Boundary (docs/design.md §2's nodes within kBoundaryCells of a face): sticky fixes all three
 // components of such a node at 0; slip fixes the component that v* points out of the domain
 // at 0 (the explicit rule, decided once per step from v*), the others stay free. Fixed
 // components are projected out of g and of every CG vector. Colliders and damping are not

@@ -10,12 +10,14 @@
 // slower. G2P's gathers are loops the compiler may turn into vgatherdps.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <algorithm>
 
 #include "mpm/layouts/scalar_dense.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <Scheme S>
 class AutovecDense final : public SoaDenseBase<float> {
@@ -156,5 +158,5 @@ class AutovecDense final : public SoaDenseBase<float> {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

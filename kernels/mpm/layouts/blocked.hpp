@@ -1,4 +1,4 @@
-// The bookkeeping of the blocked variants (DESIGN 4, "blocked"; supplement 3.2, "Sparse grid
+// The bookkeeping of the blocked variants (docs/design.md §4, "blocked"; supplement 3.2, "Sparse grid
 // storage and blocked transfer"): the grid is split into SPGrid-style blocks of 4 x 4 x 8
 // nodes; particles are binned by the block of their base node (the `sort` phase), and each
 // block scatters into / gathers from a padded 6 x 6 x 10-node arena (5.6 KiB in float, 11.3

@@ -30,6 +30,8 @@
 // node loops below compute N (m v + A d, m) only.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <algorithm>
 #include <cstdint>
 
@@ -39,7 +41,7 @@
 #include "mpm/simd/simd_f16_ops.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct Run16Kernel {
   static constexpr int kRow = kArena[2] * 4;               // floats between (a, b) and (a, b + 1)
@@ -351,5 +353,5 @@ class Blocked16Transfer final : public Transfer {
   BlockedState st_;
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

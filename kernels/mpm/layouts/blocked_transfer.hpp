@@ -18,6 +18,8 @@
 // split each batch into such runs.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <bit>
 #include <type_traits>
 
@@ -30,7 +32,7 @@
 #include "mpm/simd/simd_d4_ops.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 // The AVX2 node-as-one-register kernels of simd_node4.hpp on a 6 x 6 x 10 arena of T
 // (a node is an __m128 in float, an __m256d in double).
@@ -356,5 +358,5 @@ class BlockedTransfer final : public Transfer {
   BlockedStateT<T> st_{R};
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -4,11 +4,13 @@
 // node loop.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include "mpm/layouts/scalar_dense.hpp"
 #include "mpm/simd/simd_node4.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <Scheme S, bool Unroll, int Order = 2>
 class Node4Dense final : public SoaDenseBase<float> {
@@ -57,5 +59,5 @@ class Node4Dense final : public SoaDenseBase<float> {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

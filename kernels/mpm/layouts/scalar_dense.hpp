@@ -15,7 +15,7 @@
 #include "mpm/physics/transfer_kernels.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 // Plastic: with jp (the plastic models; StepConstants::plastic says).
 template <bool Plastic = false, class T>
@@ -100,5 +100,5 @@ class ScalarDense final : public SoaDenseBase<T> {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

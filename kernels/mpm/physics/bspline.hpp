@@ -1,4 +1,4 @@
-// B-spline interpolation weights (DESIGN 2, "Weights"), quadratic and cubic.
+// B-spline interpolation weights (docs/design.md §2, "Weights"), quadratic and cubic.
 //
 // For one axis and a particle at X = x_p * inv_dx (grid units):
 //   quadratic: base = floor(X - 0.5), fx = X - base in [0.5, 1.5),
@@ -8,13 +8,15 @@
 //     N(d) = |d|^3/2 - d^2 + 2/3 (|d| < 1), (2 - |d|)^3 / 6 (1 <= |d| < 2), d = fx - a.
 // dw is d(w)/d(fx); times inv_dx it is the world-space derivative. The node offsets are
 // a = 0 .. Order, and x_i - x_p = (a - fx) dx. M_p^-1 = D_p^-1 = kMInvFactor * inv_dx^2
-// (seed 1.2: D_p = dx^2/4 I for quadratic, dx^2/3 I for cubic).
+// (supplement 1.2: D_p = dx^2/4 I for quadratic, dx^2/3 I for cubic).
 #pragma once
+
+#include "mpm/target.hpp"
 
 #include "mpm/math.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <int Order>
 struct BSpline;
@@ -81,5 +83,5 @@ struct Stencil {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

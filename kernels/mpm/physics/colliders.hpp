@@ -1,4 +1,4 @@
-// Colliders (DESIGN 9, 11): analytic shapes moving rigidly, acting on the grid nodes inside
+// Colliders (docs/design.md §9, 11): analytic shapes moving rigidly, acting on the grid nodes inside
 // or on them. This header holds their geometry at a time t and the node rule; the grid
 // update (grid_update.hpp) decides which nodes see them. Everything acting on a node is
 // generic on the number type T, so the float and the double variants run the same code.
@@ -34,7 +34,7 @@
 #pragma GCC optimize("fp-contract=off")
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 using Mat3d = std::array<std::array<double, 3>, 3>;
 
@@ -295,7 +295,7 @@ inline void apply_collider(const ColliderSet<T>& set, const typename ColliderSet
   }
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm
 
 #pragma GCC pop_options

@@ -1,15 +1,15 @@
-// The grid update (DESIGN 2, 9): for a node with m_i > 0,
+// The grid update (docs/design.md §2, 9): for a node with m_i > 0,
 //   v_i = (mv)_i / m_i + dt g,   then damping v_i *= exp(-damping dt),
 //   then each collider in scene order (colliders.hpp), then the domain boundary;
 // nodes with m_i = 0 get v_i = 0. "m_i > 0" is read in the node's number type as "m_i is
 // at least the smallest normal number" (min_normal, math.hpp): see normalize_node. In both schemes the node's momentum channel already holds
 // the impulse of the forces: MLS folds dt f_i into Q_p, APIC + gradN scatters dt f_i
-// into it (dense_transfer.hpp), so (mv)_i here is (mv)_i + dt f_i of DESIGN 2.
+// into it (dense_transfer.hpp), so (mv)_i here is (mv)_i + dt f_i of docs/design.md §2.
 //
 // Effects are compile-time: Effects<false, Boundary::none> compiles to the bare
 // normalization, with no gravity add, no damping, no boundary test and no collider.
 // On top of that the grid is walked in tiles of kBlock = 4 x 4 x 8 nodes (the blocked
-// variants' block) and each tile picks its path (seed 3.2's per-block kernel choice): a
+// variants' block) and each tile picks its path (supplement 3.2's per-block kernel choice): a
 // tile that touches no domain face band and no collider runs the plain path (normalize,
 // gravity, damping); only `edge` tiles run the colliders and the boundary, node by node.
 //
@@ -41,7 +41,7 @@
 #pragma GCC optimize("fp-contract=off")
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <bool Gravity, Boundary B, bool Damping = false, bool Colliders = false>
 struct Effects {
@@ -108,7 +108,7 @@ inline void apply_boundary(T v[3], const bool lo_face[3], const bool hi_face[3])
 // G2P's N_i v_i then makes x = inf (issue 8). Any m >= min_normal has a finite reciprocal
 // (1 / FLT_MIN = 8.5e37). Dropping such a node changes no particle by more than
 // N_i |v_i| <= (m_i / m_p) |v_i| < FLT_MIN / m_p |v_i|, some 30 orders of magnitude below
-// float rounding for any particle mass above 1e-30: DESIGN 2's physics to the last bit that
+// float rounding for any particle mass above 1e-30: docs/design.md §2's physics to the last bit that
 // float can hold. In double the floor is DBL_MIN (2.2e-308), which no realistic scene nears.
 template <class Fx, class T>
 inline bool normalize_node(T* node, T dt, const T g[3], T damp = T(1)) {
@@ -409,7 +409,7 @@ template <class T>
   with_effects(p.effects, [&]<class Fx>() { grid_update_tiled<Fx>(grid, p, t, counts); });
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm
 
 #pragma GCC pop_options

@@ -1,4 +1,4 @@
-// PolyPIC (DESIGN 8; Fu et al. 2017, "A Polynomial Particle-In-Cell Method", seed 1.3):
+// PolyPIC (docs/design.md §8; Fu et al. 2017, "A Polynomial Particle-In-Cell Method", supplement 1.3):
 // MLS-MPM whose particle velocity field has 27 modes instead of 4.
 //
 // Per axis, with the node offset d_a = (a - fx) dx and the axis weights w_a, the modes are
@@ -23,13 +23,15 @@
 // start at 0 when particles are read from a file, which carries only the linear modes).
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <vector>
 
 #include "mpm/layouts/scalar_dense.hpp"
 #include "mpm/physics/transfer_kernels.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 inline constexpr int kPolyModes = 27;
 inline constexpr int kPolyHigher = 23;  // modes beyond 1, d_x, d_y, d_z
@@ -209,5 +211,5 @@ class PolyPicDense final : public SoaDenseBase<T> {
   std::vector<T> coef_;
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -1,20 +1,20 @@
-// The per-particle physics of both schemes, written once (DESIGN 2). Every scalar variant,
+// The per-particle physics of both schemes, written once (docs/design.md §2). Every scalar variant,
 // the references and the FLOP counter run these functions; SIMD variants restate them
 // with intrinsics and are checked against the references.
 //
 // Node offsets: for node base + (a, b, c), x_i - x_p = ((a, b, c) - fx) dx, N_i = w_a w_b w_c.
 //
-// MLS-MPM P2G (seed 3.1):   Q_p = -dt V_p M_p^-1 tau_p + m_p C_p
+// MLS-MPM P2G (supplement 3.1):   Q_p = -dt V_p M_p^-1 tau_p + m_p C_p
 //                           m_i += N_i m_p,  (mv)_i += N_i (m_p v_p + Q_p (x_i - x_p))
 // APIC + gradN P2G:         m_i += N_i m_p,  (mv)_i += N_i m_p (v_p + C_p (x_i - x_p))
 //                                            (mv)_i += dt f_i,  f_i = -V_p tau_p gradN_i
 //   (the force enters the momentum channel as an impulse, so a node is 4 values in both
-//    schemes; the grid update divides (mv)_i + dt f_i by m_i exactly as DESIGN 2 writes.)
+//    schemes; the grid update divides (mv)_i + dt f_i by m_i exactly as docs/design.md §2 writes.)
 // G2P, both:                v_p = sum N_i v_i,  C_p = M_p^-1 sum N_i v_i (x_i - x_p)^T,
 //                           x_p += dt v_p
 //   MLS:                    F_p = (I + dt C_p) F_p
 //   APIC + gradN:           F_p = (I + dt sum v_i gradN_i^T) F_p
-// PIC (DESIGN 8) is APIC + gradN with C_p = 0: P2G sends N_i m_p v_p and the force, G2P
+// PIC (docs/design.md §8) is APIC + gradN with C_p = 0: P2G sends N_i m_p v_p and the force, G2P
 // keeps C_p = 0 (and computes no B). PolyPIC lives in polypic.hpp: it uses these kernels'
 // stencil and MLS stress term and adds its higher velocity modes.
 #pragma once
@@ -27,9 +27,9 @@
 #include "mpm/types.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
-// The step's constants in the kernel's scalar type, and its material (model Md, DESIGN 9):
+// The step's constants in the kernel's scalar type, and its material (model Md, docs/design.md §9):
 // the kernels below take the stress and the plastic projection from k.mat, so the model is
 // part of the kernel's type and a scene's kernel holds its own material's code only.
 template <class T, int Order = 2, Model Md = Model::linear>
@@ -139,7 +139,7 @@ inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
 
 // The end of G2P, shared by every variant: given v_p and B = sum N_i v_i (x_i - x_p)^T
 // (and, for APIC, G = sum v_i gradN_i^T), set C_p = M_p^-1 B, update F, project it (the
-// fluid's and the plastic models' step after the F update, DESIGN 9) and advect.
+// fluid's and the plastic models' step after the F update, docs/design.md §9) and advect.
 template <Scheme S, int Order, class T, Model Md>
 inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const T v[3], const Mat3<T>& B,
                        const Mat3<T>& G) {
@@ -237,5 +237,5 @@ inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order, Md>&
   g2p_finish<S>(p, k, v, B, G);
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -6,7 +6,9 @@
 // loops of simd_node4.hpp, with a node of 4 doubles as one __m256d (simd_node4d.hpp).
 #pragma once
 
-#if !defined(__AVX2__) || !defined(__FMA__)
+#include "mpm/target.hpp"
+
+#if !MPM_TARGET_HAS_AVX2
 #error "simd_d4.hpp needs AVX2 and FMA: register the including variant as avx2 or avx512"
 #endif
 
@@ -14,7 +16,7 @@
 #include "mpm/simd/simd_node4d.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct D4 {
   __m256d v;
@@ -146,5 +148,5 @@ struct BatchLane4 {
   __m256d mv() const { return _mm256_load_pd(b.mv[l]); }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

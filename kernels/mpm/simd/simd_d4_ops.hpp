@@ -6,6 +6,8 @@
 //   log, exp, cbrt: per-lane loops over std::log, std::exp, std::cbrt.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -14,7 +16,7 @@
 #include "mpm/simd/simd_d4.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct M4 {
   __m256d v;
@@ -43,5 +45,5 @@ inline D4 log_of(D4 x) { return per_lane(x, [](double e) { return std::log(e); }
 inline D4 exp_of(D4 x) { return per_lane(x, [](double e) { return std::exp(e); }); }
 inline D4 cbrt_of(D4 x) { return per_lane(x, [](double e) { return std::cbrt(e); }); }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

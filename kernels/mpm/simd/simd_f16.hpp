@@ -6,14 +6,16 @@
 // particles too (layouts/blocked16_transfer.hpp).
 #pragma once
 
-#if !defined(__AVX512F__) || !defined(__AVX512DQ__)
+#include "mpm/target.hpp"
+
+#if !MPM_TARGET_HAS_AVX512
 #error "simd_f16.hpp needs AVX-512 F and DQ: register the including variant as avx512"
 #endif
 
 #include "mpm/simd/simd_node4.hpp"  // immintrin.h (with gcc 12.2's warning silenced), repeat_n
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct F16 {
   __m512 v;
@@ -153,5 +155,5 @@ struct BatchLane16 {
   __m128 mv() const { return _mm_load_ps(b.mv[l]); }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -13,6 +13,8 @@
 //            results identical to the scalar float code).
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -21,7 +23,7 @@
 #include "mpm/simd/simd_f16.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct M16 {
   __mmask16 v;
@@ -59,5 +61,5 @@ inline F16 log_of(F16 x) { return per_lane(x, [](float e) { return std::log(e); 
 inline F16 exp_of(F16 x) { return per_lane(x, [](float e) { return std::exp(e); }); }
 inline F16 cbrt_of(F16 x) { return per_lane(x, [](float e) { return std::cbrt(e); }); }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

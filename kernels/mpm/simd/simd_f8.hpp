@@ -5,14 +5,16 @@
 // update) and keep the paper's node-as-register loops for the 27 nodes.
 #pragma once
 
-#if !defined(__AVX2__) || !defined(__FMA__)
+#include "mpm/target.hpp"
+
+#if !MPM_TARGET_HAS_AVX2
 #error "simd_f8.hpp needs AVX2 and FMA: register the including variant as avx2 or avx512"
 #endif
 
 #include "mpm/simd/simd_node4.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct F8 {
   __m256 v;
@@ -128,5 +130,5 @@ struct BatchLane {
   __m128 mv() const { return _mm_load_ps(b.mv[l]); }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

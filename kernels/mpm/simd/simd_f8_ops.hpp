@@ -13,6 +13,8 @@
 //            yet; the loop also gives lane results identical to the scalar float code.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include <cmath>
 #include <limits>
 
@@ -21,7 +23,7 @@
 #include "mpm/simd/simd_f8.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct M8 {
   __m256 v;
@@ -57,5 +59,5 @@ inline F8 log_of(F8 x) { return per_lane(x, [](float e) { return std::log(e); })
 inline F8 exp_of(F8 x) { return per_lane(x, [](float e) { return std::exp(e); }); }
 inline F8 cbrt_of(F8 x) { return per_lane(x, [](float e) { return std::cbrt(e); }); }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -19,7 +19,7 @@
 //         v = sum s_ab, B_0 = sum_a d_a sum_b s_ab, B_1 = sum d_b s_ab, B_2 = sum w_a w_b y_ab.
 #pragma once
 
-#if !defined(__AVX2__) || !defined(__FMA__)
+#if !MPM_TARGET_HAS_AVX2
 #error "simd_node4.hpp needs AVX2 and FMA: register the including variant as avx2 or avx512"
 #endif
 
@@ -40,7 +40,7 @@
 #include "mpm/physics/transfer_kernels.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <int I>
 using Idx = std::integral_constant<int, I>;
@@ -254,5 +254,5 @@ inline void unpack(const G2PSumsT<T>& r, T v[3], Mat3<T>& B, Mat3<T>& G) {
   }
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

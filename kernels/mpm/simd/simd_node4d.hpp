@@ -5,10 +5,12 @@
 // a double arena with the same hoisted sums and FMAs as the float ones.
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include "mpm/simd/simd_node4.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <>
 struct NodeReg<double> {
@@ -24,5 +26,5 @@ struct NodeReg<double> {
 
 using G2PSumsD = G2PSumsT<double>;
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

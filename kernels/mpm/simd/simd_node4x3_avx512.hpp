@@ -5,7 +5,9 @@
 // all (a, b) and are folded from 3 groups of 4 lanes once per particle.
 #pragma once
 
-#if !defined(__AVX512F__)
+#include "mpm/target.hpp"
+
+#if !MPM_TARGET_HAS_AVX512
 #error "simd_node4x3_avx512.hpp needs AVX-512: register the including variant as avx512"
 #endif
 
@@ -13,7 +15,7 @@
 #include "mpm/simd/simd_f8.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 struct Avx512ArenaKernel {
   static constexpr __mmask16 kThreeNodes = 0x0FFF;
@@ -99,5 +101,5 @@ struct Avx512ArenaKernel {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -22,10 +22,12 @@
 // computes garbage in them, which the caller does not use (it blends by lane).
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include "mpm/simd/simd_f8.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 // Lane sums of four SoA vectors: [sum_0..3 x, y, z, m | sum_4..7 x, y, z, m].
 [[gnu::always_inline]] inline __m256 lane_sums4(__m256 x, __m256 y, __m256 z, __m256 m) {
@@ -133,5 +135,5 @@ template <int NY, int NZ>
   return _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(bits)), bit), bit));
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

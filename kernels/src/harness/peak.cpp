@@ -23,8 +23,8 @@ using Clock = std::chrono::steady_clock;
 double (*chain_for(Isa isa))(long) {
   switch (isa) {
     case Isa::x86_64: return fma_chain_sse;
-    case Isa::avx2: return fma_chain_avx2;
-    case Isa::avx512: return fma_chain_avx512;
+    case Isa::avx2: return avx2::fma_chain_avx2;
+    case Isa::avx512: return avx512::fma_chain_avx512;
   }
   return fma_chain_sse;
 }

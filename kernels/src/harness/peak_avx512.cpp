@@ -1,14 +1,14 @@
 // The built-in peak benchmark for AVX-512: 16-wide vfmadd: 16 independent accumulators, so that the
-// FMA latency is hidden and the FP ports are saturated. Compiled with the ISA's flags
-// (kernels/CMakeLists.txt); called only where the processor has it, and timed by the
+// FMA latency is hidden and the FP ports are saturated. Compiled for baseline x86-64, the function
+// with target("avx512f,avx2,fma"); called only where the processor has it, and timed by the
 // baseline-compiled caller (peak.cpp), so that no shared inline code is built for this ISA.
 #include <immintrin.h>
 
 #include "mpm/harness/peak_chains.hpp"
 
-namespace mpm {
+namespace mpm::avx512 {
 
-double fma_chain_avx512(long iters) {
+[[gnu::target("avx512f,avx2,fma")]] double fma_chain_avx512(long iters) {
   constexpr int kAcc = 16;
   __m512 acc[kAcc];
   for (int j = 0; j < kAcc; ++j) acc[j] = _mm512_set1_ps(1.0f + 0.001f * j);
@@ -23,4 +23,4 @@ double fma_chain_avx512(long iters) {
   return double(iters) * kAcc * 16 * 2;  // FLOPs done
 }
 
-}  // namespace mpm
+}  // namespace mpm::avx512

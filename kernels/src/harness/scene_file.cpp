@@ -150,7 +150,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
     else if (*integ == "implicit") s.integrator = Integrator::implicit_euler;
     else r.fail(time.get("integrator"), fmt::format("[time] integrator: unknown value '{}'; valid: explicit, implicit", *integ));
   }
-  // The implicit solver's keys (DESIGN 11): an error with the explicit integrator.
+  // The implicit solver's keys (docs/design.md §11): an error with the explicit integrator.
   const bool implicit = s.integrator == Integrator::implicit_euler;
   const auto implicit_only = [&](std::string_view key) {
     const toml::node* n = time.get(key);
@@ -197,7 +197,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
     if (*d <= 0) r.fail(mat.get("density"), "[material] density: must be positive");
     s.density = *d;
   }
-  // The model's own keys (DESIGN 11); a key of another model is an error naming its model.
+  // The model's own keys (docs/design.md §11); a key of another model is an error naming its model.
   const auto model_key = [&](std::string_view key, Model owner, double lo, double hi, bool hi_open, double& out) {
     const toml::node* n = mat.get(key);
     if (!n) return;

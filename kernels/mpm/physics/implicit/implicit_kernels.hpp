@@ -1,5 +1,5 @@
 // The MLS-MPM force on a fictitiously moved grid and its differential, per particle
-// (DESIGN 10, seed section 2, Eq. 5-10), generic on the number type T like
+// (docs/design.md §10, seed section 2, Eq. 5-10), generic on the number type T like
 // transfer_kernels.hpp. Node i of particle p's stencil: N_i, d_i = x_i^n - x_p^n.
 //
 //   grid positions    x_i = x_i^n + dt v_i                         (the unknown velocities v)
@@ -14,11 +14,13 @@
 // V_p is the particle's initial volume, as in the explicit P2G (tau = P F^T with V_p^0).
 #pragma once
 
+#include "mpm/target.hpp"
+
 #include "mpm/physics/implicit/stress_derivative.hpp"
 #include "mpm/physics/transfer_kernels.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 // One node of the stencil as these kernels see it: N_i and d_i = x_i^n - x_p^n (no index,
 // so that it serves SIMD types too; callers count the nodes: a, b, c in {0, 1, 2}, c fastest).
@@ -182,5 +184,5 @@ inline void diagonal_lame(const Material<Md, T>& m, T& mu, T& lambda) {
   }
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

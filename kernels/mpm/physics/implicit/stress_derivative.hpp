@@ -1,5 +1,5 @@
 // The first Piola-Kirchhoff stress P(F) = d psi / dF of the hyperelastic models and its
-// differential dP = (d^2 psi / dF dF) : dF, for implicit MLS-MPM (DESIGN 10, seed Eq. 10),
+// differential dP = (d^2 psi / dF dF) : dF, for implicit MLS-MPM (docs/design.md §10, seed Eq. 10),
 // generic on the number type T (double, float, F8, the FLOP counter's Counted).
 //
 // ElasticPoint<Md, T> is a material linearized at one F: make(mat, F) keeps what dP needs
@@ -34,7 +34,7 @@
 #include "mpm/types.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 inline constexpr double kRotationFloor = 1e-6;
 
@@ -191,5 +191,5 @@ struct ElasticPoint<Model::corotated, T> {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

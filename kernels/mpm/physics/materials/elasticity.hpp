@@ -1,4 +1,4 @@
-// The benchmark's constitutive model (DESIGN 2, "Linear elasticity"):
+// The benchmark's constitutive model (docs/design.md §2, "Linear elasticity"):
 //   P(F) = mu (F + F^T - 2 I) + lambda (tr F - 3) I   (first Piola-Kirchhoff stress)
 //   tau  = P F^T                                       (Kirchhoff stress)
 // Written with (r, c) access so that it serves Mat3<T> and Eigen matrices alike.
@@ -7,7 +7,7 @@
 #include "mpm/target.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <class M, class T>
 M linear_piola(const M& F, T mu, T lambda) {
@@ -30,5 +30,5 @@ M linear_kirchhoff(const M& F, T mu, T lambda) {
   return tau;
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

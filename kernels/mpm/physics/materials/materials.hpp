@@ -1,13 +1,13 @@
-// The materials of DESIGN 9 as Kirchhoff stresses tau = P F^T (and, for the plastic ones,
+// The materials of docs/design.md §9 as Kirchhoff stresses tau = P F^T (and, for the plastic ones,
 // the projection after the F update), written once, generic on the kernel's number type T:
 // the double references, float scalar code, the FLOP counter and F8 (eight particles at
 // once, simd_f8_ops.hpp) all run these formulas. Nothing calls them yet (the materials
 // issue will); tests/test_materials.cpp checks each tau against the derivative of its
 // energy, tests/test_materials_avx2.cpp F8 against float lane by lane.
 //
-// Each model is a struct of its parameters, made from E, nu (DESIGN 2, lines 38-39:
+// Each model is a struct of its parameters, made from E, nu (docs/design.md §2, "Linear elasticity":
 // mu = E / (2 (1 + nu)), lambda = E nu / ((1 + nu) (1 - 2 nu))) and its own keys, with
-//   tau(F[, jp])       the Kirchhoff stress (jp: the plastic volume ratio, DESIGN 9 line 240)
+//   tau(F[, jp])       the Kirchhoff stress (jp: the plastic volume ratio, docs/design.md §9, "Materials")
 //   energy(F[, jp])    the energy density psi whose derivative gives it: tau = (d psi/dF) F^T
 //   project(F[, jp])   after the F update: the fluid's F = J^(1/3) I, and for the plastic
 //                      models (snow, sand) the return to the yield surface, as {F, jp}
@@ -44,12 +44,12 @@
 #include "mpm/target.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 inline constexpr double kStrainFloor = 1e-6;  // J and sigma below it count as it (see above)
 inline constexpr double kExpCap = 80.0;       // exp's argument is at most this
 
-// Lame parameters (DESIGN 2, lines 38-39).
+// Lame parameters (docs/design.md §2, "Linear elasticity").
 struct Lame {
   double mu, lambda;
 };
@@ -82,7 +82,7 @@ inline T log_j(T jm1) {
   return log_of(max_of(J, T(kStrainFloor))) + select(J > T(0.5), near_one, T(0));
 }
 
-// Fixed corotated (DESIGN 9 line 230): tau = 2 mu (F - R) F^T + lambda (J - 1) J I.
+// Fixed corotated (docs/design.md §9, "Materials"): tau = 2 mu (F - R) F^T + lambda (J - 1) J I.
 template <class T>
 inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
   const Polar3<T> p = polar(F);
@@ -109,7 +109,7 @@ inline T corotated_energy(const Mat3<T>& F, T mu, T lambda) {
 
 }  // namespace material_detail
 
-// linear (DESIGN 9 line 227 = DESIGN 2 lines 38-40): P = mu (F + F^T - 2I) + lambda (tr F - 3) I.
+// linear (docs/design.md §9, "Materials", = docs/design.md §2, "Linear elasticity"): P = mu (F + F^T - 2I) + lambda (tr F - 3) I.
 template <class T>
 struct LinearMaterial {
   T mu, lambda;
@@ -128,7 +128,7 @@ struct LinearMaterial {
   }
 };
 
-// corotated (DESIGN 9 lines 228-230, Stomakhin et al. 2012): F = R S from the SVD with
+// corotated (docs/design.md §9, "Materials", Stomakhin et al. 2012): F = R S from the SVD with
 // det U = det V = 1 (svd3.hpp), tau = 2 mu (F - R) F^T + lambda (J - 1) J I.
 template <class T>
 struct CorotatedMaterial {
@@ -138,7 +138,7 @@ struct CorotatedMaterial {
   T energy(const Mat3<T>& F) const { return material_detail::corotated_energy(F, mu, lambda); }
 };
 
-// neohookean (DESIGN 9 line 231): tau = mu (F F^T - I) + lambda ln(J) I, the derivative of
+// neohookean (docs/design.md §9, "Materials"): tau = mu (F F^T - I) + lambda ln(J) I, the derivative of
 // psi = mu / 2 (tr F^T F - 3) - mu ln J + lambda / 2 (ln J)^2; ln J guarded (top of file).
 template <class T>
 struct NeoHookeanMaterial {
@@ -161,7 +161,7 @@ struct NeoHookeanMaterial {
   }
 };
 
-// fluid (DESIGN 9 lines 232-233, weakly compressible): tau = K J (J - 1) I with
+// fluid (docs/design.md §9, "Materials", weakly compressible): tau = K J (J - 1) I with
 // K = E / (3 (1 - 2 nu)), from psi = K / 2 (J - 1)^2 (tau = J psi'(J) I); after each F
 // update F = J^(1/3) I (no shear memory), with cbrt (defined for J < 0).
 template <class T>
@@ -187,7 +187,7 @@ struct FluidMaterial {
   }
 };
 
-// snow (DESIGN 9 lines 234-237, Stomakhin et al. 2013): fixed corotated on the elastic part
+// snow (docs/design.md §9, "Materials", Stomakhin et al. 2013): fixed corotated on the elastic part
 // F_E with mu, lambda times exp(xi (1 - jp)); after the F update the singular values of F_E
 // are clamped to [1 - theta_c, 1 + theta_s] and jp takes the removed volume:
 // jp_new = jp det(F_E) / det(F_E_new) = jp prod_i sigma_i / sigma^_i (F_E F_P is kept).
@@ -226,7 +226,7 @@ struct SnowMaterial {
   }
 };
 
-// sand (DESIGN 9 lines 238-239, Klar et al. 2016, Drucker-Prager): StVK with Hencky strain
+// sand (docs/design.md §9, "Materials", Klar et al. 2016, Drucker-Prager): StVK with Hencky strain
 // eps = ln Sigma: psi = mu tr(eps^2) + lambda / 2 (tr eps)^2, tau = U (2 mu eps + lambda
 // tr(eps) I) U^T. Return mapping in eps space (Klar et al., the projection algorithm), with
 // eps^ = eps - tr(eps) / 3 I, alpha = sqrt(2/3) 2 sin(phi) / (3 - sin(phi)), cohesion 0,
@@ -291,5 +291,5 @@ struct SandMaterial {
   }
 };
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -49,7 +49,7 @@ struct ModelNotBuilt : std::runtime_error {
                            built_model_names() + "); configure with -DMPM_MODELS=\"...\" to add it") {}
 };
 
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 template <Model Md, class T>
 struct MaterialOf;
@@ -124,5 +124,5 @@ inline void with_model(Model m, Fn&& f) {
   }
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm

@@ -1,8 +1,8 @@
 // A robust 3x3 singular value decomposition F = U Sigma V^T and the polar decomposition
 // F = R S built on it, generic on the number type T (float, double, F8 for eight particles
-// at once, a counting type), for the materials of DESIGN 9 (materials.hpp).
+// at once, a counting type), for the materials of docs/design.md §9 (materials.hpp).
 //
-// Conventions (DESIGN 9, "corotated": "signs fixed so that det U = det V = 1"):
+// Conventions (docs/design.md §9, "corotated": "signs fixed so that det U = det V = 1"):
 //   det U = det V = +1, sigma_0 >= sigma_1 >= |sigma_2|, and sigma_2 < 0 exactly when
 //   det F < 0 (an inverted element); polar: R = U V^T (a rotation), S = V Sigma V^T.
 //
@@ -60,7 +60,7 @@
 #include "mpm/target.hpp"
 
 namespace mpm {
-inline namespace MPM_TARGET_NS {
+MPM_TARGET_BEGIN
 
 // Cyclic Jacobi sweeps (3 rotations each); see step 1 above for the measurement.
 inline constexpr int kSvdSweeps = 4;
@@ -294,7 +294,7 @@ Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
   return out;
 }
 
-// F = R S with R = U V^T, S = V Sigma V^T (DESIGN 9, "corotated"). For det F < 0, R is
+// F = R S with R = U V^T, S = V Sigma V^T (docs/design.md §9, "corotated"). For det F < 0, R is
 // still a rotation and S carries the inversion (one negative eigenvalue).
 template <class T>
 Polar3<T> polar(const Mat3<T>& F) {
@@ -305,5 +305,5 @@ Polar3<T> polar(const Mat3<T>& F) {
   return p;
 }
 
-}  // namespace MPM_TARGET_NS
+MPM_TARGET_END
 }  // namespace mpm
