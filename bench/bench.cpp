@@ -1,4 +1,4 @@
-// bench: times every P2G/G2P variant on the paper's setup (DESIGN 3) with Google Benchmark.
+// bench: times every P2G/G2P variant on the paper's setup (docs/design.md §3) with Google Benchmark.
 //
 // For each selected variant: verify it against the double-precision reference of its
 // scheme on a small problem (a failing variant is not timed: FAIL, exit 1), set it up on the
@@ -34,10 +34,12 @@
 
 #ifdef MPM_HAVE_LIKWID
 #include <likwid-marker.h>
+#include <likwid.h>
 #endif
 
 #include "mpm/harness/errors.hpp"
 #include "mpm/harness/flop_count.hpp"
+#include "mpm/harness/hw_flops.hpp"
 #include "mpm/harness/peak.hpp"
 #include "mpm/harness/particle_io.hpp"
 #include "mpm/harness/scene.hpp"
@@ -75,12 +77,41 @@ const char* phase_name(Phase p) {
 
 // likwid marker regions "VARIANT/PHASE" around every phase, active only when bench runs
 // under likwid-perfctr -m (which sets LIKWID_MODE), so a plain run prints nothing extra.
+// Their counts fill the CSV's hw_flops_per_particle (mpm/harness/hw_flops.hpp): the events
+// come from LIKWID_EVENTS (an explicit EVENT:COUNTER list, or a group name whose EVENTSET is
+// read from likwid's perfgroups for this processor). MPM_LIKWID_FAKE_READING="EVENT=COUNT,..."
+// stands in for the counters (every region call reads those counts), so that the path from
+// a reading to the CSV is tested on machines without them.
 class Markers {
  public:
   Markers() {
+    if (const char* fake = std::getenv("MPM_LIKWID_FAKE_READING")) {
+      auto [events, counts] = mpm::parse_fake_reading(fake);
+      events_ = std::move(events);
+      fake_ = std::move(counts);
+      fake_on_ = true;
+      source_ = "MPM_LIKWID_FAKE_READING (a test reading, not a measurement)";
+      return;
+    }
 #ifdef MPM_HAVE_LIKWID
     on_ = mpm::running_under_likwid();
-    if (on_) likwid_markerInit();
+    if (on_) {
+      likwid_markerInit();
+      const char* set = std::getenv("LIKWID_EVENTS");
+      const std::string event_set = set ? set : "";
+      std::string group_text;
+      if (!event_set.empty() && event_set.find(':') == std::string::npos && event_set.find('|') == std::string::npos) {
+        topology_init();
+        const CpuInfo_t cpu = get_cpuInfo();
+        const char* dir = std::getenv("LIKWID_GROUPPATH");
+        const std::string path = fmt::format("{}/{}/{}.txt", dir ? dir : "/usr/share/likwid/perfgroups",
+                                             cpu && cpu->short_name ? cpu->short_name : "?", event_set);
+        std::ifstream in(path);
+        group_text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+      }
+      events_ = mpm::likwid_event_names(event_set, group_text);
+      source_ = fmt::format("likwid-perfctr {}", event_set.empty() ? "(no LIKWID_EVENTS)" : event_set);
+    }
 #endif
   }
   ~Markers() {
@@ -88,19 +119,50 @@ class Markers {
     if (on_) likwid_markerClose();
 #endif
   }
+  Markers(const Markers&) = delete;
+  Markers& operator=(const Markers&) = delete;
   void start([[maybe_unused]] const std::string& region) const {
 #ifdef MPM_HAVE_LIKWID
     if (on_) likwid_markerStartRegion(region.c_str());
 #endif
   }
   void stop([[maybe_unused]] const std::string& region) const {
+    if (fake_on_) ++fake_calls_[region];
 #ifdef MPM_HAVE_LIKWID
     if (on_) likwid_markerStopRegion(region.c_str());
 #endif
   }
+  bool reading_counters() const { return fake_on_ || on_; }
+  const std::vector<std::string>& events() const { return events_; }
+  const std::string& source() const { return source_; }
+  // The counts of a region, summed over its calls (on the calling thread's core).
+  std::optional<mpm::HwReading> reading([[maybe_unused]] const std::string& region) const {
+    if (fake_on_) {
+      const auto it = fake_calls_.find(region);
+      if (it == fake_calls_.end()) return std::nullopt;
+      mpm::HwReading r{fake_, it->second};
+      for (double& c : r.counts) c *= double(it->second);
+      return r;
+    }
+#ifdef MPM_HAVE_LIKWID
+    if (on_) {
+      double counts[64] = {};
+      int n = 64, calls = 0;
+      double time = 0;
+      likwid_markerGetRegion(region.c_str(), &n, counts, &time, &calls);
+      if (calls > 0 && n > 0) return mpm::HwReading{std::vector<double>(counts, counts + n), calls};
+    }
+#endif
+    return std::nullopt;
+  }
 
  private:
   bool on_ = false;
+  bool fake_on_ = false;
+  std::vector<std::string> events_;
+  std::vector<double> fake_;
+  std::string source_;
+  mutable std::map<std::string, long> fake_calls_;
 };
 
 struct Options {
@@ -361,7 +423,31 @@ int threads_of(const mpm::VariantInfo& v, const RunFacts& f) { return v.threadin
 
 void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<double>>& samples,
                const std::map<std::string, VariantRun>& runs, const std::map<std::string, std::size_t>& peak_rss,
-               const RunFacts& f) {
+               const RunFacts& f, const Markers& markers) {
+  // hw_flops_per_particle and its note for one row (Markers above): a phase's own region; the
+  // step's, the sum of its four; nothing for the implicit phases (no region) or for rows on
+  // more than one thread (a region counts the core of the thread that opened it, the main one).
+  const auto hardware_flops = [&](const VariantRun& r, Phase phase, int threads) -> std::pair<std::string, std::string> {
+    if (!markers.reading_counters()) return {std::string(), f.hw_note};
+    if (threads > 1) return {std::string(), markers.source() + ": not filled on more than one thread (a region counts the main thread's core only)"};
+    if (phase == Phase::hvp || phase == Phase::implicit_step) return {std::string(), markers.source() + ": no region for this phase"};
+    const auto per = [&](Phase p) {
+      return mpm::hw_flops_per_particle(markers.events(), markers.reading(r.region[int(p)]), double(f.particles));
+    };
+    std::optional<double> value;
+    if (phase == Phase::step) {
+      const auto sort = per(Phase::sort), p2g = per(Phase::p2g), grid = per(Phase::grid), g2p = per(Phase::g2p);
+      if (p2g && grid && g2p) value = sort.value_or(0) + *p2g + *grid + *g2p;
+    } else {
+      value = per(phase);
+    }
+    if (!value)
+      return {std::string(), markers.source() + ": no reading, or no FLOP event (FP_ARITH_INST_RETIRED_*, RETIRED_SSE_AVX_FLOPS_*) in the set"};
+    std::string events;
+    for (const std::string& e : markers.events())
+      if (mpm::flop_weight(e) > 0) events += (events.empty() ? "" : "+") + e;
+    return {mpm::hw_flops_field(value), fmt::format("{}: {}", markers.source(), events)};
+  };
   mpm::write_file_atomically(file, [&](std::FILE* out) {
     fmt::print(out,
                "variant,scheme,order,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
@@ -389,8 +475,9 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
       const auto measured = [&](double x, const char* spec) {
         return r.peak.gflops > 0 ? fmt::format(fmt::runtime(spec), x) : std::string();
       };
+      const auto [hw_flops, hw_note] = hardware_flops(r, key.phase, threads);
       fmt::print(out,
-                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{},{},{},{},,{},{},{},"
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{},{},{},{},{},{},{},{},"
                  "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
                  v.name, mpm::to_string(v.scheme), v.order, v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
@@ -398,7 +485,7 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                  *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()),
                  1e9 / med, r.verify_error, flops, gflops, measured(r.peak.gflops, "{:.6g}"), csv_field(r.peak.source),
                  measured(gflops / r.peak.gflops, "{:.4g}"), measured(f.bandwidth.count(threads) ? f.bandwidth.at(threads) : 0.0, "{:.4g}"),
-                 csv_field(f.hw_note), r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
+                 hw_flops, csv_field(hw_note), r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
                  csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date, csv_field(f.scene), f.model,
                  csv_field(f.effects), f.dispatch, fraction(r.grid_paths.plain), fraction(r.grid_paths.edge), iters(r.newton_per_step),
                  iters(r.cg_per_step));
@@ -419,7 +506,7 @@ mpm::Particles<double> sheared(const mpm::Particles<double>& scene, const mpm::S
   return ps;
 }
 
-// --hvp: implicit MLS-MPM (DESIGN 10) for each timed variant with implicit ops
+// --hvp: implicit MLS-MPM (docs/design.md §10) for each timed variant with implicit ops
 // (mpm/implicit/ops.hpp), on the same scene, after its explicit phases; two more phases in
 // the CSV and the summary:
 //   hvp            one Hessian action (Eq. 9-10) at the state after begin_step and a force()
@@ -566,7 +653,7 @@ std::string effects_summary(const mpm::EffectSet& e) {
   return out;
 }
 
-// What bench times: the benchmark scene (DESIGN 3, --cells, --arrangement) or a scene file.
+// What bench times: the benchmark scene (docs/design.md §3, --cells, --arrangement) or a scene file.
 struct TimedScene {
   mpm::SimParams params;
   mpm::Particles<double> particles;  // a scene file's, read up front; the benchmark's, generated later
@@ -1020,7 +1107,7 @@ int run(int argc, char** argv) {
   print_summary(timed, samples, runs);
 
   if (!o.csv.empty() && !samples.empty()) {
-    write_csv(o.csv, samples, runs, peak_rss, facts);
+    write_csv(o.csv, samples, runs, peak_rss, facts, markers);
     fmt::print(stderr, "bench: wrote {}\n", o.csv);
   }
   return any_failed ? 1 : 0;
