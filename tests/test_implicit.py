@@ -1,9 +1,16 @@
 #!/usr/bin/env python3
-"""Implicit MLS-MPM from the command line (DESIGN 10-11): the scene keys' errors, a variant
+"""Implicit MLS-MPM from the command line (docs/design.md §10-11): the scene keys' errors, a variant
 without implicit ops, a Newton or CG that does not converge (exit 1, nothing written), the
 stiff scene far past the explicit limit (explicit blows up, implicit finishes and agrees
 with a small-dt run), hessian_check on generated particles, and bench --hvp's phases in the
-CSV with scripts/implicit_bench_table.py."""
+CSV with scripts/implicit_bench_table.py.
+
+A variant that this processor cannot run (bench --list --csv's available column) is left
+out; when all else passed, the run ends with one line naming those, "SKIPPED on this
+processor (no AVX2+FMA): avx2-mls", and exit 77 (ctest's SKIP_RETURN_CODE for this test,
+tests/CMakeLists.txt). MPM_TEST_PRETEND_UNAVAILABLE=avx2 (comma-separated instruction sets
+of the isa column, parts of one, or variant names) treats those as unavailable, to try that
+path on a machine that has them."""
 import argparse
 import csv
 import math
@@ -37,6 +44,43 @@ boundary = "slip"
 [particles]
 lattice = {{ lower = [0.25, 0.125, 0.25], upper = [0.5, 0.375, 0.5], per_cell = 8 }}
 """
+
+
+SKIP_CODE = 77  # all that ran passed, but UNTESTED is not empty
+PRETEND = "MPM_TEST_PRETEND_UNAVAILABLE"
+ISA_NAMES = {"avx512": "AVX-512", "avx2+fma": "AVX2+FMA"}
+UNTESTED = {}  # name -> isa: the variants a test left out because this processor cannot run them
+LISTED = None  # name -> (available, isa), from bench --list --csv
+
+
+def pretended_unavailable(name, isa):
+    """Whether $MPM_TEST_PRETEND_UNAVAILABLE names the variant, its isa or a part of it (avx2 of avx2+fma)."""
+    words = {w.strip() for w in os.environ.get(PRETEND, "").split(",") if w.strip()}
+    return name in words or bool(isa) and (isa in words or bool(words & set(isa.split("+"))))
+
+
+def skipped_line(untested):
+    """The line that names the variants left out; untested: (name, isa) pairs."""
+    isas = ", ".join(dict.fromkeys(ISA_NAMES.get(isa, isa.upper()) for _, isa in untested))
+    pretend = f"; {PRETEND}={os.environ[PRETEND]}" if os.environ.get(PRETEND, "").strip() else ""
+    return f"SKIPPED on this processor (no {isas}{pretend}): {', '.join(name for name, _ in untested)}"
+
+
+def runnable(names):
+    """Those of names this processor can run, in order; the others go to UNTESTED. A name
+    the list lacks is kept (its run then says what is wrong)."""
+    global LISTED
+    if LISTED is None:
+        out = subprocess.run([BENCH, "--list", "--csv"], capture_output=True, text=True, check=True).stdout
+        LISTED = {r["name"]: (r["available"] == "yes", r["isa"]) for r in csv.DictReader(out.splitlines())}
+    keep = []
+    for name in names:
+        ok, isa = LISTED.get(name, (True, ""))
+        if ok and not pretended_unavailable(name, isa):
+            keep.append(name)
+        else:
+            UNTESTED[name] = isa
+    return keep
 
 
 def run(*args):
@@ -127,7 +171,7 @@ class Implicit(unittest.TestCase):
                     .replace("cg_tol", "# ").replace("max_newton", "# ").replace("max_cg", "# "))
         r = run(SIMULATE, explicit, "--out", self.out)
         self.assert_fails(r, 1, "simulation failed")
-        for variant in ["ref-mls", "avx2-mls"]:
+        for variant in runnable(["ref-mls", "avx2-mls"]):
             with self.subTest(variant=variant):
                 out = os.path.join(self.dir, f"{variant}.csv")
                 r = run(SIMULATE, scene, f"--variant={variant}", "--out", out)
@@ -185,12 +229,12 @@ class Implicit(unittest.TestCase):
         self.assertIn("valid: linear, corotated, neohookean", r.stderr)
 
     def test_bench_hvp_phases(self):
+        if not runnable(["avx2-mls"]):  # its rows (threads, the table) are what this checks
+            self.skipTest("this processor cannot run avx2-mls")
         csv_path = os.path.join(self.dir, "hvp.csv")
         r = run(BENCH, "--variant=avx2-mls,ref-mls", "--cells=3", "--threads=2", "--hvp", "--hvp-reps=3",
                 "--implicit-steps=2", "--benchmark_repetitions=1", "--benchmark_min_time=0.005", "--no-peak",
                 f"--csv={csv_path}")
-        if "lacks" in r.stderr:
-            self.skipTest("no AVX2 here")
         self.assertEqual(r.returncode, 0, r.stderr)
         with open(csv_path) as f:
             rows = {(x["variant"], x["phase"]): x for x in csv.DictReader(f)}
@@ -233,11 +277,14 @@ class Implicit(unittest.TestCase):
     def test_study_script(self):
         """scripts/implicit.py --quick: every row of the study, its CSV and the table it writes
         between the markers (--plot= to skip the plot, which needs matplotlib)."""
+        variants = runnable(["ref-mls", "avx2-mls"])
+        if not variants:
+            self.skipTest("this processor cannot run ref-mls or avx2-mls")
         out, doc = os.path.join(self.dir, "implicit.csv"), os.path.join(self.dir, "doc.md")
         with open(doc, "w") as f:
             f.write("x\n<!-- implicit-study:begin -->\nold\n<!-- implicit-study:end -->\ny\n")
         r = run(sys.executable, os.path.join(ROOT, "scripts", "implicit.py"), f"--simulate={SIMULATE}", f"--out={out}",
-                "--plot=", f"--doc={doc}", "--quick")
+                "--plot=", f"--doc={doc}", "--quick", "--variants=" + ",".join(variants))
         self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
         with open(out) as f:
             rows = list(csv.DictReader(f))
@@ -263,4 +310,7 @@ if __name__ == "__main__":
     ap.add_argument("--bench", required=True)
     args, rest = ap.parse_known_args()
     SIMULATE, HESSIAN, BENCH = args.simulate, args.hessian_check, args.bench
-    unittest.main(argv=[sys.argv[0]] + rest)
+    ok = unittest.main(argv=[sys.argv[0]] + rest, exit=False).result.wasSuccessful()
+    if UNTESTED:
+        print(skipped_line(sorted(UNTESTED.items())), flush=True)
+    sys.exit(1 if not ok else SKIP_CODE if UNTESTED else 0)

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """simulate's output for every variant, compared with mpm_reference.py (an independent
-implementation of DESIGN 2, 8 and 9) of the variant's scheme (mls, apic, pic, polypic) and
+implementation of docs/design.md §2, 8 and 9) of the variant's scheme (mls, apic, pic, polypic) and
 kernel order (2 quadratic, 3 cubic), as `bench --list --csv` names them (where bench has no
 --csv, the `bench --list` table, its variants quadratic unless it has an order column); a
 scheme or order the Python model lacks is skipped with a line that says so, and so is a
@@ -8,14 +8,14 @@ model that this build of simulate leaves out (MPM_MODELS). New variants are pick
 the list without edits here. Each case is one simulate run that writes every step
 (--every=1 --frames), compared step by step. Three parts:
 
-1. linear (DESIGN 2), every variant, 1 and 5 steps, dt 1e-4, E 1e4, nu 0.3, gravity on, a
+1. linear (docs/design.md §2), every variant, 1 and 5 steps, dt 1e-4, E 1e4, nu 0.3, gravity on, a
    slip boundary, on two particle sets:
      random   random interior particles, some touching the slip boundary (dx 0.05);
      special  lone particles at and within 1-3 ulps (of the double, or of its float
               rounding) of nodes, cell centres and the points half-way between, dx 0.008,
               with random v, C and F != I; the first is the particle of issue 8, at (40.5,
               43.5, 58.5) dx, which every float variant with FMA turned into inf.
-2. materials (DESIGN 9), every variant x every model (linear, corotated, neohookean,
+2. materials (docs/design.md §9), every variant x every model (linear, corotated, neohookean,
    fluid, snow, sand), 3 steps (compared after each) at dx 1/16, a few hundred particles
    (jittered, a few exactly on cell centres, some near the slip boundary) with random v and
    C and F a random rotation times I + a random strain up to 0.15; snow's and sand's F_E
@@ -26,7 +26,7 @@ the list without edits here. Each case is one simulate run that writes every ste
    kinds do what they claim at step 1 (inside: F and jp unchanged by the projection;
    outside: changed). jp is compared too. Snow and sand again with keys away from their
    defaults (NON_DEFAULT_KEYS), on the variants of part 3.
-3. effects (DESIGN 9, the collider contract of grid_update in mpm_reference.py): damping
+3. effects (docs/design.md §9, the collider contract of grid_update in mpm_reference.py): damping
    alone, and one scene per collider shape x surface (plane, sphere, box; slip with
    Coulomb friction, the box's also without; sticky), each moving and rotating, and one
    with two overlapping colliders and damping (scene order), with a slip domain boundary
@@ -56,6 +56,13 @@ in double below 3e-14. For scale, the reference against itself with theta_s 7.5e
 
 simulate runs two at a time (the references are computed meanwhile); the whole file takes
 well under a minute on a quiet 2-core machine.
+
+Exit status: 0 when every comparison passed, 1 when one failed; 77 (ctest's SKIP_RETURN_CODE
+for this test, tests/CMakeLists.txt) when all that ran passed but some variants were left out
+because this processor cannot run them, named on one last line "SKIPPED on this processor
+(no AVX-512): ...". MPM_TEST_PRETEND_UNAVAILABLE=avx512 (comma-separated instruction sets of
+bench's isa column, parts of one such as avx2, or variant names) treats those variants as
+unavailable, to try that path on a machine that has them.
 """
 import argparse
 import concurrent.futures
@@ -80,7 +87,7 @@ GROUPS = {"x": ["x", "y", "z"], "v": ["vx", "vy", "vz"],
 DT_LINEAR, E, NU, GRAVITY = 1e-4, 1e4, 0.3, [0.0, -9.8, 0.0]
 MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS = 1.0 / 16, 1e-4, 3
 EFFECT_DX, EFFECT_DT, EFFECT_STEPS = 1.0 / 16, 1e-3, 4
-# The plastic models' keys (DESIGN 11) away from their defaults, run on the effect variants.
+# The plastic models' keys (docs/design.md §11) away from their defaults, run on the effect variants.
 NON_DEFAULT_KEYS = {"snow": dict(theta_c=0.04, theta_s=0.012, hardening=6.0), "sand": dict(friction_angle=40.0)}
 EFFECT_VARIANTS = ("ref-mls", "avx2-mls", "avx2-mls-dense", "avx2-apic", "avx2-mls-f64")
 # In dx: the least distance of a node with mass from a collider's surface (and from a box's
@@ -414,6 +421,27 @@ def deviation(a, b, groups):
 
 # ---- variants ------------------------------------------------------------------------------
 
+# Variants this processor cannot run (their instruction set, bench's available column) are
+# left out and reported: one line naming them, exit SKIP_CODE if all else passed.
+SKIP_CODE = 77
+PRETEND = "MPM_TEST_PRETEND_UNAVAILABLE"
+ISA_NAMES = {"avx512": "AVX-512", "avx2+fma": "AVX2+FMA"}
+
+
+def pretended_unavailable(name, isa):
+    """Whether $MPM_TEST_PRETEND_UNAVAILABLE names the variant, its isa or a part of it (avx2 of avx2+fma)."""
+    words = {w.strip() for w in os.environ.get(PRETEND, "").split(",") if w.strip()}
+    return name in words or bool(isa) and (isa in words or bool(words & set(isa.split("+"))))
+
+
+def skipped_line(untested):
+    """The line that names the variants left out; untested: (name, isa) pairs, isa None if unknown."""
+    isas = ", ".join(dict.fromkeys(ISA_NAMES.get(isa, isa.upper()) if isa else "its instruction set"
+                                   for _, isa in untested))
+    pretend = f"; {PRETEND}={os.environ[PRETEND]}" if os.environ.get(PRETEND, "").strip() else ""
+    return f"SKIPPED on this processor (no {isas}{pretend}): {', '.join(name for name, _ in untested)}"
+
+
 CSV_HEADER = "name,scheme,order,impl,layout,precision,isa,threading,available,summary"
 
 
@@ -519,12 +547,14 @@ def main():
     args = ap.parse_args()
     bench = args.bench or os.path.join(os.path.dirname(args.simulate), "bench")
     all_variants = variants(bench)
-    runnable = []
+    runnable, untested = [], []  # untested: (name, isa) of those this processor cannot run
     for v in all_variants:
-        if not v["available"]:
-            print(f"skip {v['name']}: not available on this processor")
-        elif v["scheme"] not in ref.SCHEMES or v["order"] not in ref.ORDERS:
+        if v["scheme"] not in ref.SCHEMES or v["order"] not in ref.ORDERS:
             print(f"skip {v['name']}: mpm_reference.py has no scheme {v['scheme']!r} of kernel order {v['order']}")
+        elif not v["available"] or pretended_unavailable(v["name"], v["isa"]):
+            pretended = f" (pretended: {PRETEND})" if v["available"] else ""
+            print(f"skip {v['name']}: not available on this processor{pretended}")
+            untested.append((v["name"], v["isa"]))
         else:
             runnable.append(v)
     with_jp = dict(GROUPS, jp=[ref.JP])
@@ -536,7 +566,7 @@ def main():
             if key not in refs:
                 refs[key] = fn
 
-        # 1. linear, the two sets of DESIGN 2
+        # 1. linear, the two sets of docs/design.md §2
         if args.part in ("all", "linear"):
             for set_name, dx, rows in (("random", 0.05, random_particles(120, 0.05, seed=2024)),
                                        ("special", 0.008, special_particles(0.008, seed=8))):
@@ -636,7 +666,9 @@ def main():
         print(f"FAIL (test set-up) {p}")
     n = sum(len(c.compare_steps) for c in cases)
     print(f"{len(cases)} simulate runs, {n} comparisons: {len(failures)} failed; {len(problems)} set-up problems")
-    return 1 if failures or problems else 0
+    if untested:
+        print(skipped_line(untested))
+    return 1 if failures or problems else SKIP_CODE if untested else 0
 
 
 if __name__ == "__main__":

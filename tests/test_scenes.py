@@ -5,7 +5,14 @@ CFL blow-up, which must stop with a message naming the step and the particle (ex
 write nothing; free fall must match the closed form of symplectic Euler. The scenes to
 watch (README, "Scenes to watch") run a few steps each here, without a CFL warning, and
 their scripts (scripts/render_frames.py, scripts/watch.sh, scripts/make_watch_scenes.py)
-are tried on a tiny run."""
+are tried on a tiny run.
+
+A main variant that this processor cannot run (bench --list --csv's available column) is
+left out; when all else passed, the run ends with one line naming those, "SKIPPED on this
+processor (no AVX-512): avx512-mls", and exit 77 (ctest's SKIP_RETURN_CODE for this test,
+tests/CMakeLists.txt). MPM_TEST_PRETEND_UNAVAILABLE=avx512 (comma-separated instruction sets
+of the isa column, parts of one such as avx2, or variant names) treats those as unavailable,
+to try that path on a machine that has them."""
 import argparse
 import csv
 import filecmp
@@ -28,11 +35,35 @@ WATCH_STEPS = 2
 IMPLICIT = {"ref-mls", "avx2-mls"}  # the variants with implicit ops (mpm/implicit/ops.hpp)
 # render_frames.py needs matplotlib: Debian's python3-matplotlib, for /usr/bin/python3.
 PLOT_PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
+SKIP_CODE = 77  # all that ran passed, but UNTESTED is not empty
+PRETEND = "MPM_TEST_PRETEND_UNAVAILABLE"
+ISA_NAMES = {"avx512": "AVX-512", "avx2+fma": "AVX2+FMA"}
+UNTESTED = {}  # name -> isa: the MAIN variants this processor cannot run
+
+
+def pretended_unavailable(name, isa):
+    """Whether $MPM_TEST_PRETEND_UNAVAILABLE names the variant, its isa or a part of it (avx2 of avx2+fma)."""
+    words = {w.strip() for w in os.environ.get(PRETEND, "").split(",") if w.strip()}
+    return name in words or bool(isa) and (isa in words or bool(words & set(isa.split("+"))))
+
+
+def skipped_line(untested):
+    """The line that names the variants left out; untested: (name, isa) pairs."""
+    isas = ", ".join(dict.fromkeys(ISA_NAMES.get(isa, isa.upper()) for _, isa in untested))
+    pretend = f"; {PRETEND}={os.environ[PRETEND]}" if os.environ.get(PRETEND, "").strip() else ""
+    return f"SKIPPED on this processor (no {isas}{pretend}): {', '.join(name for name, _ in untested)}"
 
 
 def available():
+    """The variants this processor can run; the MAIN ones it cannot go to UNTESTED."""
     out = subprocess.run([BENCH, "--list", "--csv"], capture_output=True, text=True, check=True).stdout
-    return {r["name"] for r in csv.DictReader(out.splitlines()) if r["available"] == "yes"}
+    have = set()
+    for r in csv.DictReader(out.splitlines()):
+        if r["available"] == "yes" and not pretended_unavailable(r["name"], r["isa"]):
+            have.add(r["name"])
+        elif r["name"] in MAIN:
+            UNTESTED[r["name"]] = r["isa"]
+    return have
 
 
 class Scenes(unittest.TestCase):
@@ -62,7 +93,7 @@ class Scenes(unittest.TestCase):
                             self.assertIn("exceeds the CFL estimate", r.stderr)
                             self.assertRegex(r.stderr, r"simulation failed: step [0-9]+: particle [0-9]+: ")
                             self.assertFalse(os.path.exists(out))
-                        elif implicit and v not in IMPLICIT:  # DESIGN 10: only some variants have implicit ops
+                        elif implicit and v not in IMPLICIT:  # docs/design.md §10: only some variants have implicit ops
                             self.assertEqual(r.returncode, 2, r.stderr)
                             self.assertIn("has no implicit ops", r.stderr)
                             self.assertFalse(os.path.exists(out))
@@ -223,7 +254,10 @@ def main():
     ap.add_argument("--bench", required=True)
     args, rest = ap.parse_known_args()
     SIMULATE, BENCH = args.simulate, args.bench
-    unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
+    ok = unittest.main(argv=[sys.argv[0]] + rest, verbosity=2, exit=False).result.wasSuccessful()
+    if UNTESTED:
+        print(skipped_line([(v, UNTESTED[v]) for v in MAIN if v in UNTESTED]), flush=True)
+    sys.exit(1 if not ok else SKIP_CODE if UNTESTED else 0)
 
 
 if __name__ == "__main__":

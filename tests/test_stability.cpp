@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "mpm/harness/compare.hpp"
@@ -105,41 +106,96 @@ TEST_P(Stability, OffsetDomains) {
   }
 }
 
-// 3 and 8. Particles within 2 cells of every face, thrown at the walls at 20 m/s, with each
-// boundary kind: no particle may leave the domain (the boundary band of 3 cells must stop
-// them), and with `none` the grid padding must absorb the stencil of particles at the
-// faces without an out-of-bounds access (the sanitizer build runs this).
+// 20 particles within 0.3 to 2 cells of each face (transverse coordinates in [lo, hi)),
+// each group thrown at its own wall at 20 m/s; F = I, C = 0.
+mpm::Particles<double> thrown_at_walls(double dx, double lo, double hi) {
+  std::vector<std::array<double, 3>> xs;
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> near(0.3 * dx, 2 * dx), mid(lo, hi);
+  for (int face = 0; face < 6; ++face)
+    for (int k = 0; k < 20; ++k) {
+      std::array<double, 3> x = {mid(rng), mid(rng), mid(rng)};
+      x[face / 2] = face % 2 ? 1.0 - near(rng) : near(rng);
+      xs.push_back(x);
+    }
+  mpm::Particles<double> ps = particles_at(xs, dx);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const int face = int(i / 20);
+    ps.v(face / 2)[i] = face % 2 ? 20.0 : -20.0;  // towards its wall
+  }
+  return ps;
+}
+
+// 3. Particles within 2 cells of every face, thrown at the walls at 20 m/s, with a slip and
+// a sticky boundary: no particle may leave the domain over 200 steps (0.4 of the domain
+// without a wall); the boundary band of 3 cells must stop them.
 TEST_P(Stability, WallsHoldFastParticles) {
   MPM_MAKE_OR_SKIP(t, GetParam());
-  for (mpm::Boundary b : {mpm::Boundary::slip, mpm::Boundary::sticky, mpm::Boundary::none}) {
+  for (mpm::Boundary b : {mpm::Boundary::slip, mpm::Boundary::sticky}) {
     mpm::SimParams p = small_params();
     p.dt = 1e-4;
     p.effects = {.gravity = false, .boundary = b};
-    std::vector<std::array<double, 3>> xs;
-    std::mt19937_64 rng(9);
-    std::uniform_real_distribution<double> near(0.3 * p.dx, 2 * p.dx), mid(0.2, 0.8);
-    for (int face = 0; face < 6; ++face)
-      for (int k = 0; k < 20; ++k) {
-        std::array<double, 3> x = {mid(rng), mid(rng), mid(rng)};
-        x[face / 2] = face % 2 ? 1.0 - near(rng) : near(rng);
-        xs.push_back(x);
-      }
-    mpm::Particles<double> ps = particles_at(xs, p.dx);
-    for (std::size_t i = 0; i < ps.size(); ++i) {
-      const int face = int(i / 20);
-      ps.v(face / 2)[i] = face % 2 ? 20.0 : -20.0;  // towards its wall
-    }
-    t->set_up(p, ps);
-    const int steps = b == mpm::Boundary::none ? 1 : 200;  // without a boundary they leave, as they should
+    t->set_up(p, thrown_at_walls(p.dx, 0.2, 0.8));
     mpm::Particles<double> out;
-    for (int s = 0; s < steps; ++s) {
+    for (int s = 0; s < 200; ++s) {
       t->step();
       t->read_particles(out);
-      if (b == mpm::Boundary::none) break;
       auto bad = mpm::find_bad_particle(out, p.domain);
       ASSERT_FALSE(bad) << mpm::to_string(b) << ", step " << s + 1 << ": particle " << bad->index << ": " << bad->what;
     }
   }
+}
+
+// 8. The same throw with boundary `none`: nothing acts on the particles (no wall, no
+// gravity, F = I so no stress), so they must fly freely, each group's velocity field
+// uniform: v stays 20 m/s towards the wall and x = x0 + n dt v, to rounding, for 8 steps
+// that take the nearest ones to 0.04 dx from the face. Their stencils reach a node into
+// the grid padding, where a variant that applies a piece of the wall band anyway, or
+// loses or mixes up the padding nodes' mass or momentum, changes the velocity (and the
+// sanitizer build catches an access past the padding). The transverse coordinates stay in
+// the middle quarter of the domain so that no two faces' particles share a node (their
+// velocities would mix there).
+TEST_P(Stability, NoBoundaryFastParticlesFlyFreely) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  mpm::SimParams p = small_params();
+  p.dt = 1e-4;
+  p.effects = {.gravity = false, .boundary = mpm::Boundary::none};
+  const mpm::Particles<double> ps = thrown_at_walls(p.dx, 0.375, 0.625);
+  t->set_up(p, ps);
+  const bool f64 = t_info->precision == mpm::Precision::f64;
+  // Measured: v within 1.1e-13 m/s (double) and 9.5e-5 (float; PolyPIC, the others 3e-5) of
+  // 20 m/s, x within 4e-17 and 2.4e-7 (a few float ulps of x ~ 1) of free flight.
+  const double tol_v = f64 ? 1e-10 : 1e-3, tol_x = f64 ? 1e-12 : 2e-6;
+  const int steps = 8;
+  mpm::Particles<double> out;
+  for (int s = 1; s <= steps; ++s) {
+    t->step();
+    t->read_particles(out);
+    auto bad = mpm::find_bad_particle(out, p.domain);
+    ASSERT_FALSE(bad) << "step " << s << ": particle " << bad->index << ": " << bad->what;
+  }
+  // The largest deviation from free flight, of v and of x, and where it is (particle, axis).
+  struct Worst {
+    double d = 0;
+    std::size_t i = 0;
+    int a = 0;
+  } wv, wx;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    for (int a = 0; a < 3; ++a) {
+      const double dv = std::abs(out.v(a)[i] - ps.v(a)[i]);
+      const double dx = std::abs(out.x(a)[i] - (ps.x(a)[i] + steps * p.dt * ps.v(a)[i]));
+      if (dv > wv.d) wv = {dv, i, a};
+      if (dx > wx.d) wx = {dx, i, a};
+    }
+  EXPECT_LE(wv.d, tol_v) << "particle " << wv.i << " (face " << wv.i / 20 << "): v" << wv.a << " = "
+                         << out.v(wv.a)[wv.i] << ", thrown with " << ps.v(wv.a)[wv.i];
+  EXPECT_LE(wx.d, tol_x) << "particle " << wx.i << " (face " << wx.i / 20 << "): x" << wx.a << " = "
+                         << out.x(wx.a)[wx.i] << ", free flight " << ps.x(wx.a)[wx.i] + steps * p.dt * ps.v(wx.a)[wx.i];
+  char buf[2][32];
+  std::snprintf(buf[0], sizeof buf[0], "%.3g", wv.d);
+  std::snprintf(buf[1], sizeof buf[1], "%.3g", wx.d);
+  RecordProperty("free_flight_deviation_v", buf[0]);
+  RecordProperty("free_flight_deviation_x", buf[1]);
 }
 
 // 5. A stiff material (E = 1e6) in float at a stable dt (a quarter of dx / c): the total
