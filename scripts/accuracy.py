@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""What accuracy costs in time (DESIGN 8): problems with known answers, run by `simulate`
+"""What accuracy costs in time (docs/design.md §8): problems with known answers, run by `simulate`
 for each setting of the accuracy knobs, each run's error measured against the exact answer
 and its time taken from `simulate --report`; one tidy CSV, results/accuracy.csv.
 
@@ -8,7 +8,7 @@ and its time taken from `simulate --report`; one tidy CSV, results/accuracy.csv.
 
 Problems (SI units; every one in an unbounded domain: no [effects] boundary):
 
-  bar        the free-free bar of DESIGN 8: 0 <= X <= L = 1 m along x, a cross-section of
+  bar        the free-free bar of docs/design.md §8: 0 <= X <= L = 1 m along x, a cross-section of
              4 x 4 cells, E = 1e4 Pa, nu = 0 (lambda = 0: the free lateral faces carry no
              traction), rho = 400 kg/m^3, no gravity, F = I, v_x = V cos(k X), k = pi / L,
              V = 1e-3 c with c = sqrt(E / rho) = 5 m/s (linear theory), C = grad v (C = 0
@@ -49,7 +49,7 @@ D_p = dx^2 / 4 (quadratic) or dx^2 / 3 (cubic): the affine part of APIC, MLS and
 (C_p = 0 in PIC). Elastic energy sum_p V_p (mu |eps|^2 + lambda tr(eps)^2 / 2),
 eps = (F + F^T) / 2 - I, the energy whose derivative is the pinned P(F).
 
-Knobs (DESIGN 8): scheme (pic, apic, mls, polypic), order (2 quadratic, 3 cubic),
+Knobs (docs/design.md §8): scheme (pic, apic, mls, polypic), order (2 quadratic, 3 cubic),
 precision (f32, f64), dt as a fraction of the CFL estimate dx / (max |v| + sqrt((lambda +
 2 mu) / rho)) (0.5, 0.25, 0.125; the step is then rounded down so that t_end is a whole
 number of steps), dx (bar_dx), particles per cell (1, 8, 27; a regular lattice in each
@@ -600,7 +600,7 @@ def write_csv_atomically(path, rows):
 
 def main():
     ap = argparse.ArgumentParser(description="Accuracy against time of the MPM knobs on problems with known answers "
-                                 "(DESIGN 8); writes a tidy CSV.")
+                                 "(docs/design.md §8); writes a tidy CSV.")
     ap.add_argument("--quick", action="store_true", help="a handful of small runs (for the test)")
     ap.add_argument("--out", default=os.path.join(ROOT, "results", "accuracy.csv"))
     ap.add_argument("--simulate", default=os.path.join(ROOT, "build", "release", "bench", "simulate"))

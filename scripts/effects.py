@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""What each material and effect costs (issue 10, item 5): the benchmark scene (DESIGN 3),
+"""What each material and effect costs (issue 10, item 5): the benchmark scene (docs/design.md §3),
 then one change at a time, each timed by `bench --scene=FILE`; one tidy CSV, a plot, a
 Markdown table (also for the README).
 
@@ -9,7 +9,7 @@ Markdown table (also for the README).
                        [--bench PATH]
     scripts/effects.py --from-csv results/effects.csv [--readme README.md]   tables and plot only
 
-Configurations (each a scene file written by this script; the body is DESIGN 3's cube of
+Configurations (each a scene file written by this script; the body is docs/design.md §3's cube of
 --cells^3 cells at 8 particles per cell, dx = 1/125, cells 13 .. 13 + cells - 1 on each
 axis, domain [0, (cells + 25) dx]^3, linear elasticity, E 100, nu 0.3, density 400,
 dt 1e-2, gravity (0, -9.8, 0)):
@@ -18,7 +18,7 @@ dt 1e-2, gravity (0, -9.8, 0)):
                    scene file `bare` times the same
   bare             the benchmark as a scene file: the reference every row is compared with
   corotated, neohookean, fluid, snow, sand
-                   the material model (DESIGN 9, default keys), all else bare
+                   the material model (docs/design.md §9, default keys), all else bare
   no-gravity       gravity off
   boundary         the domain boundary, slip (3 cells at each face; the body never reaches it)
   plane            a slip plane collider touching the body's bottom face: point (0, 13 dx, 0),
@@ -137,7 +137,7 @@ def scene_text(cells, change):
     lo, hi = FIRST_CELL * DX, (FIRST_CELL + cells) * DX
     g = [0.0, -9.8, 0.0] if change.get("gravity", True) else [0.0, 0.0, 0.0]
     lines = [
-        "# Written by scripts/effects.py: DESIGN 3's benchmark scene"
+        "# Written by scripts/effects.py: docs/design.md §3's benchmark scene"
         + (f" at {cells}^3 cells" if cells != 100 else "") + ", with one change.",
         "[grid]", f"dx = {toml_value(DX)}", "origin = [0.0, 0.0, 0.0]", f"size = {toml_value([size] * 3)}",
         "[time]", "dt = 0.01", "steps = 10",

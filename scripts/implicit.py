@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""What implicit MLS-MPM buys (DESIGN 10, issue 12 item 5): on a stiff scene, explicit at its
+"""What implicit MLS-MPM buys (docs/design.md §10, issue 12 item 5): on a stiff scene, explicit at its
 largest stable dt against backward Euler at 10x, 30x and 100x that dt: the wall time to
 simulate the same physical time, and the error against a fine-dt reference.
 

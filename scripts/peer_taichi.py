@@ -8,10 +8,10 @@ bench's CSV, marked as a peer (impl "peer", variant "taichi-mls", threading "tai
 Normally run through scripts/peer_taichi.sh, which makes a virtual environment with Taichi
 from PyPI; nothing in the build or the tests needs Taichi.
 
-The physics is DESIGN 2 (quadratic B-splines, the pinned linear elasticity, the fused MLS
+The physics is docs/design.md §2 (quadratic B-splines, the pinned linear elasticity, the fused MLS
 P2G Q_p = -dt V_p M_p^-1 tau_p + m_p C_p with M_p^-1 = 4 inv_dx^2, the grid update
 v_i = (mv)_i / m_i + dt g for m_i > 0, the G2P of v_p, C_p, F_p = (I + dt C_p) F_p, x_p +=
-dt v_p) and the setup is DESIGN 3 as bench builds it (mpm::benchmark_params and
+dt v_p) and the setup is docs/design.md §3 as bench builds it (mpm::benchmark_params and
 mpm::benchmark_lattice: dx = 1/125, dt = 1e-2, E = 100, nu = 0.3, gravity (0, -9.8, 0), no
 boundary, density 400, 2 x 2 x 2 particles per cell at the sub-cell centres of cells
 13 .. 13 + cells, in make_lattice's order, v = 0, C = 0, F = I, float32; the grid is the

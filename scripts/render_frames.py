@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Renders the frames `simulate --every=K --frames=DIR` writes (DIR/frame_NNNNNN.csv, the
-particle CSV of DESIGN 6 after step NNNNNN) to PNG images, and to an MP4 where ffmpeg is
+particle CSV of docs/design.md §6 after step NNNNNN) to PNG images, and to an MP4 where ffmpeg is
 installed (or an animated GIF with --gif, where Pillow is). Uses matplotlib's Agg backend
 (Debian's python3-matplotlib; run it with /usr/bin/python3).
 

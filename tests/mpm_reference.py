@@ -1,19 +1,19 @@
-"""An independent, deliberately plain implementation of DESIGN 2, 8 and 9 (one explicit MPM
+"""An independent, deliberately plain implementation of docs/design.md §2, 8 and 9 (one explicit MPM
 step: the schemes and kernel orders, the six material models, damping and colliders), in
 Python doubles (pure Python for the transfers, numpy for the materials' SVD and the
 colliders' vectors).
 
-Schemes (DESIGN 8, "Scheme"):
+Schemes (docs/design.md §8, "Scheme"):
   mls      MLS-MPM: fused Q_p = -dt V_p M_p^-1 tau_p + m_p C_p, no gradN;
   apic     APIC + gradN (the traditional scheme): affine momentum, force -V_p tau_p gradN_i;
   pic      APIC + gradN with C_p = 0: P2G sends N_i m_p v_p and the gradN force, G2P sets v_p,
            keeps C_p = 0 and updates F_p with sum_i v_i gradN_i^T;
   polypic  MLS-MPM whose particle velocity field has the 27 tensor-product modes of
            1, d, g(d) per axis (Fu et al. 2017); see g2p_polypic and axis_modes below.
-Kernel orders (DESIGN 2 and 8, "Kernel order"): 2, quadratic B-splines (27 nodes,
+Kernel orders (docs/design.md §2 and 8, "Kernel order"): 2, quadratic B-splines (27 nodes,
 M_p^-1 = 4 inv_dx^2), and 3, cubic B-splines (64 nodes, M_p^-1 = 3 inv_dx^2).
 
-It shares no code with the C++ kernels: it is written from DESIGN.md sections 2 and 8 alone,
+It shares no code with the C++ kernels: it is written from docs/design.md §2 and 8 alone,
 keeps the gradN force f_i in its own grid channel and applies v_i = ((mv)_i + dt f_i) / m_i
 + dt g literally, so that it checks the C++ references rather than repeating them.
 
@@ -21,8 +21,8 @@ PolyPIC's particle carries 27 x 3 velocity coefficients: mode 1 is v_p, the mode
 the columns of C_p, and the other 23 modes live in Particle.poly (state beyond the CSV's
 columns: 0 when a particle is read from a CSV, kept from step to step).
 
-Materials (DESIGN 9), class Material: linear (DESIGN 2, the pure-Python kirchhoff below),
-corotated, neohookean, fluid, snow and sand, written from DESIGN 9's formulas (not from
+Materials (docs/design.md §9), class Material: linear (docs/design.md §2, the pure-Python kirchhoff below),
+corotated, neohookean, fluid, snow and sand, written from docs/design.md §9's formulas (not from
 kernels/mpm/physics/materials/): the SVD is numpy.linalg.svd with its signs fixed so that
 det U = det V = +1 (svd_signed), the plastic projections run after the F update, and the
 particle's plastic volume ratio is Particle.jp (the CSV's optional jp column, default 1).
@@ -36,7 +36,7 @@ import numpy as np
 
 COLUMNS = ("x,y,z,vx,vy,vz,c00,c01,c02,c10,c11,c12,c20,c21,c22,"
            "f00,f01,f02,f10,f11,f12,f20,f21,f22,mass,volume").split(",")
-JP = "jp"  # the optional last column: the plastic volume ratio (DESIGN 9), default 1
+JP = "jp"  # the optional last column: the plastic volume ratio (docs/design.md §9), default 1
 
 SCHEMES = ("mls", "apic", "pic", "polypic")
 ORDERS = (2, 3)
@@ -47,7 +47,7 @@ MODES = [(kx, ky, kz) for kx in range(3) for ky in range(3) for kz in range(3)]
 CONSTANT = MODES.index((0, 0, 0))                                 # coefficient v_p
 LINEAR = [MODES.index(r) for r in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]  # column a of C_p
 HIGHER = [r for r in range(len(MODES)) if r != CONSTANT and r not in LINEAR]  # the other 23
-DROP = 1e-6  # an axis's g is dropped where sum_a w_a g(d_a)^2 < DROP dx^4 (DESIGN 8)
+DROP = 1e-6  # an axis's g is dropped where sum_a w_a g(d_a)^2 < DROP dx^4 (docs/design.md §8)
 
 
 class Particle:
@@ -85,7 +85,7 @@ def to_row(p):
 
 def weights(fx):
     """Quadratic B-spline weights and their derivatives (in grid units) for fx in [0.5, 1.5):
-    nodes base + 0, 1, 2 (DESIGN 2)."""
+    nodes base + 0, 1, 2 (docs/design.md §2)."""
     return ([0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2],
             [fx - 1.5, -2.0 * (fx - 1.0), fx - 0.5])
 
@@ -117,7 +117,7 @@ def cubic_weights(fx):
 
 
 def m_inverse(order, inv_dx):
-    """M_p^-1 = D_p^-1: 4 inv_dx^2 (quadratic), 3 inv_dx^2 (cubic) (DESIGN 2)."""
+    """M_p^-1 = D_p^-1: 4 inv_dx^2 (quadratic), 3 inv_dx^2 (cubic) (docs/design.md §2)."""
     return (4.0 if order == 2 else 3.0) * inv_dx * inv_dx
 
 
@@ -128,7 +128,7 @@ def kirchhoff(F, mu, lam):
     return [[sum(P[r][k] * F[c][k] for k in range(3)) for c in range(3)] for r in range(3)]
 
 
-# ---- materials (DESIGN 9) -----------------------------------------------------------------
+# ---- materials (docs/design.md §9) -----------------------------------------------------------------
 
 MODELS = ("linear", "corotated", "neohookean", "fluid", "snow", "sand")
 PLASTIC = ("snow", "sand")  # the models with a jp (written to the output CSV)
@@ -145,12 +145,12 @@ EXP_CAP = 80.0
 
 
 def lame(E, nu):
-    """mu = E / (2 (1 + nu)), lambda = E nu / ((1 + nu) (1 - 2 nu)) (DESIGN 2)."""
+    """mu = E / (2 (1 + nu)), lambda = E nu / ((1 + nu) (1 - 2 nu)) (docs/design.md §2)."""
     return E / (2.0 * (1.0 + nu)), E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
 
 
 def svd_signed(F):
-    """F = U diag(sigma) V^T with det U = det V = +1 (DESIGN 9): numpy's SVD (sigma >= 0,
+    """F = U diag(sigma) V^T with det U = det V = +1 (docs/design.md §9): numpy's SVD (sigma >= 0,
     descending), then for each of U, V with det -1 its last column is negated together with
     sigma_2. Both -1 (det F > 0) flips the last pair u_2, v_2 and leaves sigma_2's sign; one
     of them (det F < 0, an inverted element) leaves sigma_2 < 0."""
@@ -185,7 +185,7 @@ def rodrigues(w, t):
 
 
 class Material:
-    """One of DESIGN 9's models with its keys (DESIGN 11 names and defaults).
+    """One of docs/design.md §9's models with its keys (docs/design.md §11 names and defaults).
 
     tau(F, jp)        the Kirchhoff stress tau = P F^T (3x3 list of lists)
     energy(F, jp)     the energy density psi whose derivative gives it: tau = (d psi/dF) F^T
@@ -306,7 +306,7 @@ class Material:
         return (U @ np.diag(np.exp(eps)) @ V.T).tolist(), jp
 
 
-# ---- colliders (DESIGN 9 and 11) ----------------------------------------------------------
+# ---- colliders (docs/design.md §9 and 11) ----------------------------------------------------------
 
 class Collider:
     """An analytic kinematic collider, applied to grid nodes inside or on it.
@@ -530,7 +530,7 @@ def grid_update(mass, mom, force, dx, dt, gravity, boundary, origin, size, dampi
     """The grid update of the step that runs at time t (step n at t = (n - 1) dt), per node:
     m_i > 0: v_i = ((mv)_i + dt f_i) / m_i + dt g, then the damping v_i *= exp(-damping dt),
     then each collider in order (Collider.apply, at the node's position i dx and time t),
-    then the domain boundary (DESIGN 2, nodes within 3 cells of a face) last;
+    then the domain boundary (docs/design.md §2, nodes within 3 cells of a face) last;
     m_i = 0: v_i = 0 (no collider, no boundary)."""
     lo = [math.floor(origin[a] / dx) for a in range(3)]
     hi = [math.ceil((origin[a] + size[a]) / dx) for a in range(3)]
@@ -607,7 +607,7 @@ def g2p(particles, vel, scheme, dx, dt, order=2, polypic_modes="all", material=N
         # F_p = (I + dt L) F_p, L = C_p (mls, polypic) or sum_i v_i gradN_i^T (apic, pic)
         L = p.C if scheme in ("mls", "polypic") else G
         p.F = [[p.F[r][c] + dt * sum(L[r][k] * p.F[k][c] for k in range(3)) for c in range(3)] for r in range(3)]
-        if material is not None:  # after the F update, before the advection (DESIGN 9)
+        if material is not None:  # after the F update, before the advection (docs/design.md §9)
             p.F, p.jp = material.project(p.F, p.jp)
         p.x = [p.x[r] + dt * v[r] for r in range(3)]
 

@@ -122,7 +122,7 @@ TEST(Reference, SchemesDiffer) {
   EXPECT_GT(mpm::compare_particles(reference_step(mpm::Scheme::apic), reference_step(mpm::Scheme::pic)).max(), 1e-6);
 }
 
-// PolyPIC with only its linear modes is MLS-MPM (DESIGN 8). Its higher modes start at 0, so
+// PolyPIC with only its linear modes is MLS-MPM (docs/design.md §8). Its higher modes start at 0, so
 // one step of ref-polypic is one step of ref-mls; after that they differ on a general field
 // (the higher modes now carry momentum) ...
 TEST(Reference, PolyPicStartsAsMls) {

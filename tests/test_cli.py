@@ -318,7 +318,7 @@ class Cli(unittest.TestCase):
 
     def test_simulate_writes_jp_for_the_plastic_models_only(self):
         # snow and sand write the jp column (read from the input when given); the elastic
-        # models and the fluid keep DESIGN 6's columns exactly.
+        # models and the fluid keep docs/design.md §6's columns exactly.
         self.write("p.csv", f"{HEADER},jp\n{ROW},0.875\n")
         for model, with_jp in (("snow", True), ("sand", True), ("linear", False), ("corotated", False),
                                ("neohookean", False), ("fluid", False)):

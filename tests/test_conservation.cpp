@@ -44,7 +44,7 @@ Totals grid_totals(const mpm::DenseGrid<double>& g, double dx) {
 
 // Particle totals: sum m_p, sum m_p v_p, and the APIC angular momentum
 // sum x_p x m_p v_p + m_p D eps : C_p^T, with D = dx^2/4 (quadratic) or dx^2/3 (cubic)
-// (DESIGN 2 identity). PIC carries no affine part (its P2G treats C_p as 0), so its
+// (docs/design.md §2 identity). PIC carries no affine part (its P2G treats C_p as 0), so its
 // particles' angular momentum is sum x_p x m_p v_p alone.
 Totals particle_totals(const mpm::Particles<double>& ps, double dx, const mpm::VariantInfo& v) {
   Totals t;

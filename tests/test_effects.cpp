@@ -1,4 +1,4 @@
-// The grid effects of DESIGN 9 (kernels/mpm/physics/grid_update.hpp, colliders.hpp):
+// The grid effects of docs/design.md §9 (kernels/mpm/physics/grid_update.hpp, colliders.hpp):
 // - the node rule on a small DenseGrid<double>, case by case against the contract's formulas
 //   (plane slip, Coulomb friction, sticky, moving and rotating colliders, the box's nearest
 //   face, the rotated plane normal);

@@ -1,7 +1,7 @@
 // Useful FLOPs are counted, not estimated: running the reference kernels on a counting type
 // gives fixed numbers per particle and per node. Pinned here so that a change to the
 // algorithm (or to the counting) shows up as a failing test and is looked at. The expected
-// values were recomputed by hand from DESIGN 2 as the kernels write it (see README,
+// values were recomputed by hand from docs/design.md §2 as the kernels write it (see README,
 // "FLOPs"); MLS needs a bit over half the FLOPs of APIC + gradN, as the paper says.
 #include <gtest/gtest.h>
 
@@ -45,7 +45,7 @@ TEST(Flops, PinnedCountsOfTheAccuracyKnobs) {
   EXPECT_EQ(poly.grid_node, 10);
 }
 
-// The material models (DESIGN 9) on the same kernels: the stress in P2G, and in G2P the
+// The material models (docs/design.md §9) on the same kernels: the stress in P2G, and in G2P the
 // projection after the F update (fluid, snow, sand). Pinned as the counter gives them
 // (flop_convention(): sqrt, 1/sqrt, log, exp, cbrt 1 each; select, min, max, abs 0), from
 // a run at the commit that added them; linear is the pin above, unchanged.

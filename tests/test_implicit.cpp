@@ -1,4 +1,4 @@
-// Implicit MLS-MPM (DESIGN 10-11): the stress differentials, the Hessian action of every
+// Implicit MLS-MPM (docs/design.md §10-11): the stress differentials, the Hessian action of every
 // variant's implicit ops against finite differences of its force and against the double
 // reference, its symmetry, and the backward-Euler step (tiny dt against explicit; a stiff
 // scene far past the explicit limit stays finite and conserves momentum).
@@ -112,7 +112,7 @@ double norm(const std::vector<double>& a) { return std::sqrt(dot(a, a)); }
 
 class ImplicitOpsTest : public testing::TestWithParam<std::tuple<std::string, Model>> {};
 
-// The checks of DESIGN 10 on every variant with implicit ops and every model with a stress
+// The checks of docs/design.md §10 on every variant with implicit ops and every model with a stress
 // differential: the action equals the central difference of the force to O(h^2) (the error
 // falls 4x per halving of h; linear: exact to rounding), it is symmetric, positive on random
 // directions, and (linear) linear in du. Float variants: against the double reference.

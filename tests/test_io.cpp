@@ -1,4 +1,4 @@
-// File formats (DESIGN 6): the particle CSV round-trips exactly and bad files are refused
+// File formats (docs/design.md §6): the particle CSV round-trips exactly and bad files are refused
 // with the file, line and column in the message; the scene file is read strictly.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -125,7 +125,7 @@ TEST_F(Files, BadParticleFound) {
   EXPECT_NE(bad->what.find("f22 = inf"), std::string::npos) << bad->what;
 }
 
-// The jp column (DESIGN 9): optional on input, 1 where it is absent; read as given where it
+// The jp column (docs/design.md §9): optional on input, 1 where it is absent; read as given where it
 // is present (any column order); a jp that is not positive or not finite is refused with
 // the file, line and column; written only when asked (simulate does for snow and sand), and
 // then it round-trips exactly.

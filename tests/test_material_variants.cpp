@@ -1,4 +1,4 @@
-// The materials (DESIGN 9) as they run inside every registered variant (issue 10, item 7).
+// The materials (docs/design.md §9) as they run inside every registered variant (issue 10, item 7).
 // tests/test_materials.cpp checks each model's formulas on their own; this file checks the
 // plumbing: that each variant's P2G applies the scene's model with the particle's jp, that
 // its G2P projects as the model says and stores F and jp back, for every model.
@@ -708,7 +708,7 @@ TEST_P(MaterialPlumbing, ElasticStatesPassExactly) {
 // E = 0 again, one step, so that F before the projection is the input F exactly:
 // F = U diag(sigma) V^T (U, V random rotations, per particle) must come back as
 // U diag(sigma') V^T and jp as jp prod(sigma) / prod(sigma'), with sigma' the return mapping
-// of DESIGN 9 in singular values, written out here:
+// of docs/design.md §9 in singular values, written out here:
 //   snow:  sigma' = clamp(sigma, 1 - theta_c, 1 + theta_s)
 //   sand:  eps = ln sigma, eps^ = eps - tr(eps) / 3, alpha = sqrt(2/3) 2 sin(phi) / (3 - sin(phi)),
 //          dgamma = |eps^| + (1 + nu) / (1 - 2 nu) tr(eps) alpha; dgamma <= 0: sigma' = sigma;

@@ -1,4 +1,4 @@
-// The materials of DESIGN 9 (kernels/mpm/physics/materials/materials.hpp) and the 3x3 SVD and polar
+// The materials of docs/design.md §9 (kernels/mpm/physics/materials/materials.hpp) and the 3x3 SVD and polar
 // decomposition under them (kernels/mpm/physics/materials/svd3.hpp), in float and double:
 //   Svd3Test:        U Sigma V^T = F, U and V orthonormal with det +1, sorted values, the
 //                    sign of det F on sigma_2, finite, on random F, rotations, two and three

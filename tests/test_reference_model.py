@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Self-checks of tests/mpm_reference.py, the independent Python model of DESIGN 2 and 8,
+"""Self-checks of tests/mpm_reference.py, the independent Python model of docs/design.md §2 and 8,
 on properties that follow from the equations alone (no C++ involved):
   - PolyPIC with its 23 higher modes dropped is MLS-MPM (1e-12), and full PolyPIC from zero
     higher modes matches MLS for one step, then differs;
@@ -8,7 +8,7 @@ on properties that follow from the equations alone (no C++ involved):
   - cubic (and quadratic) weights: partition of unity, first and second moments, gradients;
   - PolyPIC's G2P reproduces a grid velocity field in the span of its 27 modes;
   - PolyPIC's drop rule at fx = 0.5 exactly (a cell-centre particle) gives no NaN;
-  - materials (DESIGN 9): the SVD's sign convention (det U = det V = +1, sigma_2 < 0 only
+  - materials (docs/design.md §9): the SVD's sign convention (det U = det V = +1, sigma_2 < 0 only
     for det F < 0); every model's tau equals a central difference of its energy times F^T,
     and is objective (tau(Q F) = Q tau(F) Q^T); fluid's projection keeps J; snow's keeps
     jp det F_E (the volume of F_E F_P) and clamps; sand's keeps tr(eps) on the cone, lands on
@@ -328,7 +328,7 @@ class Pic(unittest.TestCase):
             self.assertEqual(a.x, b.x)
 
 
-# ---- materials (DESIGN 9) ---------------------------------------------------------------------
+# ---- materials (docs/design.md §9) ---------------------------------------------------------------------
 
 def random_F(rng, strain=0.15, angle=1.0):
     """A random rotation (up to angle rad) times I + a random matrix with entries up to strain."""
@@ -544,7 +544,7 @@ class ModelSteps(unittest.TestCase):
         self.assertEqual(ref.to_row(p)["jp"], 0.8)
 
     def test_linear_model_is_design2(self):
-        """model='linear' is the pure-Python DESIGN 2 path, bit for bit."""
+        """model='linear' is the pure-Python docs/design.md §2 path, bit for bit."""
         rows = random_rows(20, 0.05, seed=71)
         a = run(rows, "mls", 2, 2, 0.05)
         b = run(rows, "mls", 2, 2, 0.05, model="linear")

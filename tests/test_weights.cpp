@@ -1,5 +1,5 @@
 // B-spline weights: partition of unity, zero-sum gradients, linear reproduction and the
-// D_p identity of seed 1.2 (D_p = dx^2/4 I quadratic, dx^2/3 I cubic) that lets MLS-MPM use
+// D_p identity of supplement 1.2 (D_p = dx^2/4 I quadratic, dx^2/3 I cubic) that lets MLS-MPM use
 // the constant M_p^-1. If any of these fails, every transfer built on them is wrong.
 #include <gtest/gtest.h>
 
