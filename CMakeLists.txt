@@ -23,7 +23,7 @@ if(MPM_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# The material models compiled into every variant's P2G and G2P (DESIGN 9): each model is
+# The material models compiled into every variant's P2G and G2P (docs/design.md §9): each model is
 # one more instantiation of every variant's transfer loops (results/NOTES.md measures the
 # price in build time and binary size). A scene asking for a model left out is refused with
 # the list of those built.

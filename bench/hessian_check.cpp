@@ -1,4 +1,4 @@
-// hessian_check: the checks of implicit MLS-MPM's force differential (DESIGN 10) on a
+// hessian_check: the checks of implicit MLS-MPM's force differential (docs/design.md §10) on a
 // particle file.
 //
 //   hessian_check PARTICLES.csv [--variant=ref-mls] [--model=linear|corotated|neohookean]
@@ -211,7 +211,7 @@ int run(const Options& o) {
 int main(int argc, char** argv) {
   CLI::App app{"Checks implicit MLS-MPM's force differential (Hessian action) on a particle file."};
   Options o;
-  app.add_option("particles", o.file, "particle CSV (DESIGN 6 columns)")->required();
+  app.add_option("particles", o.file, "particle CSV (docs/design.md §6 columns)")->required();
   app.add_option("--variant", o.variant, "variant whose implicit ops to check")->capture_default_str();
   app.add_option("--model", o.model, "linear, corotated or neohookean")->capture_default_str();
   app.add_option("--E", o.E, "Young's modulus")->capture_default_str();

@@ -1,4 +1,4 @@
-// simulate: runs one variant on a scene file (DESIGN 6) and writes the particles.
+// simulate: runs one variant on a scene file (docs/design.md §6) and writes the particles.
 //
 //   simulate SCENE.toml --variant=NAME [--steps=N] [--dt=DT] --out=FILE.csv
 //            [--every=K --frames=DIR] [--threads=N] [--report=FILE.json]
@@ -11,7 +11,7 @@
 // domain: the message names step, particle and value), 2 bad input (flags, scene file,
 // particle file, unknown variant). On failure nothing is written to --out.
 //
-// [time] integrator = "implicit" (DESIGN 10-11) runs backward Euler through the variant's
+// [time] integrator = "implicit" (docs/design.md §10-11) runs backward Euler through the variant's
 // implicit ops (mpm/implicit/ops.hpp; a variant without them is exit 2, naming those that
 // have them) and the shared Newton-CG solver (mpm/implicit/solver.hpp); a Newton or CG that
 // does not converge is exit 1 with the step, iteration and residual. --report then also
@@ -115,7 +115,7 @@ void write_report(const std::string& file, const mpm::VariantInfo& info, const O
   field("threads", std::to_string(threads));
   field("model", json_string(mpm::to_string(params.material.model)));
   field("colliders", std::to_string(params.effects.colliders.size()));
-  // The grid update's tiles holding mass, summed over the steps, by path (seed 3.2's
+  // The grid update's tiles holding mass, summed over the steps, by path (supplement 3.2's
   // per-block choice): plain normalization, or the version with boundary/collider code.
   field("grid_tiles_plain", std::to_string(tiles.plain));
   field("grid_tiles_edge", std::to_string(tiles.edge));
@@ -234,7 +234,7 @@ int run(const Options& o) {
     transfer->set_up(params, particles);
   ImplicitTotals totals;
 
-  const bool with_jp = mpm::is_plastic(params.material.model);  // DESIGN 9: jp is written for the plastic models
+  const bool with_jp = mpm::is_plastic(params.material.model);  // docs/design.md §9: jp is written for the plastic models
   std::vector<double> step_s;
   step_s.reserve(std::size_t(scene.steps));
   const auto start = std::chrono::steady_clock::now();
