@@ -115,6 +115,37 @@ class Cli(unittest.TestCase):
         self.assertRegex(r.stdout, r"\nref-apic +g2p +[0-9.]+ +[0-9.]+% +[0-9]+% +[0-9.]+x")
         self.assertNotIn("nan", r.stdout.lower())
 
+    def test_bench_hw_flops_from_a_fake_reading(self):
+        # Every region call reads these counts: (8 * 8000 + 1 * 640) FLOPs per call over the
+        # 64 particles = 1010.0 per particle and phase, 4 phases in the step (sort included).
+        fake = "INSTR_RETIRED_ANY=1e6,FP_ARITH_INST_RETIRED_256B_PACKED_SINGLE=8000,FP_ARITH_INST_RETIRED_SCALAR_SINGLE=640"
+        env = dict(os.environ, MPM_LIKWID_FAKE_READING=fake)
+        r = subprocess.run([str(BENCH), "--variant=scalar-mls", "--cells=2", "--benchmark_repetitions=2",
+                            "--benchmark_min_time=0.005", "--no-peak", f"--csv={self.out}"],
+                           capture_output=True, text=True, timeout=600, env=env)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            rows = {x["phase"]: x for x in csv.DictReader(f)}
+        for phase in ("p2g", "grid", "g2p"):
+            self.assertEqual(rows[phase]["hw_flops_per_particle"], "1010", phase)
+            self.assertIn("FP_ARITH_INST_RETIRED_256B_PACKED_SINGLE+FP_ARITH_INST_RETIRED_SCALAR_SINGLE",
+                          rows[phase]["hw_flops_note"])
+        self.assertEqual(rows["step"]["hw_flops_per_particle"], "4040")
+        # A bad reading is a usage error naming the item.
+        env["MPM_LIKWID_FAKE_READING"] = "FP_ARITH_INST_RETIRED_SCALAR_SINGLE=lots"
+        r = subprocess.run([str(BENCH), "--variant=scalar-mls", "--cells=2", "--no-peak"], capture_output=True,
+                           text=True, timeout=600, env=env)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("'lots' is not a count", r.stderr)
+        # Without a reading (no counters here) the column stays empty and the note says why.
+        r = run(BENCH, "--variant=scalar-mls", "--cells=2", "--benchmark_repetitions=1", "--benchmark_min_time=0.005",
+                "--no-peak", f"--csv={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            for x in csv.DictReader(f):
+                self.assertEqual(x["hw_flops_per_particle"], "")
+                self.assertNotEqual(x["hw_flops_note"], "")
+
     def test_bench_sort_phase_has_no_nan(self):
         r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--benchmark_repetitions=2", "--benchmark_min_time=0.005")
         if r.returncode == 2 and "lacks" in r.stderr:

@@ -23,6 +23,7 @@ import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mpm_reference as ref  # noqa: E402
+from skips import exit_code, pretended_unavailable, skipped_line  # noqa: E402
 
 SIMULATE = HESSIAN = BENCH = None
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -46,24 +47,8 @@ lattice = {{ lower = [0.25, 0.125, 0.25], upper = [0.5, 0.375, 0.5], per_cell = 
 """
 
 
-SKIP_CODE = 77  # all that ran passed, but UNTESTED is not empty
-PRETEND = "MPM_TEST_PRETEND_UNAVAILABLE"
-ISA_NAMES = {"avx512": "AVX-512", "avx2+fma": "AVX2+FMA"}
 UNTESTED = {}  # name -> isa: the variants a test left out because this processor cannot run them
 LISTED = None  # name -> (available, isa), from bench --list --csv
-
-
-def pretended_unavailable(name, isa):
-    """Whether $MPM_TEST_PRETEND_UNAVAILABLE names the variant, its isa or a part of it (avx2 of avx2+fma)."""
-    words = {w.strip() for w in os.environ.get(PRETEND, "").split(",") if w.strip()}
-    return name in words or bool(isa) and (isa in words or bool(words & set(isa.split("+"))))
-
-
-def skipped_line(untested):
-    """The line that names the variants left out; untested: (name, isa) pairs."""
-    isas = ", ".join(dict.fromkeys(ISA_NAMES.get(isa, isa.upper()) for _, isa in untested))
-    pretend = f"; {PRETEND}={os.environ[PRETEND]}" if os.environ.get(PRETEND, "").strip() else ""
-    return f"SKIPPED on this processor (no {isas}{pretend}): {', '.join(name for name, _ in untested)}"
 
 
 def runnable(names):
@@ -313,4 +298,4 @@ if __name__ == "__main__":
     ok = unittest.main(argv=[sys.argv[0]] + rest, exit=False).result.wasSuccessful()
     if UNTESTED:
         print(skipped_line(sorted(UNTESTED.items())), flush=True)
-    sys.exit(1 if not ok else SKIP_CODE if UNTESTED else 0)
+    sys.exit(exit_code(ok, UNTESTED))

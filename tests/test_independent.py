@@ -79,6 +79,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mpm_reference as ref  # noqa: E402
+from skips import PRETEND, exit_code, pretended_unavailable, skipped_line  # noqa: E402
 
 GROUPS = {"x": ["x", "y", "z"], "v": ["vx", "vy", "vz"],
           "C": [f"c{r}{c}" for r in range(3) for c in range(3)],
@@ -422,24 +423,7 @@ def deviation(a, b, groups):
 # ---- variants ------------------------------------------------------------------------------
 
 # Variants this processor cannot run (their instruction set, bench's available column) are
-# left out and reported: one line naming them, exit SKIP_CODE if all else passed.
-SKIP_CODE = 77
-PRETEND = "MPM_TEST_PRETEND_UNAVAILABLE"
-ISA_NAMES = {"avx512": "AVX-512", "avx2+fma": "AVX2+FMA"}
-
-
-def pretended_unavailable(name, isa):
-    """Whether $MPM_TEST_PRETEND_UNAVAILABLE names the variant, its isa or a part of it (avx2 of avx2+fma)."""
-    words = {w.strip() for w in os.environ.get(PRETEND, "").split(",") if w.strip()}
-    return name in words or bool(isa) and (isa in words or bool(words & set(isa.split("+"))))
-
-
-def skipped_line(untested):
-    """The line that names the variants left out; untested: (name, isa) pairs, isa None if unknown."""
-    isas = ", ".join(dict.fromkeys(ISA_NAMES.get(isa, isa.upper()) if isa else "its instruction set"
-                                   for _, isa in untested))
-    pretend = f"; {PRETEND}={os.environ[PRETEND]}" if os.environ.get(PRETEND, "").strip() else ""
-    return f"SKIPPED on this processor (no {isas}{pretend}): {', '.join(name for name, _ in untested)}"
+# left out and reported: one line naming them, exit 77 (tests/skips.py) if all else passed.
 
 
 CSV_HEADER = "name,scheme,order,impl,layout,precision,isa,threading,available,summary"
@@ -668,7 +652,7 @@ def main():
     print(f"{len(cases)} simulate runs, {n} comparisons: {len(failures)} failed; {len(problems)} set-up problems")
     if untested:
         print(skipped_line(untested))
-    return 1 if failures or problems else SKIP_CODE if untested else 0
+    return exit_code(not (failures or problems), untested)
 
 
 if __name__ == "__main__":

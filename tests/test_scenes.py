@@ -23,6 +23,8 @@ import subprocess
 import sys
 import tempfile
 import unittest
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from skips import exit_code, pretended_unavailable, skipped_line  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.join(HERE, "..")
@@ -35,23 +37,7 @@ WATCH_STEPS = 2
 IMPLICIT = {"ref-mls", "avx2-mls"}  # the variants with implicit ops (mpm/implicit/ops.hpp)
 # render_frames.py needs matplotlib: Debian's python3-matplotlib, for /usr/bin/python3.
 PLOT_PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
-SKIP_CODE = 77  # all that ran passed, but UNTESTED is not empty
-PRETEND = "MPM_TEST_PRETEND_UNAVAILABLE"
-ISA_NAMES = {"avx512": "AVX-512", "avx2+fma": "AVX2+FMA"}
 UNTESTED = {}  # name -> isa: the MAIN variants this processor cannot run
-
-
-def pretended_unavailable(name, isa):
-    """Whether $MPM_TEST_PRETEND_UNAVAILABLE names the variant, its isa or a part of it (avx2 of avx2+fma)."""
-    words = {w.strip() for w in os.environ.get(PRETEND, "").split(",") if w.strip()}
-    return name in words or bool(isa) and (isa in words or bool(words & set(isa.split("+"))))
-
-
-def skipped_line(untested):
-    """The line that names the variants left out; untested: (name, isa) pairs."""
-    isas = ", ".join(dict.fromkeys(ISA_NAMES.get(isa, isa.upper()) for _, isa in untested))
-    pretend = f"; {PRETEND}={os.environ[PRETEND]}" if os.environ.get(PRETEND, "").strip() else ""
-    return f"SKIPPED on this processor (no {isas}{pretend}): {', '.join(name for name, _ in untested)}"
 
 
 def available():
@@ -257,7 +243,7 @@ def main():
     ok = unittest.main(argv=[sys.argv[0]] + rest, verbosity=2, exit=False).result.wasSuccessful()
     if UNTESTED:
         print(skipped_line([(v, UNTESTED[v]) for v in MAIN if v in UNTESTED]), flush=True)
-    sys.exit(1 if not ok else SKIP_CODE if UNTESTED else 0)
+    sys.exit(exit_code(ok, UNTESTED))
 
 
 if __name__ == "__main__":
