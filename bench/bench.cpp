@@ -44,6 +44,7 @@
 #include "mpm/harness/particle_io.hpp"
 #include "mpm/harness/scene.hpp"
 #include "mpm/harness/scene_file.hpp"
+#include "mpm/harness/stats.hpp"
 #include "mpm/harness/sysinfo.hpp"
 #include "mpm/implicit/ops.hpp"
 #include "mpm/implicit/solver.hpp"
@@ -454,7 +455,8 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
                "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
                "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date,"
-               "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step\n");
+               "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step,"
+               "samples,ci_low,ci_high,ci_coverage\n");
     for (const auto& [key, values] : samples) {
       const VariantRun& r = runs.at(key.variant);
       const mpm::VariantInfo& v = *r.info;
@@ -476,9 +478,15 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
         return r.peak.gflops > 0 ? fmt::format(fmt::runtime(spec), x) : std::string();
       };
       const auto [hw_flops, hw_note] = hardware_flops(r, key.phase, threads);
+      // The median's 95 % interval from order statistics (mpm/harness/stats.hpp); empty
+      // below 6 samples, where none reaches 95 %.
+      const mpm::MedianInterval ci = mpm::median_interval(values);
+      const auto ci_field = [&](double x, const char* spec) {
+        return ci.exists ? fmt::format(fmt::runtime(spec), x) : std::string();
+      };
       fmt::print(out,
                  "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{},{},{},{},{},{},{},{},"
-                 "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
                  v.name, mpm::to_string(v.scheme), v.order, v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
                  f.particles, f.grid_nodes, threads, values.size(), med,
@@ -488,7 +496,8 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                  hw_flops, csv_field(hw_note), r.state_bytes, peak_rss.at(key.variant), csv_field(mpm::cpu_model()),
                  csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date, csv_field(f.scene), f.model,
                  csv_field(f.effects), f.dispatch, fraction(r.grid_paths.plain), fraction(r.grid_paths.edge), iters(r.newton_per_step),
-                 iters(r.cg_per_step));
+                 iters(r.cg_per_step), values.size(), ci_field(ci.low, "{:.6g}"), ci_field(ci.high, "{:.6g}"),
+                 ci_field(ci.coverage, "{:.4f}"));
     }
   });
 }
@@ -601,10 +610,12 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
     for (const std::string& p : names) list += (list.empty() ? "" : ", ") + p;
     counts += fmt::format("{}{} ({})", counts.empty() ? "" : "; ", n, reps.size() > 1 ? list : "all phases");
   }
-  fmt::print("\nsummary: ns per particle, median of the repetitions [{}]; cv = stddev / mean over them; util = useful "
-             "FLOPs / measured peak; ratio = time / {}'s\n",
+  fmt::print("\nsummary: ns per particle, median of the repetitions [{}]; cv = stddev / mean over them; 95% = the "
+             "larger half-width of the median's 95 % interval (order statistics; '-' below 6 repetitions), '!' past "
+             "+-5 %; util = useful FLOPs / measured peak; ratio = time / {}'s\n",
              counts, first);
-  fmt::print("{:<22} {:<13} {:>10} {:>7} {:>7} {:>8}\n", "variant", "phase", "median", "cv", "util", "ratio");
+  fmt::print("{:<22} {:<13} {:>10} {:>7} {:>8} {:>7} {:>8}\n", "variant", "phase", "median", "cv", "95%", "util", "ratio");
+  int wide = 0;
   for (const mpm::VariantInfo* v : timed)
     for (Phase p : kAllPhases) {
       const auto it = samples.find(PhaseKey{v->name, p});
@@ -617,12 +628,20 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const std:
       const VariantRun& r = runs.at(v->name);
       const double flops = r.flops[int(p)];
       const auto base = samples.find(PhaseKey{first, p});
-      fmt::print("{:<22} {:<13} {:>10.2f} {:>6.1f}% {:>7} {:>8}\n", v->name, phase_name(p), med,
+      const mpm::MedianInterval ci = mpm::median_interval(x);
+      const double hw = mpm::relative_half_width(ci, med);
+      wide += ci.exists && hw > 0.05;
+      fmt::print("{:<22} {:<13} {:>10.2f} {:>6.1f}% {:>8} {:>7} {:>8}\n", v->name, phase_name(p), med,
                  x.size() > 1 ? 100 * std::sqrt(var) / mean : 0.0,
+                 ci.exists ? fmt::format("{:.1f}%{}", 100 * hw, hw > 0.05 ? "!" : " ") : std::string("- "),
                  flops > 0 && r.peak.gflops > 0 ? fmt::format("{:.0f}%", 100 * flops / med / r.peak.gflops)
                                                 : std::string("-"),
                  base != samples.end() ? fmt::format("{:.2f}x", med / median(base->second)) : std::string("-"));
     }
+  if (wide > 0)
+    fmt::print("summary: {} row(s) marked '!': their median's 95 % interval is wider than +-5 %; more repetitions "
+               "(--benchmark_repetitions) or a quieter machine narrow it\n",
+               wide);
   // What the timed sorts did (Transfer::rebin_stats), so that a cheap sort reads as what it is.
   for (const mpm::VariantInfo* v : timed) {
     const mpm::RebinStats& b = runs.at(v->name).rebin;
@@ -794,7 +813,9 @@ int run(int argc, char** argv) {
       "once, in an order rotated by one per round, after 1, 4, 7, 10, 3, ... untimed steps (so that the rounds see\n"
       "different parts of the 10-step reset cycle; --no-interleave: a variant's repetitions back to back). The summary\n"
       "at the end gives per variant and phase the median ns per particle, the coefficient of variation over the\n"
-      "repetitions, the FPU utilization and the ratio to the first variant named, and what the sorts did.\n"
+      "repetitions, the half-width of the median's 95 % interval (order statistics: needs 6 or more repetitions; the\n"
+      "CSV's ci_low, ci_high, ci_coverage; '!' past +-5 %), the FPU utilization and the ratio to the first variant\n"
+      "named, and what the sorts did.\n"
       "Every variant is checked against the double reference of its scheme first; a FAIL is not timed (exit 1).\n"
       "Google Benchmark flags pass through, e.g. --benchmark_repetitions=9 --benchmark_filter=/p2g\n"
       "--benchmark_min_time=2 --benchmark_format=json --benchmark_out=FILE.\n"

@@ -3,7 +3,7 @@ include(GoogleTest)
 add_executable(mpm_tests
   test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_flops.cpp
   test_stability.cpp test_exact_positions.cpp test_materials.cpp test_material_variants.cpp test_effects.cpp
-  test_rebin.cpp test_implicit.cpp test_hw_flops.cpp test_materials_avx2.cpp test_materials_avx512.cpp)
+  test_rebin.cpp test_implicit.cpp test_hw_flops.cpp test_stats.cpp test_materials_avx2.cpp test_materials_avx512.cpp)
 # The F8 and F16 material tests: compiled for baseline x86-64 like every file, their checks a
 # region for AVX2 + FMA or AVX-512 (kernels/mpm/target.hpp), their TESTs baseline code that
 # skip where the processor lacks the instruction set.
@@ -49,5 +49,6 @@ set_tests_properties(isa_regions PROPERTIES TIMEOUT 600)
 if(NOT MPM_SANITIZE)
   add_test(NAME emulated_cpu COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_emulated_cpu.py
            --tests $<TARGET_FILE:mpm_tests> --bench $<TARGET_FILE:bench>)
-  set_tests_properties(emulated_cpu PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77)
+  # COST: start it first, so that its minutes under emulation overlap the other tests.
+  set_tests_properties(emulated_cpu PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77 COST 10000)
 endif()

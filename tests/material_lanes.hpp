@@ -378,3 +378,17 @@ template <class L>
 }  // namespace material_lanes
 MPM_TARGET_END
 }  // namespace mpm
+
+// The four lane tests of a SIMD type as baseline TESTs (outside the region) that ask the
+// processor first and skip where it lacks `isa`: suite.NumberOps, svd_suite.MatchesScalarFloat,
+// suite.TauMatchesScalarFloat, suite.ProjectionsMatchScalarFloat.
+#define MPM_MATERIAL_LANE_TEST(suite, name, check, lanes, isa, why) \
+  TEST(suite, name) {                                              \
+    if (!mpm::isa_available(isa)) GTEST_SKIP() << why;             \
+    mpm::material_lanes::check<lanes>();                           \
+  }
+#define MPM_MATERIAL_LANE_TESTS(suite, svd_suite, lanes, isa, why)                             \
+  MPM_MATERIAL_LANE_TEST(suite, NumberOps, check_number_ops, lanes, isa, why)                  \
+  MPM_MATERIAL_LANE_TEST(svd_suite, MatchesScalarFloat, check_svd, lanes, isa, why)            \
+  MPM_MATERIAL_LANE_TEST(suite, TauMatchesScalarFloat, check_tau, lanes, isa, why)             \
+  MPM_MATERIAL_LANE_TEST(suite, ProjectionsMatchScalarFloat, check_projections, lanes, isa, why)

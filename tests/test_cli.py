@@ -111,8 +111,11 @@ class Cli(unittest.TestCase):
         self.assertEqual({x["order"] for x in rows}, {"2"})
         # The summary at the end: one line per variant and phase, ratios to the first variant.
         self.assertIn("summary: ns per particle, median of the repetitions [3 (all phases)]", r.stdout)
-        self.assertRegex(r.stdout, r"\nscalar-mls +p2g +[0-9.]+ +[0-9.]+% +[0-9]+% +1\.00x")
-        self.assertRegex(r.stdout, r"\nref-apic +g2p +[0-9.]+ +[0-9.]+% +[0-9]+% +[0-9.]+x")
+        # (3 repetitions: too few for a 95 % interval of the median, so '-' in its column)
+        self.assertRegex(r.stdout, r"\nscalar-mls +p2g +[0-9.]+ +[0-9.]+% +- +[0-9]+% +1\.00x")
+        self.assertRegex(r.stdout, r"\nref-apic +g2p +[0-9.]+ +[0-9.]+% +- +[0-9]+% +[0-9.]+x")
+        for x in rows:
+            self.assertEqual((x["samples"], x["ci_low"], x["ci_high"], x["ci_coverage"]), ("3", "", "", ""))
         self.assertNotIn("nan", r.stdout.lower())
 
     def test_bench_hw_flops_from_a_fake_reading(self):
@@ -145,6 +148,20 @@ class Cli(unittest.TestCase):
             for x in csv.DictReader(f):
                 self.assertEqual(x["hw_flops_per_particle"], "")
                 self.assertNotEqual(x["hw_flops_note"], "")
+
+    def test_bench_median_interval(self):
+        # 6 repetitions: the interval is [min, max] at 96.9 % coverage, in the CSV and summary.
+        r = run(BENCH, "--variant=ref-mls", "--cells=2", "--benchmark_repetitions=6", "--benchmark_min_time=0.002",
+                "--no-peak", f"--csv={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            rows = list(csv.DictReader(f))
+        for x in rows:
+            self.assertEqual(x["samples"], "6")
+            self.assertEqual(x["ci_low"], x["ns_per_particle_min"])
+            self.assertEqual(x["ci_high"], x["ns_per_particle_max"])
+            self.assertEqual(x["ci_coverage"], "0.9688")
+        self.assertRegex(r.stdout, r"\nref-mls +p2g +[0-9.]+ +[0-9.]+% +[0-9.]+%[! ] +")
 
     def test_bench_sort_phase_has_no_nan(self):
         r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--benchmark_repetitions=2", "--benchmark_min_time=0.005")

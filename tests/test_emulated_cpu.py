@@ -67,8 +67,9 @@ def main():
             check(rc == 0 and "AllVariants/Agreement." in out,
                   f"{cpu}: mpm_tests starts and lists its tests (exit {rc}){': ' + err[-300:] if rc else ''}")
             rc, out, err = run(qemu, cpu, [args.tests, f"--gtest_filter={FILTER}", "--gtest_brief=1"])
-            tail = "\n".join(out.splitlines()[-4:])
-            check(rc == 0 and "[  PASSED  ]" in out, f"{cpu}: the subset passes (exit {rc}): {tail}")
+            summary = "; ".join(l.strip() for l in out.splitlines() if l.startswith(("[  PASSED", "[  SKIPPED ]", "[  FAILED  ]"))
+                                and "test" in l) or err.strip()[-300:]
+            check(rc == 0 and "[  PASSED  ]" in out, f"{cpu}: the subset passes (exit {rc}): {summary}")
             skipped = out.count("processor lacks")
             check(skipped > 0, f"{cpu}: the tests that need {lacks} say they skip ({skipped} 'processor lacks' lines)")
 

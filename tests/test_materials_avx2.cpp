@@ -317,30 +317,11 @@ MPM_TARGET_END
 namespace {
 
 using namespace mpm::material_tests;
-namespace material_lanes = mpm::material_lanes;
 
 #define MPM_SKIP_WITHOUT_AVX2() \
   if (!mpm::isa_available(mpm::Isa::avx2)) GTEST_SKIP() << "processor lacks AVX2 and FMA"
 
-TEST(MaterialsAvx2, NumberOps) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_number_ops<F8Lanes>();
-}
-
-TEST(SvdAvx2, MatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_svd<F8Lanes>();
-}
-
-TEST(MaterialsAvx2, TauMatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_tau<F8Lanes>();
-}
-
-TEST(MaterialsAvx2, ProjectionsMatchScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX2();
-  material_lanes::check_projections<F8Lanes>();
-}
+MPM_MATERIAL_LANE_TESTS(MaterialsAvx2, SvdAvx2, F8Lanes, mpm::Isa::avx2, "processor lacks AVX2 and FMA")
 
 TEST(MaterialsD4, NumberOps) {
   MPM_SKIP_WITHOUT_AVX2();

@@ -96,30 +96,11 @@ MPM_TARGET_END
 namespace {
 
 using namespace mpm::material_tests;
-namespace material_lanes = mpm::material_lanes;
 
 #define MPM_SKIP_WITHOUT_AVX512() \
   if (!mpm::isa_available(mpm::Isa::avx512)) GTEST_SKIP() << "processor lacks AVX-512 (F, VL, DQ, BW)"
 
-TEST(MaterialsAvx512, NumberOps) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_number_ops<F16Lanes>();
-}
-
-TEST(SvdAvx512, MatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_svd<F16Lanes>();
-}
-
-TEST(MaterialsAvx512, TauMatchesScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_tau<F16Lanes>();
-}
-
-TEST(MaterialsAvx512, ProjectionsMatchScalarFloat) {
-  MPM_SKIP_WITHOUT_AVX512();
-  material_lanes::check_projections<F16Lanes>();
-}
+MPM_MATERIAL_LANE_TESTS(MaterialsAvx512, SvdAvx512, F16Lanes, mpm::Isa::avx512, "processor lacks AVX-512 (F, VL, DQ, BW)")
 
 TEST(MaterialsAvx512, ParticleLoadsStores) {
   MPM_SKIP_WITHOUT_AVX512();
