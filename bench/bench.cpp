@@ -44,6 +44,7 @@
 #include "mpm/harness/particle_io.hpp"
 #include "mpm/harness/scene.hpp"
 #include "mpm/harness/scene_file.hpp"
+#include "mpm/harness/quiet.hpp"
 #include "mpm/harness/stats.hpp"
 #include "mpm/harness/sysinfo.hpp"
 #include "mpm/implicit/ops.hpp"
@@ -177,6 +178,8 @@ struct Options {
   bool lazy_effects = false;  // EffectSet::lazy: the grid update tests each effect per node
   bool no_peak = false;       // skip the peak and bandwidth measurements (sweeps that do not use them)
   bool no_interleave = false;  // a variant's repetitions back to back instead of in rounds
+  bool require_quiet = false;  // a noisy run (mpm/harness/quiet.hpp) fails: exit 1, no CSV
+  bool allow_noisy = false;    // ... unless this is given too: the CSV then says it was noisy
   bool hvp = false;           // also time implicit MLS-MPM's Hessian action and step (time_implicit)
   int hvp_reps = 5;
   int implicit_steps = 2;
@@ -410,6 +413,7 @@ struct RunFacts {
   std::string effects;             // effects_summary()
   std::string dispatch = "compiled";
   std::string hw_note;
+  mpm::Quiet quiet;                 // other processes' CPU time while timing
   std::map<int, double> bandwidth;  // GB/s by thread count
   std::string arrangement;
   int cells = 0;
@@ -456,7 +460,7 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
                "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date,"
                "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step,"
-               "samples,ci_low,ci_high,ci_coverage\n");
+               "samples,ci_low,ci_high,ci_coverage,load_before,load_after,other_cpu_cores,steal_cores,quiet_note\n");
     for (const auto& [key, values] : samples) {
       const VariantRun& r = runs.at(key.variant);
       const mpm::VariantInfo& v = *r.info;
@@ -484,9 +488,10 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
       const auto ci_field = [&](double x, const char* spec) {
         return ci.exists ? fmt::format(fmt::runtime(spec), x) : std::string();
       };
+      const auto quiet_field = [&](double x) { return f.quiet.measured ? fmt::format("{:.3g}", x) : std::string(); };
       fmt::print(out,
                  "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g},{:.3g},{:.6g},{:.6g},{},{},{},{},{},{},{},{},"
-                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
                  v.name, mpm::to_string(v.scheme), v.order, v.impl, mpm::to_string(v.layout), mpm::to_string(v.precision),
                  mpm::to_string(v.isa), mpm::to_string(v.threading), phase_name(key.phase), f.arrangement, f.cells,
                  f.particles, f.grid_nodes, threads, values.size(), med,
@@ -497,7 +502,8 @@ void write_csv(const std::string& file, const std::map<PhaseKey, std::vector<dou
                  csv_field(mpm::compiler_id()), csv_field(flags), mpm::git_revision(), f.date, csv_field(f.scene), f.model,
                  csv_field(f.effects), f.dispatch, fraction(r.grid_paths.plain), fraction(r.grid_paths.edge), iters(r.newton_per_step),
                  iters(r.cg_per_step), values.size(), ci_field(ci.low, "{:.6g}"), ci_field(ci.high, "{:.6g}"),
-                 ci_field(ci.coverage, "{:.4f}"));
+                 ci_field(ci.coverage, "{:.4f}"), quiet_field(f.quiet.load_before), quiet_field(f.quiet.load_after),
+                 quiet_field(f.quiet.other_cores), quiet_field(f.quiet.steal_cores), csv_field(f.quiet.note()));
     }
   });
 }
@@ -867,6 +873,13 @@ int run(int argc, char** argv) {
                  "backward-Euler steps timed per variant with --hvp (repetitions of phase implicit_step)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  app.add_flag("--require-quiet", o.require_quiet,
+               "fail (exit 1, no CSV written) when other processes took more than a tenth of a core, or the "
+               "hypervisor stole as much, while the variants were timed (scripts/reproduce-results.sh uses it); "
+               "without it such a run only warns. The CSV records it either way (load_before, load_after, "
+               "other_cpu_cores, steal_cores, quiet_note)");
+  app.add_flag("--allow-noisy", o.allow_noisy,
+               "with --require-quiet: write the results of a noisy run anyway, the warning in their quiet_note");
   app.add_flag("--no-peak", o.no_peak,
                "skip measuring the FMA peak and the memory bandwidth (about 13 s here): the CSV's peak_gflops, "
                "fpu_utilization and bandwidth_gbs are then empty (for sweeps that compare times only)");
@@ -1053,6 +1066,7 @@ int run(int argc, char** argv) {
   // round of all the repetitions per variant.
   const int rounds = o.no_interleave ? 1 : repetitions;
   const int reps_per_round = o.no_interleave ? repetitions : 1;
+  const mpm::CpuSnapshot quiet_start = mpm::cpu_snapshot();
   for (int round = 0; round < rounds; ++round) {
     if (rounds > 1) fmt::print(stderr, "bench: round {} of {}\n", round + 1, rounds);
     for (std::size_t k = 0; k < timed.size(); ++k) {
@@ -1125,7 +1139,17 @@ int run(int argc, char** argv) {
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
   if (o.hvp) time_implicit(timed, params, scene, runs, samples, o);
+  facts.quiet = mpm::quiet_between(quiet_start, mpm::cpu_snapshot());
   print_summary(timed, samples, runs);
+  fmt::print("summary: {}\n", facts.quiet.note());
+  if (facts.quiet.noisy()) {
+    fmt::print(stderr, "bench: warning: {}\n", facts.quiet.note());
+    if (o.require_quiet && !o.allow_noisy) {
+      fmt::print(stderr, "bench: error: --require-quiet: the machine was not quiet while timing; nothing written "
+                         "(run again on a quiet machine, or add --allow-noisy to keep these results marked as noisy)\n");
+      return 1;
+    }
+  }
 
   if (!o.csv.empty() && !samples.empty()) {
     write_csv(o.csv, samples, runs, peak_rss, facts, markers);

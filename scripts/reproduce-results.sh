@@ -10,15 +10,29 @@
 # 2 more minutes) runs only when asked: MPM_PEER=1 scripts/reproduce-results.sh, or
 # scripts/reproduce-results.sh --peer. Without it the table and the ladder plot still show
 # the committed results/peer-taichi.csv where it exists.
+#
+# Committed results must come from a quiet machine and a clean tree: every bench run is
+# given --require-quiet (it fails, writing nothing, when other processes took more than a
+# tenth of a core while it timed), and a tree with uncommitted changes is refused. The
+# options --allow-noisy (keep a noisy run's results, marked NOISY in their quiet_note) and
+# --allow-dirty (run from a dirty tree; the CSVs' git_revision then ends in -dirty) override.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 peer=${MPM_PEER:-0}
+noisy=()
+dirty=0
 for arg in "$@"; do
   case $arg in
     --peer) peer=1 ;;
-    *) echo "reproduce-results.sh: unknown argument '$arg' (valid: --peer, or MPM_PEER=1 in the environment)" >&2; exit 2 ;;
+    --allow-noisy) noisy=(--allow-noisy) ;;
+    --allow-dirty) dirty=1 ;;
+    *) echo "reproduce-results.sh: unknown argument '$arg' (valid: --peer, --allow-noisy, --allow-dirty; or MPM_PEER=1 in the environment)" >&2; exit 2 ;;
   esac
 done
+if [ "$dirty" = 0 ] && [ -n "$(git status --porcelain --untracked-files=no 2>/dev/null)" ]; then
+  echo "reproduce-results.sh: the tree has uncommitted changes (git status); commit them first, so that the results name the code they came from, or pass --allow-dirty" >&2
+  exit 2
+fi
 scripts/install-deps.sh >&2
 cmake --preset release >/dev/null
 cmake --build --preset release >&2
@@ -30,7 +44,7 @@ threaded=$($bench --list | awk 'NR > 1 && $8 == "tbb" && $9 == "yes" {printf "%s
 arranged=$($bench --list | awk 'NR > 1 && $3 == 2 && ($4 == "avx2" || $4 == "avx512") && ($5 == "blocked" || $5 == "dense") && $6 == "f32" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
 # 3 rounds of every variant (bench's repetitions are interleaved rounds) and 0.2 s of timed
 # work per phase and round.
-common=(--benchmark_color=false --benchmark_repetitions=3 --benchmark_min_time=0.2)
+common=(--benchmark_color=false --benchmark_repetitions=3 --benchmark_min_time=0.2 --require-quiet "${noisy[@]}")
 $bench "${common[@]}" --variant=all --threads=1 --csv=results/bench-1thread.csv 2>&1 | tee results/bench-1thread.log
 $bench "${common[@]}" --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv 2>&1 | tee results/bench-2threads.log
 for a in jittered shuffled; do

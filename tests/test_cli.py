@@ -163,6 +163,36 @@ class Cli(unittest.TestCase):
             self.assertEqual(x["ci_coverage"], "0.9688")
         self.assertRegex(r.stdout, r"\nref-mls +p2g +[0-9.]+ +[0-9.]+% +[0-9.]+%[! ] +")
 
+    def test_bench_require_quiet_fails_beside_a_busy_process(self):
+        # Two processes spinning beside bench take two cores' worth of CPU time while it times:
+        # --require-quiet must fail the run and write nothing; --allow-noisy keeps the results,
+        # marked NOISY in the CSV. (ctest may run other tests beside this one, so the quiet
+        # case is not asserted.)
+        spin = [subprocess.Popen([sys.executable, "-c", "import time\nt=time.time()\nwhile time.time()-t<60: pass"])
+                for _ in range(2)]
+        try:
+            args = [BENCH, "--variant=ref-mls", "--cells=4", "--benchmark_repetitions=2", "--benchmark_min_time=0.2",
+                    "--no-peak", "--require-quiet", f"--csv={self.out}"]
+            if os.path.exists(self.out):
+                os.remove(self.out)
+            r = run(*args)
+            self.assertEqual(r.returncode, 1, r.stderr)
+            self.assertIn("--require-quiet: the machine was not quiet", r.stderr)
+            self.assertIn("NOISY: other processes took", r.stdout)
+            self.assertFalse(os.path.exists(self.out), "nothing written")
+            r = run(*args, "--allow-noisy")
+            self.assertEqual(r.returncode, 0, r.stderr)
+        finally:
+            for p in spin:
+                p.kill()
+                p.wait()
+        with open(self.out) as f:
+            rows = list(csv.DictReader(f))
+        for x in rows:
+            self.assertTrue(x["quiet_note"].startswith("NOISY: "), x["quiet_note"])
+            self.assertGreater(float(x["other_cpu_cores"]), 0.1)
+            self.assertNotEqual(x["load_before"], "")
+
     def test_bench_sort_phase_has_no_nan(self):
         r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--benchmark_repetitions=2", "--benchmark_min_time=0.005")
         if r.returncode == 2 and "lacks" in r.stderr:

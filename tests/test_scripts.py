@@ -117,8 +117,23 @@ class Scripts(unittest.TestCase):
         self.assertEqual(r.returncode, 0, r.stderr)
         with open(out) as f:
             text = f.read()
-        self.assertIn("| two / one |", text)
+        self.assertIn("| two / one | 95 % interval | verdict |", text)
         self.assertRegex(text, r"\| `avx2-mls` \| p2g \| ")
+        self.assertIn("| - | too few runs |", text)  # one run of B: no interval
+        # Three runs of the same file on each side: ratio 1, an interval that holds it.
+        r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, self.one, self.one, "--b", self.one,
+                self.one, self.one)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertRegex(r.stdout, r"\| 1\.000 \| 1\.000-1\.000 \| not distinguishable \|")
+        # Two variants of the same runs, paired per run.
+        r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, self.one, self.one,
+                "--variants", "avx2-mls", "avx2-mls")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertRegex(r.stdout, r"\| p2g \| [0-9]+ \| [0-9.]+ \| [0-9.]+ \| 3 \| 1\.000 \| 1\.000-1\.000 \(bootstrap\) \| "
+                                   r"not distinguishable \|")
+        r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, "--variants", "avx2-mls", "nope")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("no phase has both avx2-mls and nope", r.stderr)
         # rows of A missing from B, and a malformed CSV, are errors that say so
         r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, "--b", self.two)
         self.assertEqual(r.returncode, 2)
