@@ -17,7 +17,7 @@
 
 namespace {
 using namespace mpm;
-constexpr int kMinRun = 3;  // results/issue11/P2G.md: measured threshold
+constexpr int kMinRun = 3;  // results/P2G.md: measured threshold
 constexpr VariantInfo kInfo{"avx2-mls", Scheme::mls, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
                             "MLS-MPM: AVX2+FMA run-batched SoA node loops (particles sharing a base node), blocked with L1 arenas, TBB; factors 8 particles at a time", &make_instance<BlockedTransfer<Scheme::mls, Run8ArenaKernel<kMinRun>, true>>};
 MPM_REGISTER_VARIANT(kInfo);

@@ -1,4 +1,4 @@
-// The built-in peak kernels, one thread each (kernels/src/peak_*.cpp, each compiled for its
+// The built-in peak kernels, one thread each (kernels/src/harness/peak_*.cpp, each compiled for its
 // instruction set): `iters` rounds over independent accumulators; each returns the FLOPs it did.
 #pragma once
 

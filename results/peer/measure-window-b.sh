@@ -3,7 +3,7 @@
 set -euo pipefail
 cd /tmp/wt-peer
 b=build/release/bench/bench
-o=results/issue11
+o=results/peer
 load() { echo "load $(cut -d' ' -f1-3 /proc/loadavg) at $(date -u +%H:%M:%S) $1"; }
 for round in c d; do
   for t in 1 2; do

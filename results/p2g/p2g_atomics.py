@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""An experiment behind results/issue11/PEER.md, not the peer: the Taichi peer's P2G at one
+"""An experiment behind results/peer/PEER.md, not the peer: the Taichi peer's P2G at one
 thread as written (struct-for, `+=` into the grid as atomic adds), against the same kernel
 as a range-for under ti.loop_config(serialize=True) (Taichi ignores serialize on a
 struct-for), which runs the loop on one thread in order, so that Taichi may demote the
 atomic adds to plain loads and stores (the --ir output says whether it did). The difference is what the atomics
 cost a single thread. Run with the peer's environment:
 
-    .venv-peer/bin/python results/issue11/p2g_atomics.py [--cells=50] [--ir DIR]
+    .venv-peer/bin/python results/p2g/p2g_atomics.py [--cells=50] [--ir DIR]
 """
 import argparse
 import os
