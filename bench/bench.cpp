@@ -47,6 +47,7 @@
 #include "mpm/harness/quiet.hpp"
 #include "mpm/harness/stats.hpp"
 #include "mpm/harness/sysinfo.hpp"
+#include "mpm/harness/timed_state.hpp"
 #include "mpm/implicit/ops.hpp"
 #include "mpm/implicit/solver.hpp"
 #include "mpm/transfer.hpp"
@@ -200,6 +201,7 @@ struct VariantRun {
   const Markers* markers = nullptr;
   std::string region[kPhases];  // "VARIANT/PHASE"
   double newton_per_step = -1, cg_per_step = -1;  // the implicit_step phase's (--hvp); -1: none
+  bool timed_state_failed = false;  // the state after its timed steps failed check_timed_state
   mpm::RebinStats rebin;  // summed over the set-ups (each starts its own count)
   std::size_t peak_rss = 0;
 
@@ -823,6 +825,8 @@ int run(int argc, char** argv) {
       "CSV's ci_low, ci_high, ci_coverage; '!' past +-5 %), the FPU utilization and the ratio to the first variant\n"
       "named, and what the sorts did.\n"
       "Every variant is checked against the double reference of its scheme first; a FAIL is not timed (exit 1).\n"
+      "After its last round the state its timed steps left is checked (finite, total mass exact, and on the benchmark\n"
+      "scene momentum = p0 + M g t to rounding); a FAIL there has no rows in the CSV (exit 1).\n"
       "Google Benchmark flags pass through, e.g. --benchmark_repetitions=9 --benchmark_filter=/p2g\n"
       "--benchmark_min_time=2 --benchmark_format=json --benchmark_out=FILE.\n"
       "--scene=FILE.toml times a scene file (README 'File formats'; its particles from its file or lattice, its\n"
@@ -1120,22 +1124,40 @@ int run(int argc, char** argv) {
             ->ComputeStatistics("max", [](const std::vector<double>& x) { return *std::max_element(x.begin(), x.end()); });
       benchmark::RunSpecifiedBenchmarks(&reporter);
       benchmark::ClearRegisteredBenchmarks();
-      if (!ts.benchmark) {
-        // A scene file may be one that blows up or leaves its domain within the steps between
-        // resets: its times would be those of NaNs. Say so (the state after the last step).
+      // The peak memory first: the checks below read a double copy of the state.
+      run.peak_rss = std::max(run.peak_rss, mpm::peak_rss_bytes());
+      const bool last_round = round + 1 == rounds;
+      if (!ts.benchmark || last_round) {
         mpm::Particles<double> now;
         run.transfer->read_particles(now);
-        if (auto bad = mpm::find_bad_particle(now, params.domain))
-          fmt::print(stderr, "bench: warning: {} on {}: after the timed steps particle {}: {}; the times are not those of a "
-                     "sound simulation\n", v->name, ts.name, bad->index, bad->what);
+        // A scene file may be one that leaves its domain within the steps between resets.
+        if (!ts.benchmark)
+          if (auto bad = mpm::find_bad_particle(now, params.domain))
+            fmt::print(stderr, "bench: warning: {} on {}: after the timed steps particle {}: {}; the times are not those of "
+                       "a sound simulation\n", v->name, ts.name, bad->index, bad->what);
+        // The state the timed steps left (mpm/harness/timed_state.hpp), after the last round.
+        if (last_round) {
+          const double eps = v->precision == mpm::Precision::f32 ? 0x1p-24 : 0x1p-53;
+          const mpm::TimedStateCheck c = mpm::check_timed_state(scene, now, run.steps_since_reset, params, eps);
+          if (c.ok) {
+            fmt::print(stderr, "bench: {}: timed state ok: {}\n", v->name, c.what);
+          } else {
+            fmt::print(stderr, "bench: FAIL {}: the state after its timed steps: {}; its times are not reported\n", v->name,
+                       c.what);
+            run.timed_state_failed = true;
+            any_failed = true;
+          }
+        }
       }
       run.add_rebin_stats();
       run.transfer.reset();
-      run.peak_rss = std::max(run.peak_rss, mpm::peak_rss_bytes());
     }
   }
   std::map<std::string, std::size_t> peak_rss;
   for (const auto& [name, run] : runs) peak_rss[name] = run.peak_rss;
+  // A variant whose timed state failed its check has no figures: drop its samples.
+  for (auto it = samples.begin(); it != samples.end();)
+    it = runs.at(it->first.variant).timed_state_failed ? samples.erase(it) : std::next(it);
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
   if (o.hvp) time_implicit(timed, params, scene, runs, samples, o);

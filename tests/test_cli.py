@@ -93,6 +93,8 @@ class Cli(unittest.TestCase):
                 "--benchmark_min_time=0.005", f"--csv={self.out}")
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertIn("verify scalar-mls", r.stderr)
+        # the state the timed steps left, checked after the last round
+        self.assertRegex(r.stderr, r"scalar-mls: timed state ok: finite, mass exact, momentum within [0-9.e+-]+ of p0 \+ M g t")
         with open(self.out) as f:
             rows = list(csv.DictReader(f))
         self.assertEqual(sorted((x["variant"], x["phase"]) for x in rows),
