@@ -39,10 +39,15 @@ mpm::Particles<double> fallen(const mpm::Particles<double>& s, const mpm::SimPar
   return p;
 }
 
-TEST(TimedState, FreeFallInAnyOrderPasses) {
+mpm::SimParams falling(mpm::Boundary boundary = mpm::Boundary::none) {
   mpm::SimParams params;
   params.dt = 1e-3;
-  params.effects = {.gravity = true, .boundary = mpm::Boundary::none};
+  params.effects = {.gravity = true, .boundary = boundary};
+  return params;
+}
+
+TEST(TimedState, FreeFallInAnyOrderPasses) {
+  const mpm::SimParams params = falling();
   const auto start = body(1000);
   const auto now = fallen(start, params, 7);
   const auto c = mpm::check_timed_state(start, now, 7, params, 0x1p-53);
@@ -52,9 +57,7 @@ TEST(TimedState, FreeFallInAnyOrderPasses) {
 }
 
 TEST(TimedState, FailuresNameWhatWentWrong) {
-  mpm::SimParams params;
-  params.dt = 1e-3;
-  params.effects = {.gravity = true, .boundary = mpm::Boundary::none};
+  const mpm::SimParams params = falling();
   const auto start = body(1000);
   auto now = fallen(start, params, 3);
   EXPECT_FALSE(mpm::check_timed_state(start, now, 4, params, 0x1p-53).ok) << "one step of gravity unaccounted for";
@@ -77,8 +80,7 @@ TEST(TimedState, FailuresNameWhatWentWrong) {
 
 TEST(TimedState, FloatMassesCompareAsTheVariantHoldsThem) {
   // A float variant holds float(m): the set-up masses are rounded alike before the sums.
-  mpm::SimParams params;
-  params.dt = 1e-3;
+  const mpm::SimParams params = falling();
   const auto start = body(100);
   auto now = fallen(start, params, 2);
   for (std::size_t i = 0; i < now.size(); ++i) now.mass()[i] = double(float(now.mass()[i]));
@@ -87,9 +89,7 @@ TEST(TimedState, FloatMassesCompareAsTheVariantHoldsThem) {
 }
 
 TEST(TimedState, MomentumIsNotCheckedWhereWallsAct) {
-  mpm::SimParams params;
-  params.dt = 1e-3;
-  params.effects = {.gravity = true, .boundary = mpm::Boundary::slip};
+  const mpm::SimParams params = falling(mpm::Boundary::slip);
   const auto start = body(100);
   auto now = fallen(start, params, 2);
   now.v(1)[0] += 5;  // a wall's push
