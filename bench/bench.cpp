@@ -56,7 +56,7 @@
 namespace {
 
 using Clock = std::chrono::steady_clock;
-constexpr int kResetSteps = 10;  // 10 steps of dt 1e-2 under gravity move a particle < 6 cells
+constexpr int kResetSteps = 10;  // 10 steps of dt 1e-2 under gravity move a particle 55 g dt^2 = 6.7 cells
 constexpr const char* kPreferredDefaults[] = {"avx2-mls", "scalar-mls"};
 
 // The explicit step's phases, then (--hvp) implicit MLS-MPM's: one Hessian action and one

@@ -1,9 +1,9 @@
 // The materials of docs/design.md §9 as Kirchhoff stresses tau = P F^T (and, for the plastic ones,
 // the projection after the F update), written once, generic on the kernel's number type T:
 // the double references, float scalar code, the FLOP counter and F8 (eight particles at
-// once, simd_f8_ops.hpp) all run these formulas. Nothing calls them yet (the materials
-// issue will); tests/test_materials.cpp checks each tau against the derivative of its
-// energy, tests/test_materials_avx2.cpp F8 against float lane by lane.
+// once, simd_f8_ops.hpp) all run these formulas, in every variant's P2G and G2P;
+// tests/test_materials.cpp checks each tau against the derivative of its energy,
+// tests/test_materials_avx2.cpp F8 against float lane by lane.
 //
 // Each model is a struct of its parameters, made from E, nu (docs/design.md §2, "Linear elasticity":
 // mu = E / (2 (1 + nu)), lambda = E nu / ((1 + nu) (1 - 2 nu))) and its own keys, with
