@@ -1137,8 +1137,7 @@ int run(int argc, char** argv) {
                        "a sound simulation\n", v->name, ts.name, bad->index, bad->what);
         // The state the timed steps left (mpm/harness/timed_state.hpp), after the last round.
         if (last_round) {
-          const double eps = v->precision == mpm::Precision::f32 ? 0x1p-24 : 0x1p-53;
-          const mpm::TimedStateCheck c = mpm::check_timed_state(scene, now, run.steps_since_reset, params, eps);
+          const mpm::TimedStateCheck c = mpm::check_timed_state(scene, now, run.steps_since_reset, params, v->precision);
           if (c.ok) {
             fmt::print(stderr, "bench: {}: timed state ok: {}\n", v->name, c.what);
           } else {
@@ -1155,12 +1154,12 @@ int run(int argc, char** argv) {
   }
   std::map<std::string, std::size_t> peak_rss;
   for (const auto& [name, run] : runs) peak_rss[name] = run.peak_rss;
-  // A variant whose timed state failed its check has no figures: drop its samples.
-  for (auto it = samples.begin(); it != samples.end();)
-    it = runs.at(it->first.variant).timed_state_failed ? samples.erase(it) : std::next(it);
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
   if (o.hvp) time_implicit(timed, params, scene, runs, samples, o);
+  // A variant whose timed state failed its check has no figures: drop all its samples.
+  for (auto it = samples.begin(); it != samples.end();)
+    it = runs.at(it->first.variant).timed_state_failed ? samples.erase(it) : std::next(it);
   facts.quiet = mpm::quiet_between(quiet_start, mpm::cpu_snapshot());
   print_summary(timed, samples, runs);
   fmt::print("summary: {}\n", facts.quiet.note());

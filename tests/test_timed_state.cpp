@@ -50,7 +50,7 @@ TEST(TimedState, FreeFallInAnyOrderPasses) {
   const mpm::SimParams params = falling();
   const auto start = body(1000);
   const auto now = fallen(start, params, 7);
-  const auto c = mpm::check_timed_state(start, now, 7, params, 0x1p-53);
+  const auto c = mpm::check_timed_state(start, now, 7, params, mpm::Precision::f64);
   EXPECT_TRUE(c.ok) << c.what;
   EXPECT_TRUE(c.momentum_checked);
   EXPECT_LT(c.momentum_error, 1e-14);
@@ -60,22 +60,22 @@ TEST(TimedState, FailuresNameWhatWentWrong) {
   const mpm::SimParams params = falling();
   const auto start = body(1000);
   auto now = fallen(start, params, 3);
-  EXPECT_FALSE(mpm::check_timed_state(start, now, 4, params, 0x1p-53).ok) << "one step of gravity unaccounted for";
+  EXPECT_FALSE(mpm::check_timed_state(start, now, 4, params, mpm::Precision::f64).ok) << "one step of gravity unaccounted for";
   now.v(0)[10] += 1e-8 / now.mass()[10];  // a momentum kick of 2e-7 of the scale: float's rounding, not double's
-  EXPECT_FALSE(mpm::check_timed_state(start, now, 3, params, 0x1p-53).ok);
+  EXPECT_FALSE(mpm::check_timed_state(start, now, 3, params, mpm::Precision::f64).ok);
   auto as_float = now;  // as a float variant would hold it
   for (std::size_t i = 0; i < as_float.size(); ++i) as_float.mass()[i] = double(float(as_float.mass()[i]));
-  EXPECT_TRUE(mpm::check_timed_state(start, as_float, 3, params, 0x1p-24).ok);
+  EXPECT_TRUE(mpm::check_timed_state(start, as_float, 3, params, mpm::Precision::f32).ok);
   now = fallen(start, params, 3);
   now.mass()[500] *= 1 + 0x1p-40;
-  const auto m = mpm::check_timed_state(start, now, 3, params, 0x1p-53);
+  const auto m = mpm::check_timed_state(start, now, 3, params, mpm::Precision::f64);
   EXPECT_FALSE(m.ok);
   EXPECT_NE(m.what.find("total mass changed"), std::string::npos) << m.what;
   now = fallen(start, params, 3);
   now.F(1, 2)[42] = std::numeric_limits<double>::quiet_NaN();
-  const auto f = mpm::check_timed_state(start, now, 3, params, 0x1p-53);
+  const auto f = mpm::check_timed_state(start, now, 3, params, mpm::Precision::f64);
   EXPECT_FALSE(f.ok);
-  EXPECT_NE(f.what.find("particle 42: F is not finite"), std::string::npos) << f.what;
+  EXPECT_NE(f.what.find("particle 42: f12 = nan"), std::string::npos) << f.what;
 }
 
 TEST(TimedState, FloatMassesCompareAsTheVariantHoldsThem) {
@@ -84,8 +84,8 @@ TEST(TimedState, FloatMassesCompareAsTheVariantHoldsThem) {
   const auto start = body(100);
   auto now = fallen(start, params, 2);
   for (std::size_t i = 0; i < now.size(); ++i) now.mass()[i] = double(float(now.mass()[i]));
-  EXPECT_TRUE(mpm::check_timed_state(start, now, 2, params, 0x1p-24).ok);
-  EXPECT_FALSE(mpm::check_timed_state(start, now, 2, params, 0x1p-53).ok) << "double: the masses did change";
+  EXPECT_TRUE(mpm::check_timed_state(start, now, 2, params, mpm::Precision::f32).ok);
+  EXPECT_FALSE(mpm::check_timed_state(start, now, 2, params, mpm::Precision::f64).ok) << "double: the masses did change";
 }
 
 TEST(TimedState, MomentumIsNotCheckedWhereWallsAct) {
@@ -93,7 +93,7 @@ TEST(TimedState, MomentumIsNotCheckedWhereWallsAct) {
   const auto start = body(100);
   auto now = fallen(start, params, 2);
   now.v(1)[0] += 5;  // a wall's push
-  const auto c = mpm::check_timed_state(start, now, 2, params, 0x1p-53);
+  const auto c = mpm::check_timed_state(start, now, 2, params, mpm::Precision::f64);
   EXPECT_TRUE(c.ok) << c.what;
   EXPECT_FALSE(c.momentum_checked);
 }

@@ -33,6 +33,8 @@ struct BadParticle {
   std::string what;  // "x = nan", "position (0.1, -0.02, 0.5) is outside the domain ..."
 };
 std::optional<BadParticle> find_bad_particle(const Particles<double>& ps, const Domain& d);
+// The first value of any field that is not finite ("f12 = nan"), if any.
+std::optional<BadParticle> find_non_finite(const Particles<double>& ps);
 
 // For a float variant: a value that float cannot hold (|v| > FLT_MAX becomes inf), or a mass
 // or volume below FLT_MIN (a subnormal keeps few digits, or becomes 0). nullopt for double.

@@ -23,10 +23,11 @@ struct TimedStateCheck {
 };
 
 // `start`: the state the variant was set up from (double); `now`: its state after `steps`
-// steps of `params`; `eps`: the unit roundoff of its arithmetic (float or double). The
-// momentum tolerance is 2000 eps of the momentum scale.
+// steps of `params`, read back from a variant of `precision` (which holds its masses in that
+// precision). The momentum tolerance is 2000 units of that precision's roundoff of the
+// momentum scale.
 TimedStateCheck check_timed_state(const Particles<double>& start, const Particles<double>& now, int steps,
-                                  const SimParams& params, double eps);
+                                  const SimParams& params, Precision precision);
 
 // The masses' sum as an integer of 2^-scale units (each mass truncated to them), the same
 // for any order of the particles; `scale` from the largest mass, so that it has 62 bits.

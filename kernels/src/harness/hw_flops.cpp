@@ -9,8 +9,6 @@
 namespace mpm {
 
 namespace {
-bool starts_with(std::string_view s, std::string_view p) { return s.substr(0, p.size()) == p; }
-bool ends_with(std::string_view s, std::string_view p) { return s.size() >= p.size() && s.substr(s.size() - p.size()) == p; }
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t' || s.front() == '\r')) s.remove_prefix(1);
   while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
@@ -19,15 +17,15 @@ std::string_view trim(std::string_view s) {
 }  // namespace
 
 double flop_weight(std::string_view e) {
-  if (starts_with(e, "RETIRED_SSE_AVX_FLOPS")) return 1;  // AMD Zen: counts FLOPs itself
-  if (!starts_with(e, "FP_ARITH_INST_RETIRED_")) return 0;
+  if (e.starts_with("RETIRED_SSE_AVX_FLOPS")) return 1;  // AMD Zen: counts FLOPs itself
+  if (!e.starts_with("FP_ARITH_INST_RETIRED_")) return 0;
   e.remove_prefix(std::string_view("FP_ARITH_INST_RETIRED_").size());
-  const bool single = ends_with(e, "_SINGLE"), dbl = ends_with(e, "_DOUBLE");
+  const bool single = e.ends_with("_SINGLE"), dbl = e.ends_with("_DOUBLE");
   if (!single && !dbl) return 0;
-  if (starts_with(e, "SCALAR_")) return 1;
-  if (starts_with(e, "128B_PACKED_")) return single ? 4 : 2;
-  if (starts_with(e, "256B_PACKED_")) return single ? 8 : 4;
-  if (starts_with(e, "512B_PACKED_")) return single ? 16 : 8;
+  if (e.starts_with("SCALAR_")) return 1;
+  if (e.starts_with("128B_PACKED_")) return single ? 4 : 2;
+  if (e.starts_with("256B_PACKED_")) return single ? 8 : 4;
+  if (e.starts_with("512B_PACKED_")) return single ? 16 : 8;
   return 0;
 }
 

@@ -174,12 +174,18 @@ std::optional<BadParticle> find_unrepresentable(const Particles<double>& ps, Pre
   return std::nullopt;
 }
 
-std::optional<BadParticle> find_bad_particle(const Particles<double>& ps, const Domain& d) {
-  for (std::size_t i = 0; i < ps.size(); ++i) {
+std::optional<BadParticle> find_non_finite(const Particles<double>& ps) {
+  for (std::size_t i = 0; i < ps.size(); ++i)
     for (int k = 0; k < kNumFields; ++k) {
       const double v = ps.field(k)[i];
       if (!std::isfinite(v)) return BadParticle{i, fmt::format("{} = {}", kFieldNames[k], v)};
     }
+  return std::nullopt;
+}
+
+std::optional<BadParticle> find_bad_particle(const Particles<double>& ps, const Domain& d) {
+  if (auto bad = find_non_finite(ps)) return bad;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
     const double x = ps.x(0)[i], y = ps.x(1)[i], z = ps.x(2)[i];
     if (!d.contains(x, y, z))
       return BadParticle{i, fmt::format("position ({}, {}, {}) is outside the domain [{}, {}] x [{}, {}] x [{}, {}]", x, y, z,

@@ -1,5 +1,7 @@
 #include "mpm/harness/timed_state.hpp"
 
+#include "mpm/harness/particle_io.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -22,7 +24,9 @@ MassSum exact_mass_sum(const double* m, std::size_t n, int scale) {
 }
 
 TimedStateCheck check_timed_state(const Particles<double>& start, const Particles<double>& now, int steps,
-                                  const SimParams& params, double eps) {
+                                  const SimParams& params, Precision precision) {
+  const bool f32 = precision == Precision::f32;
+  const double eps = f32 ? 0x1p-24 : 0x1p-53;  // unit roundoff
   TimedStateCheck r;
   const std::size_t n = now.size();
   if (n != start.size()) {
@@ -30,32 +34,14 @@ TimedStateCheck check_timed_state(const Particles<double>& start, const Particle
     r.what = fmt::format("{} particles after the timed steps, {} set up", n, start.size());
     return r;
   }
-  // Finite: every field of every particle.
-  const auto finite = [&](const double* f, std::size_t count) {
-    for (std::size_t i = 0; i < count; ++i)
-      if (!std::isfinite(f[i])) return i;
-    return count;
-  };
-  const std::pair<const char*, std::vector<const double*>> fields[] = {
-      {"x", {now.x(0), now.x(1), now.x(2)}},
-      {"v", {now.v(0), now.v(1), now.v(2)}},
-      {"C", {now.C(0, 0), now.C(0, 1), now.C(0, 2), now.C(1, 0), now.C(1, 1), now.C(1, 2), now.C(2, 0),
-                        now.C(2, 1), now.C(2, 2)}},
-      {"F", {now.F(0, 0), now.F(0, 1), now.F(0, 2), now.F(1, 0), now.F(1, 1), now.F(1, 2), now.F(2, 0),
-                        now.F(2, 1), now.F(2, 2)}},
-      {"mass", {now.mass()}},
-      {"volume", {now.volume()}},
-      {"jp", {now.jp()}}};
-  for (const auto& [name, ptrs] : fields)
-    for (const double* f : ptrs)
-      if (const std::size_t i = finite(f, n); i < n) {
-        r.ok = false;
-        r.what = fmt::format("particle {}: {} is not finite ({})", i, name, f[i]);
-        return r;
-      }
+  if (const auto bad = find_non_finite(now)) {
+    r.ok = false;
+    r.what = fmt::format("particle {}: {}", bad->index, bad->what);
+    return r;
+  }
   // Mass: the variant holds the masses in its own precision; round the set-up ones alike.
   std::vector<double> m0(start.mass(), start.mass() + n);
-  if (eps > 1e-10)
+  if (f32)
     for (double& m : m0) m = double(float(m));
   const int scale = mass_scale(m0.data(), n);
   const MassSum before = exact_mass_sum(m0.data(), n, scale), after = exact_mass_sum(now.mass(), n, scale);
