@@ -1,4 +1,4 @@
-add_executable(bench bench.cpp)
+add_executable(bench bench.cpp cli.cpp protocol.cpp timed_scene.cpp implicit_timing.cpp report.cpp)
 target_link_libraries(bench PRIVATE mpm_variants benchmark::benchmark CLI11::CLI11 TBB::tbb)
 # likwid's marker API, so that likwid-perfctr -g FLOPS_SP -m bench ... measures each phase
 # on a processor with counters.

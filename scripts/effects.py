@@ -14,7 +14,7 @@ Configurations (each a scene file written by this script; the body is docs/desig
 axis, domain [0, (cells + 25) dx]^3, linear elasticity, E 100, nu 0.3, density 400,
 dt 1e-2, gravity (0, -9.8, 0)):
 
-  benchmark        `bench` without --scene: the benchmark scene itself, to show that the
+  benchmark        `bench --setup=falling`: the benchmark scene itself, to show that the
                    scene file `bare` times the same
   bare             the benchmark as a scene file: the reference every row is compared with
   corotated, neohookean, fluid, snow, sand
@@ -108,7 +108,7 @@ def configurations(cells):
     mid, edge = 0.5 * (lo + hi), (hi - lo)
     plane = dict(shape="plane", point=[0.0, lo, 0.0], normal=[0.0, 1.0, 0.0], surface="slip")
     sphere = dict(shape="sphere", center=[mid, mid, mid], radius=edge / 4, surface="slip")
-    out = [("benchmark", "bench without --scene (the benchmark scene)", None, False),
+    out = [("benchmark", "bench --setup=falling (the benchmark scene)", None, False),
            ("bare", "the benchmark scene as a scene file: linear, gravity", {}, False)]
     for m in MODELS:
         out.append((m, f"model {m}", dict(model=m), False))
@@ -170,7 +170,7 @@ def run_bench(args, variants, config, scene_file, workdir, round_no):
     cmd = [args.bench, "--variant=" + ",".join(variants), f"--threads={args.threads}",
            f"--benchmark_repetitions={args.repetitions}", f"--benchmark_min_time={args.min_time}",
            f"--csv={out_csv}", f"--benchmark_out={out_json}", "--benchmark_out_format=json", "--no-peak"]
-    cmd += [f"--cells={args.cells}"] if change is None else [f"--scene={scene_file}"]
+    cmd += [f"--cells={args.cells}", "--setup=falling"] if change is None else [f"--scene={scene_file}"]
     if lazy:
         cmd.append("--lazy-effects")
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -186,10 +186,12 @@ def run_bench(args, variants, config, scene_file, workdir, round_no):
         report = json.load(f)
     samples = {}
     for b in report.get("benchmarks", []):
-        if b.get("run_type") != "iteration" or "ns_per_particle" not in b:
+        if b.get("run_type") != "iteration":
             continue
-        variant, phase = b["run_name"].split("/")[:2]  # VARIANT/PHASE/iterations:N/manual_time
-        samples.setdefault((variant, phase), []).append(float(b["ns_per_particle"]))
+        variant = b["run_name"].split("/")[0]  # VARIANT/sample/iterations:N/repeats:1/manual_time
+        for phase in ("sort", "p2g", "grid", "g2p", "step"):  # one run per sample, a counter per phase
+            if f"{phase}_ns" in b:
+                samples.setdefault((variant, phase), []).append(float(b[f"{phase}_ns"]))
     return rows, samples
 
 

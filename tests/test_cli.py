@@ -112,7 +112,7 @@ class Cli(unittest.TestCase):
         self.assertNotIn("-fno-tree-vectorize", flags["ref-apic"])
         self.assertEqual({x["order"] for x in rows}, {"2"})
         # The summary at the end: one line per variant and phase, ratios to the first variant.
-        self.assertIn("summary: ns per particle, median of the repetitions [3 (all phases)]", r.stdout)
+        self.assertIn("summary: ns per particle and step, median of the samples [3 samples (all phases); 3 round(s)", r.stdout)
         # (3 repetitions: too few for a 95 % interval of the median, so '-' in its column)
         self.assertRegex(r.stdout, r"\nscalar-mls +p2g +[0-9.]+ +[0-9.]+% +- +[0-9]+% +1\.00x")
         self.assertRegex(r.stdout, r"\nref-apic +g2p +[0-9.]+ +[0-9.]+% +- +[0-9]+% +[0-9.]+x")
@@ -200,8 +200,79 @@ class Cli(unittest.TestCase):
         if r.returncode == 2 and "lacks" in r.stderr:
             self.skipTest("no AVX2")
         self.assertEqual(r.returncode, 0, r.stderr)
-        self.assertIn("avx2-mls/sort", r.stdout)
+        self.assertIn("avx2-mls/sample", r.stdout)
+        self.assertRegex(r.stdout, r"\navx2-mls +sort +[0-9.]+ ")
         self.assertNotIn("nan", r.stdout.lower())
+
+    def test_bench_step_is_the_sum_of_its_phases(self):
+        # Every phase of a sample is timed inside the same steps: the summary checks the step's
+        # median against the sum of its phases' medians, and the CSV has the difference. The
+        # per-step CSV has one row per timed step, each step's clock holding its phases'.
+        steps = os.path.join(self.dir, "steps.csv")
+        r = run(BENCH, "--variant=scalar-mls,ref-apic", "--cells=4", "--benchmark_repetitions=4",
+                "--benchmark_min_time=0.01", "--no-peak", f"--csv={self.out}", f"--steps-csv={steps}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertRegex(r.stdout, r"summary: step = sum of its phases' medians (within 1 % for every variant|NOT within)")
+        with open(self.out) as f:
+            rows = list(csv.DictReader(f))
+        for x in rows:
+            self.assertLess(abs(float(x["phase_sum_deviation"])), 0.05, x)
+            self.assertLess(float(x["clock_gap"]), 0.05, x)
+            self.assertEqual(x["scene"], "steady")
+            self.assertEqual(x["reset_steps"], "20")
+            self.assertGreater(int(x["steps_per_sample"]), 0)
+        with open(steps) as f:
+            srows = list(csv.DictReader(f))
+        per_variant = {}
+        for s in srows:
+            parts = sum(float(s[k]) for k in ("sort_ns", "p2g_ns", "grid_ns", "g2p_ns"))
+            self.assertLessEqual(parts, float(s["step_ns"]) * 1.0001, s)
+            self.assertLess(int(s["cycle_step"]), 20)
+            per_variant.setdefault(s["variant"], set()).add(int(s["sample"]))
+        self.assertEqual(per_variant, {"scalar-mls": {0, 1, 2, 3}, "ref-apic": {0, 1, 2, 3}})
+        by = {(x["variant"], x["phase"]): x for x in rows}
+        n = int(by[("scalar-mls", "step")]["steps_per_sample"]) * 4
+        self.assertEqual(sum(1 for s in srows if s["variant"] == "scalar-mls"), n)
+
+    def test_bench_setups_say_how_far_their_particles_move(self):
+        # The falling setup (the paper's) reaches 55 g dt^2 / dx = 1.2 cells per step at the end
+        # of its 10-step cycle, and its samples are whole cycles; the steady one spins a cube
+        # whose particles move at most 0.25 cells per step, in any stretch of steps.
+        for setup, lo, hi, whole in (("falling", 1.1, 1.3, True), ("steady", 0.0, 0.26, False)):
+            r = run(BENCH, "--variant=scalar-mls", "--cells=4", f"--setup={setup}", "--benchmark_repetitions=2",
+                    "--benchmark_min_time=0.005", "--no-peak", f"--csv={self.out}")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with open(self.out) as f:
+                rows = list(csv.DictReader(f))
+            for x in rows:
+                self.assertEqual(x["scene"], setup)
+                self.assertGreaterEqual(float(x["max_cells_per_step"]), lo, x)
+                self.assertLessEqual(float(x["max_cells_per_step"]), hi, x)
+                if whole:
+                    self.assertEqual(int(x["steps_per_sample"]) % 10, 0, x)
+            self.assertIn(f"summary: scene {setup}:", r.stdout)
+        os.remove(self.out)
+        self.assert_fails(run(BENCH, "--setup=spinning", f"--csv={self.out}"), 2, "spinning")
+
+    def test_bench_samples_until_the_intervals_are_narrow(self):
+        # Adaptive: at least --min-samples, at most --max-samples; a target no run reaches
+        # takes the most.
+        r = run(BENCH, "--variant=scalar-mls", "--cells=2", "--benchmark_min_time=0.002", "--no-peak",
+                "--min-samples=6", "--max-samples=9", "--ci-target=0.0001", f"--csv={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            rows = list(csv.DictReader(f))
+        self.assertEqual({x["samples"] for x in rows}, {"9"})
+        self.assertIn("round 9: 1 variant(s) sampling; widest interval scalar-mls", r.stderr)
+        # A loose target stops at the minimum.
+        r = run(BENCH, "--variant=scalar-mls", "--cells=2", "--benchmark_min_time=0.002", "--no-peak",
+                "--min-samples=6", "--max-samples=9", "--ci-target=1", f"--csv={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            self.assertEqual({x["samples"] for x in csv.DictReader(f)}, {"6"})
+        os.remove(self.out)
+        self.assert_fails(run(BENCH, "--min-samples=9", "--max-samples=6", f"--csv={self.out}"), 2, "--min-samples")
+        self.assert_fails(run(BENCH, "--benchmark_filter=/p2g", f"--csv={self.out}"), 2, "cannot be filtered")
 
     def test_bench_list_csv(self):
         r = run(BENCH, "--list", "--csv")

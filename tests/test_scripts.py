@@ -207,7 +207,7 @@ class EffectSweep(unittest.TestCase):
         for c, (model, fx, dispatch) in expect.items():
             r = by[(v, c, "p2g")]
             self.assertEqual((r["model"], r["effects"], r["dispatch"]), (model, fx, dispatch), c)
-        self.assertEqual(by[(v, "benchmark", "p2g")]["scene"], "benchmark")
+        self.assertEqual(by[(v, "benchmark", "p2g")]["scene"], "falling")
         self.assertEqual(by[(v, "snow", "p2g")]["useful_flops_per_particle"], "2248")  # the model's count
 
     def test_tables(self):
@@ -255,7 +255,7 @@ class EffectSweep(unittest.TestCase):
         self.assertEqual(self.result.returncode, 0, self.result.stderr)
         import csv
         rows = {}
-        for name, args in (("default", ["--cells=4"]), ("scene", ["--scene=" + os.path.join(self.keep, "bare.toml")])):
+        for name, args in (("default", ["--cells=4", "--setup=falling"]), ("scene", ["--scene=" + os.path.join(self.keep, "bare.toml")])):
             path = os.path.join(self.dir, name + ".csv")
             r = run(BENCH, "--variant=" + self.variants[0], "--benchmark_repetitions=1", "--benchmark_min_time=0.002",
                     "--no-peak", f"--csv={path}", *args)
@@ -266,7 +266,7 @@ class EffectSweep(unittest.TestCase):
                 "useful_flops_per_particle", "state_bytes", "model", "effects", "dispatch")
         for a, b in zip(rows["default"], rows["scene"]):
             self.assertEqual({k: a[k] for k in same}, {k: b[k] for k in same})
-        self.assertEqual((rows["default"][0]["scene"], rows["scene"][0]["scene"]), ("benchmark", "bare.toml"))
+        self.assertEqual((rows["default"][0]["scene"], rows["scene"][0]["scene"]), ("falling", "bare.toml"))
 
 
 def main():

@@ -41,4 +41,19 @@ void randomize_state(Particles<double>& ps, std::uint64_t seed, double v_amp = 0
                      double f_amp = 0.05);
 LatticeSpec benchmark_lattice(int cells, Arrangement arrangement, std::uint64_t seed = 1);
 
+// The steady setup (docs/design.md §3): the benchmark's cube of particles, material and grid,
+// but a scene that moves like a simulation and never runs out of motion. No gravity, no
+// boundary; dt = 5e-3, a CFL number (c_p dt / dx, c_p the material's P-wave speed) of 0.36;
+// the body spins rigidly about the vertical axis through its centre, the fastest particles of
+// the paper's 100^3-cell cube (its corners) moving kSteadyCellsPerStep cells per step (a
+// smaller cube spins at the same rate, so that its particles move less). Every step then moves the same
+// particles by the same amounts: the work per step does not drift along the reset cycle.
+inline constexpr double kSteadyCellsPerStep = 0.25;
+SimParams steady_params(int cells = 100);
+// Sets v = w x (x - c) and C = grad v (the rigid spin's) on particles at rest, w along +y
+// through their bounding box's centre c, |w| dt = kSteadyCellsPerStep / (50 sqrt 2).
+void spin_steady(Particles<double>& ps, const SimParams& params);
+// The fastest particle's displacement per step, |v| dt / dx, at this state.
+double max_cells_per_step(const Particles<double>& ps, const SimParams& params);
+
 }  // namespace mpm

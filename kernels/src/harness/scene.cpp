@@ -1,5 +1,7 @@
 #include "mpm/harness/scene.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -121,6 +123,47 @@ LatticeSpec benchmark_lattice(int cells, Arrangement arrangement, std::uint64_t 
   s.arrangement = arrangement;
   s.seed = seed;
   return s;
+}
+
+SimParams steady_params(int cells) {
+  SimParams p = benchmark_params(cells);
+  p.dt = 5e-3;
+  p.gravity = {0.0, 0.0, 0.0};
+  p.effects = {.gravity = false, .boundary = Boundary::none};
+  return p;
+}
+
+void spin_steady(Particles<double>& ps, const SimParams& params) {
+  const std::size_t n = ps.size();
+  if (n == 0) return;
+  double c[3];
+  for (int a = 0; a < 3; ++a) {
+    const auto [lo, hi] = std::minmax_element(ps.x(a), ps.x(a) + n);
+    c[a] = 0.5 * (*lo + *hi);
+  }
+  // The rate at which the corners of the paper's 100-cell cube (50 sqrt 2 cells from the axis)
+  // move kSteadyCellsPerStep cells per step, whatever the cube's size: 20 steps turn any
+  // cube by 0.07 rad (a small cube spun faster would turn so far between resets that linear
+  // elasticity, which is not rotation invariant, would blow it apart).
+  const double r = 50.0 * std::sqrt(2.0) * params.dx;
+  const double w = kSteadyCellsPerStep * params.dx / (params.dt * r);
+  // w = (0, w, 0): v = w x (x - c) = (w (z - c_z), 0, -w (x - c_x)); C = grad v.
+  for (std::size_t i = 0; i < n; ++i) {
+    ps.v(0)[i] = w * (ps.x(2)[i] - c[2]);
+    ps.v(1)[i] = 0.0;
+    ps.v(2)[i] = -w * (ps.x(0)[i] - c[0]);
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) ps.C(a, b)[i] = 0.0;
+    ps.C(0, 2)[i] = w;
+    ps.C(2, 0)[i] = -w;
+  }
+}
+
+double max_cells_per_step(const Particles<double>& ps, const SimParams& params) {
+  double v2 = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    v2 = std::max(v2, ps.v(0)[i] * ps.v(0)[i] + ps.v(1)[i] * ps.v(1)[i] + ps.v(2)[i] * ps.v(2)[i]);
+  return std::sqrt(v2) * params.dt / params.dx;
 }
 
 }  // namespace mpm
