@@ -57,6 +57,7 @@ struct TimedScene {
   std::string arrangement;
   int cells = 0;         // N of an N^3-cell cube; 0 for a particle file or a lattice that is no cube
   int reset_steps = 10;  // steps between resets to the initial state (untimed)
+  int settle_steps = 0;  // untimed steps after each reset, before any timed one (steady: 4)
   bool whole_cycles = false;  // a sample is a whole number of reset cycles (falling, scene files)
 };
 
@@ -86,6 +87,7 @@ struct Options {
   double max_seconds = 600;  // of sampling, after which every variant stops at its next sample
   double ci_target = 0.03;   // the headline medians' 95 % interval half-width, relative
   double min_time = 0.5;     // timed work per sample, seconds
+  bool console_color = false;  // Google Benchmark's --benchmark_color (auto: a terminal)
 };
 
 // One variant: what it is, what it measured, and its set-up while it is being timed.
@@ -143,6 +145,7 @@ struct RunFacts {
   std::size_t grid_nodes = 0;
   int threads = 1;
   int reset_steps = 0;
+  int settle_steps = 0;
   std::string date;
 };
 

@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include <unistd.h>
+
 #include "bench.hpp"
 #include "mpm/harness/errors.hpp"
 #include "mpm/harness/particle_io.hpp"
@@ -116,6 +118,12 @@ CommandLine parse_command_line(int argc, char** argv) {
       (is_benchmark_flag(a) ? cl.gb_args : own_args).push_back(a);
     }
   }
+  // bench prints the samples with its own console reporter: the colour as Google Benchmark's
+  // --benchmark_color would set it (default auto: on a terminal).
+  std::string color = "auto";
+  for (const std::string& a : cl.gb_args)
+    if (a.rfind("--benchmark_color=", 0) == 0) color = a.substr(18);
+  o.console_color = color == "auto" ? isatty(fileno(stdout)) != 0 : (color == "true" || color == "yes" || color == "1");
 
   CLI::App app{
       "Times MPM P2G/G2P transfer variants on the MLS-MPM paper's benchmark cube\n"

@@ -19,7 +19,8 @@ namespace bench {
 // reopened, and so emptied, by each RunSpecifiedBenchmarks call, one per sample).
 class Reporter : public benchmark::ConsoleReporter {
  public:
-  explicit Reporter(benchmark::BenchmarkReporter* file = nullptr) : file_(file) {}
+  explicit Reporter(bool color, benchmark::BenchmarkReporter* file = nullptr)
+      : benchmark::ConsoleReporter(color ? OO_ColorTabular : OO_Tabular), file_(file) {}
   bool ReportContext(const Context& c) override {
     if (context_printed_) return true;
     context_printed_ = true;

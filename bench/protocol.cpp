@@ -10,13 +10,15 @@
 // value is the steps' own clock. So every phase of a sample comes from the same steps, and
 // step = sum of the phases up to the clock's own cost between them (`clock_gap`, checked).
 // Resets to the initial state between cycles (set-up and the first binning, as a simulation
-// bins once at its start) are outside every clock.
+// bins once at its start; on the steady setup also 4 settling steps, timed_scene.cpp) are
+// outside every clock.
 //
 // Samples are taken in rounds: each round sets every variant up afresh, runs its untimed
 // warm-up and takes one sample, the variants in an order rotated by one per round, so that a
 // slow minute of a shared machine falls on all of them alike. A variant stops when the 95 %
 // interval of its step, p2g and g2p medians (order statistics, mpm/harness/stats.hpp) is
-// within --ci-target of each median and it has --min-samples; or at --max-samples; or, once
+// within --ci-target of each median, its step median is within 1 % of the sum of its phase
+// medians, and it has --min-samples; or at --max-samples; or, once
 // it has --min-samples, when --max-seconds of sampling have passed. --benchmark_repetitions=N
 // takes exactly N samples. After a variant's last sample, outside every clock and the
 // peak-memory window, the state its timed steps left is checked (mpm/harness/timed_state.hpp).
@@ -79,12 +81,21 @@ void add_rebin_stats(VariantRun& run) {
 }
 
 // The initial state, binned (untimed: a simulation bins its particles once at its start, and
-// the `sort` phase measures what keeping the bins valid costs per step).
+// the `sort` phase measures what keeping the bins valid costs per step), then the setup's
+// settling steps (untimed: the steady setup's first steps after a reset run in an order of
+// the particles that a long simulation does not have, timed_scene.cpp).
 void fresh_start(VariantRun& run, const TimedScene& ts) {
   add_rebin_stats(run);
   run.transfer->set_up(ts.params, ts.particles);
   run.transfer->sort();
   run.steps_since_reset = 0;
+  for (int s = 0; s < ts.settle_steps; ++s) {
+    run.transfer->sort();
+    run.transfer->p2g();
+    run.transfer->grid_update();
+    run.transfer->g2p();
+    ++run.steps_since_reset;
+  }
 }
 
 class Sampler {
@@ -105,10 +116,11 @@ class Sampler {
       run.transfer = mpm::make_variant(v);
       fresh_start(run, ts_);
     });
-    // Warm-up, untimed: the first touch of every array, then on the steady setup a few more
-    // steps (1 to 4, by round) so that the samples start at different places in the cycle.
+    // Warm-up, untimed: the first touch of every array (after the settling steps, if any),
+    // then on the steady setup 0 to 3 more steps, by round, so that the samples start at
+    // different places in the cycle.
     const StepTimes warm = timed_step(run, markers_);
-    run.steps_since_reset = 1;
+    ++run.steps_since_reset;
     if (run.samples_taken == 0) first_round_facts(run, v);
     double step_s = warm.phase[int(Phase::step)];
     if (ts_.whole_cycles) {
@@ -201,9 +213,9 @@ class Sampler {
         }
         ++steps;
       }
+      // (sort_ns is 0 for a variant that does not sort, so that every sample prints under one header.)
       for (Phase p : kStepPhases)
-        if (p != Phase::sort || sorts)
-          st.counters[fmt::format("{}_ns", phase_name(p))] = benchmark::Counter(total[int(p)] * 1e9 / (n * double(steps)));
+        st.counters[fmt::format("{}_ns", phase_name(p))] = benchmark::Counter(total[int(p)] * 1e9 / (n * double(steps)));
       st.counters["step_ns"] = benchmark::Counter(total[int(Phase::step)] * 1e9 / (n * double(steps)));
       st.counters["particles_per_s"] = benchmark::Counter(n * double(steps) / total[int(Phase::step)]);
     };
@@ -222,7 +234,11 @@ class Sampler {
     ++run.samples_taken;
   }
 
+  // The headline medians' intervals within --ci-target, and the step median within 1 % of
+  // the sum of its phases' medians (each sample's step is their sum up to the clocks' cost;
+  // the medians agree once the samples' spread is small).
   bool converged(const VariantRun& run) const {
+    if (std::fabs(phase_sum_deviation(out_.samples, run.info->name)) > 0.01) return false;
     for (Phase p : kHeadline) {
       const auto it = out_.samples.find(PhaseKey{run.info->name, p});
       if (it == out_.samples.end()) continue;
@@ -304,7 +320,7 @@ Timing time_variants(const std::vector<const mpm::VariantInfo*>& timed, std::map
                      const TimedScene& ts, const std::map<std::pair<mpm::Scheme, int>, mpm::FlopCounts>& counts,
                      const Options& o, const Markers& markers, benchmark::BenchmarkReporter* file_reporter) {
   Timing out;
-  Reporter reporter(file_reporter);
+  Reporter reporter(o.console_color, file_reporter);
   Sampler sampler(runs, ts, counts, o, markers, reporter, out);
   sampler.start_clock();
   std::vector<const mpm::VariantInfo*> active = timed;

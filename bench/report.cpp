@@ -108,8 +108,17 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const Timi
     fmt::print("summary: {} row(s) marked '!': their median's 95 % interval is wider than +-5 %; more samples "
                "(--max-samples, --max-seconds) or a quieter machine narrow it\n",
                wide);
-  // Step = sum of phases: each sample's phases come from its steps, so the medians agree up
-  // to the clocks' own cost and the samples' spread.
+  // Step = sum of phases. By construction per sample: its step clock holds its phase clocks,
+  // and differs from their sum by the clocks' own cost (checked here, 1 %). The medians over
+  // the samples agree to the samples' spread (the stopping rule waits for 1 %).
+  double gap = 0;
+  std::string gap_of;
+  for (const mpm::VariantInfo* v : timed)
+    if (runs.at(v->name).clock_gap >= gap) gap = runs.at(v->name).clock_gap, gap_of = v->name;
+  if (!gap_of.empty())
+    fmt::print("summary: step = sum of phases in every sample {} (largest difference {:.2f} %, {}){}\n",
+               gap <= 0.01 ? "within 1 %" : "NOT within 1 %", 100 * gap, gap_of,
+               gap <= 0.01 ? "" : ": the clocks' own cost (and likwid's regions, where on) weighs in steps this short");
   std::vector<std::string> off;
   double largest = 0;
   std::string largest_of;
@@ -122,16 +131,10 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const Timi
   if (!largest_of.empty()) {
     std::string list;
     for (const std::string& s : off) list += (list.empty() ? "" : ", ") + s;
-    fmt::print("summary: step = sum of its phases' medians {} (largest difference {:+.2f} %, {}){}\n",
+    fmt::print("summary: step median = sum of its phases' medians {} (largest difference {:+.2f} %, {}){}\n",
                off.empty() ? "within 1 % for every variant" : "NOT within 1 % for", 100 * largest, largest_of,
-               off.empty() ? std::string() : ": " + list);
+               off.empty() ? std::string() : ": " + list + " (the samples' spread; more samples narrow it)");
   }
-  double gap = 0;
-  for (const mpm::VariantInfo* v : timed) gap = std::max(gap, runs.at(v->name).clock_gap);
-  if (gap > 0.01)
-    fmt::print("summary: a sample's step clock and the sum of its phase clocks differ by up to {:.1f} % (the clocks' "
-               "own cost, and likwid's regions where they are on): in steps this short the clocks weigh\n",
-               100 * gap);
   // The scene's motion (at the end of each variant's last sample, from its state).
   double cells = -1;
   for (const mpm::VariantInfo* v : timed) cells = std::max(cells, runs.at(v->name).max_cells_per_step);
@@ -140,8 +143,10 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const Timi
                                                   : "the scene file";
   if (cells >= 0)
     fmt::print("summary: scene {}: {}; its fastest particle moves {:.3g} cells per step at the end of the last sample; "
-               "reset every {} steps (untimed); samples of {}\n",
-               ts.name, what, cells, ts.reset_steps, ts.whole_cycles ? "whole cycles" : "any stretch of steps");
+               "reset every {} steps (untimed{}); samples of {}\n",
+               ts.name, what, cells, ts.reset_steps,
+               ts.settle_steps > 0 ? fmt::format(", and so are the {} steps after each reset", ts.settle_steps) : std::string(),
+               ts.whole_cycles ? "whole cycles" : "any stretch of the other steps");
   // What the timed sorts did (Transfer::rebin_stats), so that a cheap sort reads as what it is.
   for (const mpm::VariantInfo* v : timed) {
     const VariantRun& r = runs.at(v->name);

@@ -4,12 +4,21 @@
     scripts/claims.py [--bench build/release/bench/bench] [--threads N] [--cells 100]
                       [--out results/claims.csv] [--from-csv A.csv B.csv]
 
-Runs bench on the paper's setup for the baseline (baseline-apic, standing in for the
-Tampubolon et al. code), the optimized traditional MPM (avx2-apic) and the optimized
-MLS-MPM (avx2-mls), at one thread and at N threads (default: all cores), then writes
-results/claims.csv and prints each claim of the paper's Table 2 and supplement 3.2 next to
-the figure measured here. --from-csv skips the runs and reads two bench CSVs (one thread,
-N threads). Ratios are taken within one run of bench, as the paper's are.
+Runs bench on the paper's setup (--setup=falling) for the baseline (baseline-apic,
+standing in for the Tampubolon et al. code), the optimized traditional MPM (avx2-apic), the
+optimized MLS-MPM (avx2-mls) and MLS-MPM with avx2-apic's design (avx2-mls-node4:
+per-particle node loops, where avx2-mls batches runs of particles), in one interleaved run
+at one thread and one at N threads (default: all cores), then writes results/claims.csv
+and prints each claim of the paper's Table 2 and supplement 3.2 next to the figure
+measured here. --from-csv skips the runs and reads two bench CSVs (one thread, N threads).
+
+Every ratio divides medians of one interleaved run, as the paper's are: the baseline is
+measured once per run, in the same rounds as what it is divided into (at N threads it runs
+on one thread, being single-threaded). Each ratio's 95 % interval is the conservative one
+from the two medians' intervals, [low_a / high_b, high_a / low_b] (empty where a median
+has none). The like-with-like rows set avx2-mls-node4 beside avx2-apic: the paper's
+MLS-over-APIC claims compare two designs at once here, since avx2-mls is run-batched and
+avx2-apic is not. Every row says when its run was measured.
 """
 import argparse
 import csv
@@ -20,7 +29,7 @@ import tempfile
 
 import bench_csv
 
-VARIANTS = ["baseline-apic", "avx2-apic", "avx2-mls"]
+VARIANTS = ["baseline-apic", "avx2-apic", "avx2-mls", "avx2-mls-node4"]
 # Table 2 (ms per transfer, 8M particles, i7-7700K 4.2 GHz): baseline, traditional optimized, MLS optimized.
 PAPER = {("p2g", 1): (4760, 2685, 1283), ("p2g", 4): (1220, 688, 328),
          ("g2p", 1): (8255, 1144, 589), ("g2p", 4): (2070, 313, 163)}
@@ -29,19 +38,19 @@ PAPER_GHZ = 4.2
 
 
 def run_bench(bench, threads, cells, path):
-    cmd = [bench, "--variant=" + ",".join(VARIANTS), f"--threads={threads}", f"--cells={cells}", f"--csv={path}",
-           "--benchmark_filter=/(p2g|g2p)/"]
+    cmd = [bench, "--variant=" + ",".join(VARIANTS), "--setup=falling", f"--threads={threads}", f"--cells={cells}",
+           f"--csv={path}"]
     print("claims: " + " ".join(cmd), file=sys.stderr)
     r = subprocess.run(cmd, stdout=subprocess.DEVNULL)
     if r.returncode != 0:
         sys.exit(f"claims: bench failed with exit status {r.returncode}")
     if not os.path.exists(path):
-        sys.exit(f"claims: bench wrote no results to {path} (did its benchmark filter match nothing?)")
+        sys.exit(f"claims: bench wrote no results to {path}")
 
 
 def load(path):
     need = ["variant", "phase", "ns_per_particle_median", "useful_flops_per_particle", "fpu_utilization", "threads",
-            "particles"]
+            "particles", "ci_low", "ci_high", "date", "scene"]
     try:
         rows = bench_csv.read(path, need)
     except bench_csv.BadInput as e:
@@ -72,32 +81,62 @@ def claims(one, many, nthreads):
     def ns(t, v, p):
         return float(t[(v, p)]["ns_per_particle_median"])
 
-    def add(claim, paper, here, unit, note=""):
-        rows.append({"claim": claim, "paper": paper, "this_machine": here, "unit": unit, "note": note})
+    def ratio(t, a, b, p):
+        """t[a] / t[b] for phase p, and its conservative 95 % interval from the two medians'."""
+        x, y = t[(a, p)], t[(b, p)]
+        r = float(x["ns_per_particle_median"]) / float(y["ns_per_particle_median"])
+        if x["ci_low"] and x["ci_high"] and y["ci_low"] and y["ci_high"]:
+            lo, hi = float(x["ci_low"]) / float(y["ci_high"]), float(x["ci_high"]) / float(y["ci_low"])
+            return f"{r:.2f}", f"{lo:.2f} to {hi:.2f}"
+        return f"{r:.2f}", ""
+
+    def when(t):
+        dates = sorted({r["date"] for r in t.values()})
+        return dates[0] if len(dates) == 1 else f"{dates[0]} to {dates[-1]}"
+
+    def add(claim, paper, here, unit, note="", interval="", measured=""):
+        rows.append({"claim": claim, "paper": paper, "this_machine": here, "interval_95": interval, "unit": unit,
+                     "measured": measured, "note": note})
 
     for p in ("p2g", "g2p"):
         P = p.upper()
         for t, label, pt in ((one, "1 thread", 1), (many, f"{nthreads} threads", 4)):
             base, trad, mls = PAPER[(p, pt)]
-            add(f"{P} speedup of MLS-MPM over the baseline, {label}", f"{base / mls:.2f}",
-                f"{ns(t, 'baseline-apic', p) / ns(t, 'avx2-mls', p):.2f}", "x",
-                "paper at 4 threads; baseline-apic is single-threaded here" if pt == 4 else "")
-            add(f"{P} speedup of MLS-MPM over optimized traditional MPM, {label}", f"{trad / mls:.2f}",
-                f"{ns(t, 'avx2-apic', p) / ns(t, 'avx2-mls', p):.2f}", "x", "avx2-apic vs avx2-mls")
+            here, ci = ratio(t, "baseline-apic", "avx2-mls", p)
+            add(f"{P} speedup of MLS-MPM over the baseline, {label}", f"{base / mls:.2f}", here, "x",
+                "paper at 4 threads; baseline-apic is single-threaded, measured in the same run" if pt == 4 else
+                "one interleaved run", ci, when(t))
+            here, ci = ratio(t, "avx2-apic", "avx2-mls", p)
+            add(f"{P} speedup of MLS-MPM over optimized traditional MPM, {label}", f"{trad / mls:.2f}", here, "x",
+                "avx2-apic vs avx2-mls: two designs at once (avx2-mls is run-batched, avx2-apic is not)", ci, when(t))
+            here, ci = ratio(t, "avx2-apic", "avx2-mls-node4", p)
+            add(f"{P} speedup of MLS-MPM over optimized traditional MPM, same design, {label}", f"{trad / mls:.2f}", here,
+                "x", "avx2-apic vs avx2-mls-node4: both per-particle node loops (like with like)", ci, when(t))
         flop_ratio = float(one[("avx2-mls", p)]["useful_flops_per_particle"]) / float(one[("baseline-apic", p)]["useful_flops_per_particle"])
-        speed = ns(one, "baseline-apic", p) / ns(one, "avx2-mls", p)
-        add(f"{P} FPU utilization of MLS-MPM over the baseline, 1 thread", f"{PAPER_UTIL[p]:.2f}", f"{speed * flop_ratio:.2f}",
-            "x", f"= speedup x useful-FLOP ratio {flop_ratio:.3f} (paper: about 0.52)")
+        speed, ci = ratio(one, "baseline-apic", "avx2-mls", p)
+        util_ci = ""
+        if ci:
+            lo, hi = (float(x) for x in ci.split(" to "))
+            util_ci = f"{lo * flop_ratio:.2f} to {hi * flop_ratio:.2f}"
+        add(f"{P} FPU utilization of MLS-MPM over the baseline, 1 thread", f"{PAPER_UTIL[p]:.2f}",
+            f"{float(speed) * flop_ratio:.2f}", "x", f"= speedup x useful-FLOP ratio {flop_ratio:.3f} (paper: about 0.52)",
+            util_ci, when(one))
         add(f"{P} useful FLOPs per particle, MLS-MPM / APIC + gradN", "0.52" if p == "p2g" else "0.53", f"{flop_ratio:.3f}",
             "ratio", "counted on the reference kernels")
-        add(f"{P} time per particle, MLS-MPM, 1 thread", f"{PAPER[(p, 1)][2] * 1e6 / 8e6:.0f}", f"{ns(one, 'avx2-mls', p):.1f}", "ns")
+        r = one[("avx2-mls", p)]
+        add(f"{P} time per particle, MLS-MPM, 1 thread", f"{PAPER[(p, 1)][2] * 1e6 / 8e6:.0f}", f"{ns(one, 'avx2-mls', p):.1f}",
+            "ns", "", f"{float(r['ci_low']):.1f} to {float(r['ci_high']):.1f}" if r["ci_low"] and r["ci_high"] else "",
+            when(one))
         add(f"{P} cycles per particle, MLS-MPM, 1 thread", f"{PAPER[(p, 1)][2] * 1e6 / 8e6 * PAPER_GHZ:.0f}",
             f"{ns(one, 'avx2-mls', p) * ghz:.0f}" if ghz else "", "cycles",
-            f"at the {ghz:.2f} GHz /proc/cpuinfo reports (a VM's nominal clock; turbo may be higher)" if ghz else "clock unknown")
+            f"at the {ghz:.2f} GHz /proc/cpuinfo reports (a VM's nominal clock; turbo may be higher)" if ghz else "clock unknown",
+            "", when(one))
         add(f"{P} FPU utilization of MLS-MPM, fraction of measured peak, 1 thread", "",
-            f"{float(one[('avx2-mls', p)]['fpu_utilization']):.3f}", "fraction", one[("avx2-mls", p)].get("peak_source", ""))
+            f"{float(one[('avx2-mls', p)]['fpu_utilization']):.3f}", "fraction", one[("avx2-mls", p)].get("peak_source", ""),
+            "", when(one))
         add(f"{P} FPU utilization of the baseline, fraction of measured peak, 1 thread", "",
-            f"{float(one[('baseline-apic', p)]['fpu_utilization']):.3f}", "fraction", one[("baseline-apic", p)].get("peak_source", ""))
+            f"{float(one[('baseline-apic', p)]['fpu_utilization']):.3f}", "fraction", one[("baseline-apic", p)].get("peak_source", ""),
+            "", when(one))
     return rows
 
 
@@ -132,12 +171,16 @@ def main():
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(args.out)))
     with os.fdopen(fd, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["claim", "paper", "this_machine", "unit", "note"])
+        w = csv.DictWriter(f, fieldnames=["claim", "paper", "this_machine", "interval_95", "unit", "measured", "note"])
         w.writeheader()
         w.writerows(rows)
     os.replace(tmp, args.out)
-    table = "| claim | paper | this machine | unit | note |\n|---|---|---|---|---|\n" + "".join(
-        f"| {r['claim']} | {r['paper']} | {r['this_machine']} | {r['unit']} | {r['note']} |\n" for r in rows)
+    scene = {r["scene"] for t in (one, many) for r in t.values()}
+    table = ("| claim | paper | this machine | 95 % interval | unit | measured | note |\n|---|---|---|---|---|---|---|\n" +
+             "".join(f"| {r['claim']} | {r['paper']} | {r['this_machine']} | {r['interval_95']} | {r['unit']} | "
+                     f"{r['measured']} | {r['note']} |\n" for r in rows) +
+             f"\nSetup: {', '.join(sorted(scene))} (bench --setup=falling is the paper's). Ratios divide medians of one "
+             "interleaved run; intervals are conservative, from the two medians' 95 % intervals.\n")
     print(table, end="")
     if args.readme:
         with open(args.readme) as f:

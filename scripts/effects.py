@@ -185,12 +185,13 @@ def run_bench(args, variants, config, scene_file, workdir, round_no):
     with open(out_json) as f:
         report = json.load(f)
     samples = {}
+    have = {(row["variant"], row["phase"]) for row in rows}
     for b in report.get("benchmarks", []):
         if b.get("run_type") != "iteration":
             continue
         variant = b["run_name"].split("/")[0]  # VARIANT/sample/iterations:N/repeats:1/manual_time
         for phase in ("sort", "p2g", "grid", "g2p", "step"):  # one run per sample, a counter per phase
-            if f"{phase}_ns" in b:
+            if f"{phase}_ns" in b and (variant, phase) in have:  # (sort_ns is 0 for a variant that does not sort)
                 samples.setdefault((variant, phase), []).append(float(b[f"{phase}_ns"]))
     return rows, samples
 

@@ -4,6 +4,7 @@ problem, and nothing written to --out or --csv when a run fails."""
 import argparse
 import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -212,11 +213,15 @@ class Cli(unittest.TestCase):
         r = run(BENCH, "--variant=scalar-mls,ref-apic", "--cells=4", "--benchmark_repetitions=4",
                 "--benchmark_min_time=0.01", "--no-peak", f"--csv={self.out}", f"--steps-csv={steps}")
         self.assertEqual(r.returncode, 0, r.stderr)
-        self.assertRegex(r.stdout, r"summary: step = sum of its phases' medians (within 1 % for every variant|NOT within)")
+        self.assertRegex(r.stdout, r"summary: step = sum of phases in every sample within 1 % \(largest difference 0\.[0-9]+ %")
+        self.assertRegex(r.stdout, r"summary: step median = sum of its phases' medians (within 1 % for every variant|NOT within)")
         with open(self.out) as f:
             rows = list(csv.DictReader(f))
         for x in rows:
-            self.assertLess(abs(float(x["phase_sum_deviation"])), 0.05, x)
+            # (the medians' difference depends on the samples' spread, which another test
+            # beside this one can widen: only its presence is asserted; the per-sample
+            # identity is, through clock_gap and the per-step rows below)
+            self.assertTrue(math.isfinite(float(x["phase_sum_deviation"])), x)
             self.assertLess(float(x["clock_gap"]), 0.05, x)
             self.assertEqual(x["scene"], "steady")
             self.assertEqual(x["reset_steps"], "20")
@@ -264,12 +269,15 @@ class Cli(unittest.TestCase):
             rows = list(csv.DictReader(f))
         self.assertEqual({x["samples"] for x in rows}, {"9"})
         self.assertIn("round 9: 1 variant(s) sampling; widest interval scalar-mls", r.stderr)
-        # A loose target stops at the minimum.
+        # A loose target stops at the minimum, unless the step median is not yet within 1 % of
+        # its phases' medians (which the clocks' own cost can keep it from in steps this short).
         r = run(BENCH, "--variant=scalar-mls", "--cells=2", "--benchmark_min_time=0.002", "--no-peak",
                 "--min-samples=6", "--max-samples=9", "--ci-target=1", f"--csv={self.out}")
         self.assertEqual(r.returncode, 0, r.stderr)
         with open(self.out) as f:
-            self.assertEqual({x["samples"] for x in csv.DictReader(f)}, {"6"})
+            n = {int(x["samples"]) for x in csv.DictReader(f)}
+        self.assertEqual(len(n), 1)
+        self.assertIn(n.pop(), range(6, 10))
         os.remove(self.out)
         self.assert_fails(run(BENCH, "--min-samples=9", "--max-samples=6", f"--csv={self.out}"), 2, "--min-samples")
         self.assert_fails(run(BENCH, "--benchmark_filter=/p2g", f"--csv={self.out}"), 2, "cannot be filtered")

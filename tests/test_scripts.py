@@ -4,6 +4,7 @@ produce their outputs from bench CSVs and fail clearly (exit 2, file and line) o
 malformed ones, and show a peer's rows (a small fake peer CSV: no Taichi needed);
 effects.py (the effect sweep) runs on a tiny setup."""
 import argparse
+import csv
 import os
 import subprocess
 import sys
@@ -28,8 +29,8 @@ class Scripts(unittest.TestCase):
         cls.one = os.path.join(cls.dir, "one.csv")
         cls.two = os.path.join(cls.dir, "two.csv")
         for threads, path in ((1, cls.one), (2, cls.two)):
-            r = run(BENCH, "--variant=baseline-apic,avx2-apic,avx2-mls", "--cells=2", f"--threads={threads}",
-                    "--benchmark_repetitions=2", "--benchmark_min_time=0.005", f"--csv={path}")
+            r = run(BENCH, "--variant=baseline-apic,avx2-apic,avx2-mls,avx2-mls-node4", "--cells=2", "--setup=falling",
+                    f"--threads={threads}", "--benchmark_repetitions=6", "--benchmark_min_time=0.002", f"--csv={path}")
             assert r.returncode == 0, r.stderr
         cls.bad = os.path.join(cls.dir, "bad.csv")
         with open(cls.one) as f, open(cls.bad, "w") as g:
@@ -148,8 +149,17 @@ class Scripts(unittest.TestCase):
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertIn("FPU utilization of MLS-MPM over the baseline", r.stdout)
         self.assertIn("| 1.93 |", r.stdout)
+        # Like with like beside the paper's pairing, each ratio with its interval and its run's date.
+        self.assertIn("optimized traditional MPM, same design, 1 thread", r.stdout)
+        self.assertIn("Setup: falling", r.stdout)
         with open(out) as f:
-            self.assertGreater(len(f.read().splitlines()), 10)
+            rows = list(csv.DictReader(f))
+        self.assertGreater(len(rows), 10)
+        speedup = next(x for x in rows if x["claim"] == "P2G speedup of MLS-MPM over the baseline, 1 thread")
+        lo, hi = (float(v) for v in speedup["interval_95"].split(" to "))
+        self.assertLessEqual(lo, float(speedup["this_machine"]))
+        self.assertLessEqual(float(speedup["this_machine"]), hi)
+        self.assertRegex(speedup["measured"], r"^20[0-9][0-9]-")
 
 
 class EffectSweep(unittest.TestCase):
