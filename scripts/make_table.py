@@ -10,9 +10,12 @@ the file, line and column on a malformed CSV.
 
 --peer adds the rows of a peer's CSV (bench's format, impl "peer": the same step in another
 framework, scripts/peer_taichi.py), marked "(peer)" in the table, with a line under it giving
-the fastest variant's step against the peer's at each thread count.
+the fastest variant's step against the peer's at each thread count, on the peer's own setup
+only (the table's rows, or --peer-against's CSVs: reproduce-results.sh passes the claims'
+falling runs, measured in the same window as the peer), and when each was measured.
 """
 import argparse
+import datetime
 import os
 import sys
 import tempfile
@@ -38,32 +41,50 @@ def is_peer(r):
     return r["impl"] == "peer"
 
 
-def peer_lines(rows, by_key):
-    """Under the table: what each peer is and the fastest variant's step against it."""
+def scene_of(r):
+    """The setup a row ran ("benchmark" is the falling setup's name before bench had two)."""
+    return "falling" if r.get("scene", "benchmark") == "benchmark" else r["scene"]
+
+
+def hours_between(a, b):
+    fmt = "%Y-%m-%dT%H:%M:%SZ"
+    try:
+        return abs((datetime.datetime.strptime(a, fmt) - datetime.datetime.strptime(b, fmt)).total_seconds()) / 3600
+    except ValueError:
+        return None
+
+
+def peer_lines(rows, against):
+    """Under the table: what each peer is and the fastest variant's step against it, from rows
+    of the peer's own setup (`against`: the table's rows, or --peer-against's), each with the
+    time it was measured."""
     out = []
     for name in sorted({r["variant"] for r in rows if is_peer(r)}):
         mine = [r for r in rows if r["variant"] == name]
+        scene = scene_of(mine[0])
         parts = []
         for t in sorted({int(r["threads"]) for r in mine}):
-            peer = by_key[(name, t)].get("step")
-            ours = [(ph["step"]["ns"], n) for (n, tt), ph in by_key.items()
-                    if tt == t and "step" in ph and not is_peer(ph["step"])]
+            peer = next((r for r in mine if int(r["threads"]) == t and r["phase"] == "step"), None)
+            ours = [(r["ns"], r["variant"], r) for r in against
+                    if int(r["threads"]) == t and r["phase"] == "step" and not is_peer(r) and scene_of(r) == scene]
             if peer and ours:
-                ns, best = min(ours)
-                other = by_key[(best, t)]["step"]["particles"]
-                parts.append(f"at {t} thread{'s' if t > 1 else ''} `{best}` ({ns:.1f} ns) is {peer['ns'] / ns:.1f}x faster "
-                             f"than the peer ({peer['ns']:.1f} ns)"
-                             + (f" (not the same scene: {other} and {peer['particles']} particles)"
-                                if other != peer["particles"] else ""))
-        dates = sorted({r["date"] for r in mine})
+                ns, best, row = min(ours, key=lambda x: x[0])
+                apart = hours_between(peer["date"], row["date"])
+                window = ("" if apart is None else
+                          f"; measured {apart:.1f} h apart" + (", NOT in the same window" if apart > 1 else ""))
+                parts.append(f"at {t} thread{'s' if t > 1 else ''} `{best}` ({ns:.1f} ns, {row['date']}) is "
+                             f"{peer['ns'] / ns:.1f}x faster than the peer ({peer['ns']:.1f} ns, {peer['date']}{window})"
+                             + (f" (not the same scene: {row['particles']} and {peer['particles']} particles)"
+                                if row["particles"] != peer["particles"] else ""))
         out.append(f"(peer) `{name}`: the same step in another framework, not our code ({mine[0]['compiler']}, "
-                   f"{mine[0]['particles']} particles, median of {mine[0]['repetitions']} repetitions, {dates[0]}); "
-                   "its step has no sort. Step: " + ("; ".join(parts) if parts else "no step rows of ours to compare")
+                   f"the {scene} setup, {mine[0]['particles']} particles, median of {mine[0]['repetitions']} repetitions); "
+                   "its step has no sort. Step: " + ("; ".join(parts) if parts else
+                                                     f"no step rows of ours on the {scene} setup to compare")
                    + ".")
     return out
 
 
-def table(rows):
+def table(rows, against=None):
     by_key = {}
     for r in rows:  # the first file that has a (variant, threads, phase) wins
         by_key.setdefault((r["variant"], int(r["threads"])), {}).setdefault(r["phase"], r)
@@ -89,10 +110,13 @@ def table(rows):
     revs = sorted({r["git_revision"] for r in own})
     dates = sorted({r["date"] for r in own})
     out.append("")
-    out.append(f"{first['particles']} particles ({first['arrangement']}), median of {first['repetitions']} repetitions; "
+    reps = sorted({int(r["repetitions"]) for r in own})
+    setups = ", ".join(sorted({scene_of(r) for r in own}))
+    out.append(f"{first['particles']} particles ({first['arrangement']}), {setups} setup, median of "
+               f"{reps[0]}{'' if len(reps) == 1 else f' to {reps[-1]}'} samples; "
                f"{first['cpu']}, {first['compiler']}; git {', '.join(revs)}; {dates[0]}"
                + (f" to {dates[-1]}" if len(dates) > 1 else "") + ".")
-    for line in peer_lines(rows, by_key):
+    for line in peer_lines(rows, rows if against is None else against):
         out.append("")
         out.append(line)
     return "\n".join(out) + "\n"
@@ -116,11 +140,15 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs="+")
     ap.add_argument("--peer", action="append", default=[], help="a peer's CSV (impl 'peer'), e.g. results/peer-taichi.csv")
+    ap.add_argument("--peer-against", action="append", default=[],
+                    help="bench CSVs to compare the peer with (its own setup, measured in its window), instead of the "
+                         "table's rows, e.g. results/claims-1thread.csv")
     ap.add_argument("--readme")
     args = ap.parse_args()
     try:
         rows = [r for path in args.csv for r in read(path)] + [r for path in args.peer for r in read(path, peer=True)]
-        text = table(rows)
+        against = [r for path in args.peer_against for r in read(path)] if args.peer_against else None
+        text = table(rows, against)
         if args.readme:
             replace_in(args.readme, text)
         sys.stdout.write(text)

@@ -413,7 +413,7 @@ def rows_for(res, llvm, date, flops, threads_note):
             "flags": f"ti.init(arch=ti.cpu, cpu_max_num_threads={res['threads']}{threads_note}, default_fp=ti.f32) "
                      "LLVM JIT for the host CPU, fast_math default; SoA particle fields, dense grid, atomic-add P2G; "
                      f"verified against {res['verify_reference']}",
-            "git_revision": git_revision(), "date": date, "scene": "benchmark", "model": "linear", "effects": "gravity",
+            "git_revision": git_revision(), "date": date, "scene": "falling", "model": "linear", "effects": "gravity",
             "dispatch": "compiled", "grid_plain_tile_fraction": "", "grid_edge_tile_fraction": "",
             "newton_per_step": "", "cg_per_step": "",
         }

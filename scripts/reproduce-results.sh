@@ -105,6 +105,10 @@ part claims-1thread results/claims-1thread.csv \
   --steps-csv=results/claims-1thread-steps.csv
 part claims-2threads results/claims-2threads.csv \
   $bench "${common[@]}" --setup=falling --variant=$claimed --threads=2 --csv=results/claims-2threads.csv
+# The peer runs the falling setup too, right after the claims' runs it is compared with.
+if [ "$peer" = 1 ]; then
+  part peer-taichi results/peer-taichi.csv scripts/peer_taichi.sh --threads=1,all --csv=results/peer-taichi.csv
+fi
 # Implicit MLS-MPM (results/IMPLICIT.md): the Hessian action and the backward-Euler step of
 # the variants with implicit ops at 1 thread, the threaded one at 2.
 part implicit-bench-1thread results/implicit-bench-1thread.csv \
@@ -113,9 +117,6 @@ part implicit-bench-2threads results/implicit-bench-2threads.csv \
   $bench "${common[@]}" --variant=avx2-mls --hvp --implicit-steps=3 --threads=2 --csv=results/implicit-bench-2threads.csv
 part accuracy results/accuracy.csv scripts/accuracy.py --out=results/accuracy.csv
 part effects results/effects.csv scripts/effects.py --readme=README.md
-if [ "$peer" = 1 ]; then
-  part peer-taichi results/peer-taichi.csv scripts/peer_taichi.sh --threads=1,all --csv=results/peer-taichi.csv
-fi
 
 # Tables, claims, plots and notes from the parts that exist.
 [ -f results/implicit-bench-1thread.csv ] && [ -f results/implicit-bench-2threads.csv ] &&
@@ -127,7 +128,10 @@ scripts/implicit.py --doc results/IMPLICIT.md
     --out results/arrangements.md --readme README.md
 peer_args=()
 [ -f results/peer-taichi.csv ] && peer_args=(--peer results/peer-taichi.csv)
-scripts/make_table.py results/bench-1thread.csv results/bench-2threads.csv "${peer_args[@]}" --readme README.md
+against=()
+[ -f results/peer-taichi.csv ] && [ -f results/claims-1thread.csv ] && [ -f results/claims-2threads.csv ] &&
+  against=(--peer-against results/claims-1thread.csv --peer-against results/claims-2threads.csv)
+scripts/make_table.py results/bench-1thread.csv results/bench-2threads.csv "${peer_args[@]}" "${against[@]}" --readme README.md
 [ -f results/claims-1thread.csv ] && [ -f results/claims-2threads.csv ] &&
   scripts/claims.py --from-csv results/claims-1thread.csv results/claims-2threads.csv --out results/claims.csv --readme README.md
 scripts/plot_results.py results/bench-1thread.csv results/bench-2threads.csv "${peer_args[@]}" --outdir results

@@ -62,17 +62,19 @@ class Scripts(unittest.TestCase):
         self.assertEqual(r.returncode, 2)
         self.assertIn("bad.csv:4:", r.stderr)
 
-    def fake_peer(self):
+    def fake_peer(self, scene=None):
         """A peer CSV as scripts/peer_taichi.py writes it, made from avx2-mls's rows: impl
         "peer", no sort, no peak, FLOPs or utilization."""
         import csv
-        path = os.path.join(self.dir, "peer.csv")
+        path = os.path.join(self.dir, f"peer-{scene}.csv")
         with open(self.one, newline="") as f:
             reader = csv.DictReader(f)
             fields, rows = reader.fieldnames, [r for r in reader if r["variant"] == "avx2-mls" and r["phase"] != "sort"]
         for r in rows:
             r.update(variant="taichi-mls", impl="peer", layout="dense", threading="taichi", isa="taichi-llvm-cpu", compiler="taichi 0.0.0")
             r["ns_per_particle_median"] = str(10 * float(r["ns_per_particle_median"]))
+            if scene:
+                r["scene"] = scene
             for c in ("useful_flops_per_particle", "gflops_median", "peak_gflops", "peak_source", "fpu_utilization",
                       "bandwidth_gbs"):
                 r[c] = ""
@@ -87,9 +89,19 @@ class Scripts(unittest.TestCase):
         r = run(PY, os.path.join(SCRIPTS, "make_table.py"), self.one, self.two, "--peer", peer)
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertRegex(r.stdout, r"\| `taichi-mls` \(peer\) \| mls \| peer \| dense \| f32 \| 1 \| ")
-        self.assertRegex(r.stdout, r"\(peer\) `taichi-mls`: .*taichi 0\.0\.0.*at 1 thread `[a-z0-9-]+` \([0-9.]+ ns\) is "
-                                   r"[0-9.]+x faster than the peer")
+        # Compared on the peer's own setup, each side with when it was measured.
+        self.assertRegex(r.stdout, r"\(peer\) `taichi-mls`: .*taichi 0\.0\.0.*the falling setup.*at 1 thread `[a-z0-9-]+` "
+                                   r"\([0-9.]+ ns, 20[0-9T:Z-]+\) is [0-9.]+x faster than the peer \([0-9.]+ ns, 20[0-9T:Z-]+; "
+                                   r"measured 0\.0 h apart\)")
         self.assertNotIn("(peer) `avx2-mls`", r.stdout)
+        # A peer of another setup is not compared with these rows, unless --peer-against gives its own.
+        other = self.fake_peer(scene="steady")
+        r = run(PY, os.path.join(SCRIPTS, "make_table.py"), self.one, self.two, "--peer", other)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("no step rows of ours on the steady setup to compare", r.stdout)
+        r = run(PY, os.path.join(SCRIPTS, "make_table.py"), self.two, "--peer", peer, "--peer-against", self.one)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertRegex(r.stdout, r"at 1 thread `[a-z0-9-]+` \([0-9.]+ ns, ")
         out = os.path.join(self.dir, "peer-plots")
         r = run(PY, os.path.join(SCRIPTS, "plot_results.py"), self.one, self.two, "--peer", peer, f"--outdir={out}")
         self.assertEqual(r.returncode, 0, r.stderr)
