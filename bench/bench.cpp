@@ -31,12 +31,6 @@
 namespace bench {
 namespace {
 
-double seconds_of(auto&& f) {
-  const auto t0 = std::chrono::steady_clock::now();
-  f();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 void check_folder(const std::string& flag, const std::string& file) {
   if (file.empty()) return;
   const auto parent = std::filesystem::absolute(file).parent_path();

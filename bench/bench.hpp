@@ -14,6 +14,7 @@
 //   markers.hpp         likwid marker regions, for hardware FLOP counts
 #pragma once
 
+#include <chrono>
 #include <cstddef>
 #include <map>
 #include <memory>
@@ -148,6 +149,13 @@ struct RunFacts {
   int settle_steps = 0;
   std::string date;
 };
+
+// The wall time of f(), seconds.
+double seconds_of(auto&& f) {
+  const auto t0 = std::chrono::steady_clock::now();
+  f();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
 
 // Threads a variant runs on: its own count for threaded ones, 1 for serial ones.
 int threads_of(const mpm::VariantInfo& v, const RunFacts& f);

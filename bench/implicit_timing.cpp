@@ -14,12 +14,6 @@
 namespace bench {
 namespace {
 
-double seconds_of(auto&& f) {
-  const auto t0 = std::chrono::steady_clock::now();
-  f();
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 // The state the implicit_step phase starts from: the benchmark scene with a shear wave on
 // top of its velocities, v_x += 0.1 (dx / dt) sin(2 pi (y - y_min) / height), so that Newton
 // and CG have work (the scene at rest falls rigidly: its first backward-Euler step is solved

@@ -150,12 +150,6 @@ class Sampler {
   double seconds_of_sampling() const { return seconds_between(t0_, Clock::now()); }
 
  private:
-  static double seconds_of(auto&& f) {
-    const auto a = Clock::now();
-    f();
-    return seconds_between(a, Clock::now());
-  }
-
   void maybe_reset(VariantRun& run) {
     if (run.steps_since_reset >= ts_.reset_steps) fresh_start(run, ts_);
   }
