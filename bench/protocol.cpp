@@ -81,15 +81,18 @@ void add_rebin_stats(VariantRun& run) {
 }
 
 // The initial state, binned (untimed: a simulation bins its particles once at its start, and
-// the `sort` phase measures what keeping the bins valid costs per step), then the setup's
-// settling steps (untimed: the steady setup's first steps after a reset run in an order of
-// the particles that a long simulation does not have, timed_scene.cpp).
+// the `sort` phase measures what keeping the bins valid costs per step), then, for a variant
+// that bins its particles, the setup's settling steps (untimed: on the steady setup the
+// first steps after binning run in an order of the particles that a long simulation does
+// not have, timed_scene.cpp; a variant that does not bin keeps its particles' order, and
+// a reset gives it no such state).
 void fresh_start(VariantRun& run, const TimedScene& ts) {
   add_rebin_stats(run);
   run.transfer->set_up(ts.params, ts.particles);
   run.transfer->sort();
   run.steps_since_reset = 0;
-  for (int s = 0; s < ts.settle_steps; ++s) {
+  const int settle = run.transfer->has_sort() ? ts.settle_steps : 0;
+  for (int s = 0; s < settle; ++s) {
     run.transfer->sort();
     run.transfer->p2g();
     run.transfer->grid_update();
@@ -117,8 +120,8 @@ class Sampler {
       fresh_start(run, ts_);
     });
     // Warm-up, untimed: the first touch of every array (after the settling steps, if any),
-    // then on the steady setup 0 to 3 more steps, by round, so that the samples start at
-    // different places in the cycle.
+    // then on the steady setup, for a variant that bins, 0 to 3 more steps by round, so that
+    // its samples start at different places in the cycle (the sort's work varies along it).
     const StepTimes warm = timed_step(run, markers_);
     ++run.steps_since_reset;
     if (run.samples_taken == 0) first_round_facts(run, v);
@@ -126,7 +129,7 @@ class Sampler {
     if (ts_.whole_cycles) {
       fresh_start(run, ts_);
     } else {
-      for (int w = 0; w < round % 4; ++w) {
+      for (int w = 0; w < (run.transfer->has_sort() ? round % 4 : 0); ++w) {
         maybe_reset(run);
         step_s = timed_step(run, markers_).phase[int(Phase::step)];
         ++run.steps_since_reset;

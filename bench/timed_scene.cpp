@@ -82,7 +82,7 @@ TimedScene builtin_setup(const Options& o) {
   // 0.07 rad (its corners stay 5 cells inside the domain); any stretch of steps is a sample.
   ts.reset_steps = falling ? 10 : 20;
   ts.whole_cycles = falling;
-  // Steady: the first 4 steps after a reset are untimed. A reset bins the particles afresh,
+  // Steady: the first 4 steps after a reset are untimed for variants that bin. A reset bins the particles afresh,
   // each block ordered by base node, and the spinning particles lose that order within 3
   // steps (avx2-mls's run-batched G2P: 14.7 ns per particle at the first step, 25 at the
   // third, 27 +- 2 from then on; avx2-mls-node4, which does not use the order, 26 from the

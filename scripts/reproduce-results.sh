@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Re-makes the committed results on this machine, in parts, with bench's protocol (samples
 # of whole steps until every headline median's 95 % interval is within +-3 %):
-#   bench-1thread         every variant, steady setup, 1 thread (the README's table)
+#   bench-1thread         every variant but the references and the PolyPIC rungs, steady
+#                         setup, 1 thread (the README's table)
+#   bench-slow-1thread    the double-precision references and the PolyPIC rungs, 1 thread
+#                         (slow at 8M particles: 2-25 s a step)
 #   bench-2threads        the threaded variants at 2 threads
 #   bench-jittered-1thread, bench-shuffled-1thread
 #                         the blocked and dense float SIMD variants on other arrangements
@@ -59,6 +62,8 @@ threaded=$($bench --list | awk 'NR > 1 && $8 == "tbb" && $9 == "yes" {printf "%s
 # (the scalar, auto-vectorized and baseline rungs are left out for time: their lattice rows
 # are in bench-1thread.csv).
 arranged=$($bench --list | awk 'NR > 1 && $3 == 2 && ($4 == "avx2" || $4 == "avx512") && ($5 == "blocked" || $5 == "dense") && $6 == "f32" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
+ladder=$($bench --list | awk 'NR > 1 && $4 != "ref" && $2 != "polypic" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
+slow=$($bench --list | awk 'NR > 1 && ($4 == "ref" || $2 == "polypic") && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
 common=(--benchmark_color=false --require-quiet "${noisy[@]}")
 
 # fresh CSV: the CSV exists, its git_revision is clean, and that revision's code is this one's.
@@ -90,7 +95,9 @@ part() {
 }
 
 part bench-1thread results/bench-1thread.csv \
-  $bench "${common[@]}" --variant=all --threads=1 --csv=results/bench-1thread.csv --steps-csv=results/bench-1thread-steps.csv
+  $bench "${common[@]}" --variant="$ladder" --threads=1 --csv=results/bench-1thread.csv --steps-csv=results/bench-1thread-steps.csv
+part bench-slow-1thread results/bench-slow-1thread.csv \
+  $bench "${common[@]}" --variant="$slow" --threads=1 --csv=results/bench-slow-1thread.csv
 part bench-2threads results/bench-2threads.csv \
   $bench "${common[@]}" --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv
 for a in jittered shuffled; do
