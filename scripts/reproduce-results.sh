@@ -13,6 +13,7 @@
 #                         avx2-mls-node4 in one interleaved run per thread count (claims.py)
 #   implicit-bench-1thread, implicit-bench-2threads
 #                         implicit MLS-MPM's Hessian action and step (--hvp)
+#   implicit-study        explicit against backward Euler on a stiff scene (scripts/implicit.py)
 #   accuracy              the accuracy knobs (scripts/accuracy.py: results/accuracy.csv)
 #   effects               each material and effect (scripts/effects.py: results/effects.csv)
 #   peer-taichi           the Taichi peer, only when asked (--peer or MPM_PEER=1): installs
@@ -122,6 +123,7 @@ part implicit-bench-1thread results/implicit-bench-1thread.csv \
   $bench "${common[@]}" --variant=avx2-mls,ref-mls --hvp --implicit-steps=3 --threads=1 --csv=results/implicit-bench-1thread.csv
 part implicit-bench-2threads results/implicit-bench-2threads.csv \
   $bench "${common[@]}" --variant=avx2-mls --hvp --implicit-steps=3 --threads=2 --csv=results/implicit-bench-2threads.csv
+part implicit-study results/implicit.csv scripts/implicit.py --doc results/IMPLICIT.md
 part accuracy results/accuracy.csv scripts/accuracy.py --out=results/accuracy.csv
 part effects results/effects.csv scripts/effects.py --readme=README.md
 
@@ -129,7 +131,6 @@ part effects results/effects.csv scripts/effects.py --readme=README.md
 [ -f results/implicit-bench-1thread.csv ] && [ -f results/implicit-bench-2threads.csv ] &&
   scripts/implicit_bench_table.py results/implicit-bench-1thread.csv results/implicit-bench-2threads.csv \
     --doc results/IMPLICIT.md --doc README.md
-scripts/implicit.py --doc results/IMPLICIT.md
 [ -f results/bench-jittered-1thread.csv ] && [ -f results/bench-shuffled-1thread.csv ] &&
   scripts/arrangement_table.py results/bench-1thread.csv results/bench-jittered-1thread.csv results/bench-shuffled-1thread.csv \
     --out results/arrangements.md --readme README.md
