@@ -24,8 +24,10 @@ def load(paths):
     by = {}  # (variant, phase, arrangement) -> ns
     layout = {}
     order = []
+    scenes = {}  # path -> the setups its rows ran (a table must not set one setup beside another)
     for path, want in zip(paths, ARRANGEMENTS):
         for r in bench_csv.read(path, REQUIRED, numeric=["ns_per_particle_median"]):
+            scenes.setdefault(path, set()).add("falling" if r.get("scene", "benchmark") == "benchmark" else r["scene"])
             if r["arrangement"] != want:
                 raise bench_csv.BadInput(f"{path}: arrangement '{r['arrangement']}', expected {want} (argument order: "
                                          f"{', '.join(ARRANGEMENTS)})")
@@ -35,6 +37,9 @@ def load(paths):
             layout[r["variant"]] = r["layout"]
             if r["variant"] not in order:
                 order.append(r["variant"])
+    if len(set().union(*scenes.values())) > 1:
+        raise bench_csv.BadInput("the CSVs ran different setups (" + "; ".join(
+            f"{p}: {', '.join(sorted(v))}" for p, v in scenes.items()) + "): re-run the arrangements on one setup")
     # The variants of the last arrangement's CSV (the arrangement runs time a subset).
     last = {v for (v, _, a) in by if a == ARRANGEMENTS[-1]}
     return by, layout, [v for v in order if v in last]
