@@ -66,7 +66,7 @@ HEADER = ("variant,scheme,order,impl,layout,precision,isa,threading,phase,arrang
           "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step").split(",")
 PHASES = ("p2g", "grid", "g2p", "step")
 TOLERANCE = 1e-4  # tolerance_for(Precision::f32), kernels/src/harness/verify.cpp
-RESET_STEPS = 10   # bench's kResetSteps
+RESET_STEPS = 10   # bench --setup=falling resets every 10 steps
 
 # The benchmark scene (kernels/src/harness/scene.cpp: benchmark_params, benchmark_lattice).
 DX = 1.0 / 125.0
