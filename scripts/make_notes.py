@@ -27,6 +27,8 @@ def main():
     ap.add_argument("--one", default="results/bench-1thread.csv")
     ap.add_argument("--two", default="results/bench-2threads.csv")
     ap.add_argument("--peer", default="results/peer-taichi.csv", help="the Taichi peer's rows (optional: skipped if absent)")
+    ap.add_argument("--peer-against", nargs=2, default=["results/claims-1thread.csv", "results/claims-2threads.csv"],
+                    metavar=("ONE", "TWO"), help="our rows of the peer's own (falling) setup, 1 and 2 threads (optional)")
     args = ap.parse_args()
     one, two = load(args.one), load(args.two)
     peer = {}
@@ -125,13 +127,15 @@ def main():
     for v in sorted({k[0] for k in two if two[k]["layout"] == "blocked"}):
         sp = ns(v, "step") / ns(v, "step", two)
         t11.append((f"{v}: 2 threads >= 1.9x one thread (step)", f"{sp:.2f}x", verdict(sp >= 1.9, f"{sp:.2f}x")))
-    if peer:
-        for threads, table in (("1", one), ("2", two)):
+    # The peer ran the falling setup: compared with our rows of that setup only.
+    against = [load(p) if os.path.exists(p) else None for p in args.peer_against]
+    if peer and all(against):
+        for threads, table in (("1", against[0]), ("2", against[1])):
             if (threads, "step") not in peer:
                 continue
             best = min((ns(k[0], "step", table), k[0]) for k in table if k[1] == "step")
             ratio = peer[(threads, "step")] / best[0]
-            t11.append((f"best step ({best[1]}) >= 8x faster than the Taichi peer's, {threads} thread(s)",
+            t11.append((f"best step ({best[1]}) >= 8x faster than the Taichi peer's, {threads} thread(s), falling setup",
                         f"{ratio:.1f}x ({f1(best[0])} vs {f1(peer[(threads, 'step')])} ns)", verdict(ratio >= 8, f"{ratio:.1f}x")))
     fields["TARGETS11"] = "\n".join(f"| {a} | {b} | {c} |" for a, b, c in t11)
 
