@@ -41,9 +41,19 @@ namespace bench {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr Phase kSamplePhases[5] = {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step};  // a sample's values
 constexpr Phase kHeadline[3] = {Phase::step, Phase::p2g, Phase::g2p};  // the medians whose intervals stop sampling
 
 double seconds_between(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+// The relative half-width of a row's median's 95 % interval: INFINITY below the samples an
+// interval needs, NaN for a row the variant does not have (a sort of a variant that does not sort).
+double half_width(const Samples& s, const std::string& variant, Phase p) {
+  const auto it = s.find(PhaseKey{variant, p});
+  if (it == s.end()) return NAN;
+  const mpm::MedianInterval ci = mpm::median_interval(it->second);
+  return ci.exists ? mpm::relative_half_width(ci, median(it->second)) : INFINITY;
+}
 
 struct StepTimes {
   double phase[5] = {};  // sort, p2g, grid, g2p on their own clocks; step on the clock around them
@@ -93,10 +103,7 @@ void fresh_start(VariantRun& run, const TimedScene& ts) {
   run.steps_since_reset = 0;
   const int settle = run.transfer->has_sort() ? ts.settle_steps : 0;
   for (int s = 0; s < settle; ++s) {
-    run.transfer->sort();
-    run.transfer->p2g();
-    run.transfer->grid_update();
-    run.transfer->g2p();
+    run.transfer->step();
     ++run.steps_since_reset;
   }
 }
@@ -191,6 +198,7 @@ class Sampler {
     const int sample = run.samples_taken;
     double total[5] = {};
     long steps = 0;
+    const auto per_step = [&](Phase p) { return total[int(p)] * 1e9 / (n * double(steps)); };  // ns per particle and step
     const auto body = [&](benchmark::State& st) {
       for (auto _ : st) {
         maybe_reset(run);
@@ -211,9 +219,7 @@ class Sampler {
         ++steps;
       }
       // (sort_ns is 0 for a variant that does not sort, so that every sample prints under one header.)
-      for (Phase p : kStepPhases)
-        st.counters[fmt::format("{}_ns", phase_name(p))] = benchmark::Counter(total[int(p)] * 1e9 / (n * double(steps)));
-      st.counters["step_ns"] = benchmark::Counter(total[int(Phase::step)] * 1e9 / (n * double(steps)));
+      for (Phase p : kSamplePhases) st.counters[fmt::format("{}_ns", phase_name(p))] = benchmark::Counter(per_step(p));
       st.counters["particles_per_s"] = benchmark::Counter(n * double(steps) / total[int(Phase::step)]);
     };
     benchmark::RegisterBenchmark(fmt::format("{}/sample", v.name).c_str(), body)
@@ -224,8 +230,8 @@ class Sampler {
     benchmark::RunSpecifiedBenchmarks(&reporter_);
     benchmark::ClearRegisteredBenchmarks();
     if (steps == 0) throw std::runtime_error(fmt::format("Google Benchmark ran no steps of {}", v.name));
-    for (Phase p : {Phase::sort, Phase::p2g, Phase::grid, Phase::g2p, Phase::step})
-      if (p != Phase::sort || sorts) out_.samples[PhaseKey{v.name, p}].push_back(total[int(p)] * 1e9 / (n * double(steps)));
+    for (Phase p : kSamplePhases)
+      if (p != Phase::sort || sorts) out_.samples[PhaseKey{v.name, p}].push_back(per_step(p));
     const double inner = total[0] + total[1] + total[2] + total[3];
     run.clock_gap = std::max(run.clock_gap, std::fabs(total[int(Phase::step)] - inner) / total[int(Phase::step)]);
     ++run.samples_taken;
@@ -236,12 +242,8 @@ class Sampler {
   // the medians agree once the samples' spread is small).
   bool converged(const VariantRun& run) const {
     if (std::fabs(phase_sum_deviation(out_.samples, run.info->name)) > 0.01) return false;
-    for (Phase p : kHeadline) {
-      const auto it = out_.samples.find(PhaseKey{run.info->name, p});
-      if (it == out_.samples.end()) continue;
-      const mpm::MedianInterval ci = mpm::median_interval(it->second);
-      if (!ci.exists || mpm::relative_half_width(ci, median(it->second)) > o_.ci_target) return false;
-    }
+    for (Phase p : kHeadline)
+      if (half_width(out_.samples, run.info->name, p) > o_.ci_target) return false;  // (NaN: no such row)
     return true;
   }
 
@@ -288,10 +290,7 @@ std::string widest(const std::vector<const mpm::VariantInfo*>& active, const Sam
   std::string what;
   for (const mpm::VariantInfo* v : active)
     for (Phase p : kHeadline) {
-      const auto it = s.find(PhaseKey{v->name, p});
-      if (it == s.end()) continue;
-      const mpm::MedianInterval ci = mpm::median_interval(it->second);
-      const double hw = ci.exists ? mpm::relative_half_width(ci, median(it->second)) : INFINITY;
+      const double hw = half_width(s, v->name, p);
       if (hw > worst) {
         worst = hw;
         what = std::isfinite(hw) ? fmt::format("widest interval {} {} +-{:.1f} %", v->name, phase_name(p), 100 * hw)

@@ -27,7 +27,7 @@ def load(paths):
     scenes = {}  # path -> the setups its rows ran (a table must not set one setup beside another)
     for path, want in zip(paths, ARRANGEMENTS):
         for r in bench_csv.read(path, REQUIRED, numeric=["ns_per_particle_median"]):
-            scenes.setdefault(path, set()).add("falling" if r.get("scene", "benchmark") == "benchmark" else r["scene"])
+            scenes.setdefault(path, set()).add(bench_csv.setup_of(r))
             if r["arrangement"] != want:
                 raise bench_csv.BadInput(f"{path}: arrangement '{r['arrangement']}', expected {want} (argument order: "
                                          f"{', '.join(ARRANGEMENTS)})")

@@ -12,6 +12,13 @@ class BadInput(Exception):
     pass
 
 
+def setup_of(row):
+    """The setup a row ran: its scene column ("benchmark", the falling setup's name before
+    bench had two, counts as "falling")."""
+    scene = row.get("scene", "benchmark")
+    return "falling" if scene == "benchmark" else scene
+
+
 def read(path, required, numeric=()):
     """Rows of a bench CSV as dicts, with the `numeric` columns converted to float."""
     try:

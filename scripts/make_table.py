@@ -41,11 +41,6 @@ def is_peer(r):
     return r["impl"] == "peer"
 
 
-def scene_of(r):
-    """The setup a row ran ("benchmark" is the falling setup's name before bench had two)."""
-    return "falling" if r.get("scene", "benchmark") == "benchmark" else r["scene"]
-
-
 def hours_between(a, b):
     fmt = "%Y-%m-%dT%H:%M:%SZ"
     try:
@@ -61,12 +56,12 @@ def peer_lines(rows, against):
     out = []
     for name in sorted({r["variant"] for r in rows if is_peer(r)}):
         mine = [r for r in rows if r["variant"] == name]
-        scene = scene_of(mine[0])
+        scene = bench_csv.setup_of(mine[0])
         parts = []
         for t in sorted({int(r["threads"]) for r in mine}):
             peer = next((r for r in mine if int(r["threads"]) == t and r["phase"] == "step"), None)
             ours = [(r["ns"], r["variant"], r) for r in against
-                    if int(r["threads"]) == t and r["phase"] == "step" and not is_peer(r) and scene_of(r) == scene]
+                    if int(r["threads"]) == t and r["phase"] == "step" and not is_peer(r) and bench_csv.setup_of(r) == scene]
             if peer and ours:
                 ns, best, row = min(ours, key=lambda x: x[0])
                 apart = hours_between(peer["date"], row["date"])
@@ -111,7 +106,7 @@ def table(rows, against=None):
     dates = sorted({r["date"] for r in own})
     out.append("")
     reps = sorted({int(r["repetitions"]) for r in own})
-    setups = ", ".join(sorted({scene_of(r) for r in own}))
+    setups = ", ".join(sorted({bench_csv.setup_of(r) for r in own}))
     out.append(f"{first['particles']} particles ({first['arrangement']}), {setups} setup, median of "
                f"{reps[0]}{'' if len(reps) == 1 else f' to {reps[-1]}'} samples; "
                f"{first['cpu']}, {first['compiler']}; git {', '.join(revs)}; {dates[0]}"
