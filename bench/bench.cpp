@@ -180,7 +180,7 @@ int run(int argc, char** argv) {
   any_failed |= timing.any_failed;
   benchmark::Shutdown();
   if (file_out.reporter) file_out.reporter->Finalize();
-  if (o.hvp) time_implicit(timed, ts.params, ts.particles, runs, timing.samples, o);
+  if (o.hvp) any_failed |= time_implicit(timed, ts.params, ts.particles, runs, timing.samples, o);
   // A variant whose timed state failed its check has no figures: drop all its samples.
   for (auto it = timing.samples.begin(); it != timing.samples.end();)
     it = runs.at(it->first.variant).timed_state_failed ? timing.samples.erase(it) : std::next(it);

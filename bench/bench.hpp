@@ -179,6 +179,8 @@ TimedScene builtin_setup(const Options& o);
 TimedScene read_timed_scene(const std::string& file, const std::vector<const mpm::VariantInfo*>& selected);
 void generate_particles(TimedScene& ts);  // a built-in setup's particles (seconds at 8M)
 std::optional<mpm::VerifyProblem> verification_for(const TimedScene& ts);
+// The verification problem with a scene's material, gravity and effects (timed_scene.cpp).
+mpm::VerifyProblem verification_for_scene(const mpm::SimParams& scene, const mpm::Particles<double>& ps);
 std::string effects_summary(const mpm::EffectSet& e);
 
 // protocol.cpp
@@ -196,7 +198,8 @@ Timing time_variants(const std::vector<const mpm::VariantInfo*>& timed, std::map
 double phase_sum_deviation(const Samples& s, const std::string& variant);
 
 // implicit_timing.cpp
-void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
+// Returns whether a variant failed (its implicit ops' verification, or a timed step).
+bool time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
                    const mpm::Particles<double>& scene, std::map<std::string, VariantRun>& runs, Samples& samples,
                    const Options& o);
 

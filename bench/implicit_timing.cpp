@@ -8,6 +8,7 @@
 #include "bench.hpp"
 #include "mpm/harness/errors.hpp"
 #include "mpm/harness/flop_count.hpp"
+#include "mpm/harness/verify.hpp"
 #include "mpm/implicit/ops.hpp"
 #include "mpm/implicit/solver.hpp"
 
@@ -27,6 +28,72 @@ mpm::Particles<double> sheared(const mpm::Particles<double>& scene, const mpm::S
   return ps;
 }
 
+double rel_diff(const std::vector<double>& a, const std::vector<double>& b) {
+  double d = 0, n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    d += (a[i] - b[i]) * (a[i] - b[i]);
+    n += b[i] * b[i];
+  }
+  return n > 0 ? std::sqrt(d / n) : std::sqrt(d);
+}
+
+// The tolerances of verify_implicit, for the ops' precision (float, double). Measured on
+// the verification problem: float's force and Hessian action within 1.5e-6 of the double
+// ones' norm for linear, and one step's velocity change within 5e-7 (newton_tol 1e-6,
+// float's CG at 1.2e-4); the tolerances leave a factor 60-2000 for the other models and
+// scenes. A solver or ops with a real defect (a missing term, a sign) is off by O(1).
+constexpr double kOpsTolerance[2] = {1e-4, 1e-10};  // float, double
+constexpr double kStepTolerance[2] = {1e-3, 1e-8};
+
+// Before timing, the variant's implicit ops against ref-mls's (the double reference) on the
+// explicit verification's problem (verification_for_scene) with the shear wave: the force at
+// v*, one Hessian action, and one backward-Euler step's node velocities, each as the
+// relative difference of their norms. Returns what failed, or "" when all agree.
+std::string verify_implicit(const char* name, const mpm::SimParams& scene_params, const mpm::Particles<double>& scene) {
+  const mpm::VerifyProblem vp = verification_for_scene(scene_params, scene);
+  const mpm::Particles<double> ps = sheared(vp.particles, vp.params);
+  auto ops = mpm::make_implicit(name), ref = mpm::make_implicit("ref-mls");
+  const int prec = ops->epsilon() > 1e-10 ? 0 : 1;
+  ops->set_up(vp.params, ps);
+  ref->set_up(vp.params, ps);
+  const std::size_t na = ops->begin_step();
+  if (ref->begin_step() != na) return fmt::format("{} active nodes, the reference {}", na, ref->begin_step());
+  const std::size_t n = 3 * na;
+  std::vector<double> v(ops->node_velocity().begin(), ops->node_velocity().end()), f(n), fr(n), du(n), h(n), hr(n);
+  ops->force(v, f);
+  ref->force(v, fr);
+  for (std::size_t i = 0; i < n; ++i) du[i] = vp.params.dx * 1e-3 * std::sin(0.37 * double(i));
+  ops->hessian_action(du, h);
+  ref->hessian_action(du, hr);
+  const double ef = rel_diff(f, fr), eh = rel_diff(h, hr);
+  if (!(ef <= kOpsTolerance[prec]))
+    return fmt::format("force differs from ref-mls's by {:.2e} of its norm (tolerance {:g})", ef, kOpsTolerance[prec]);
+  if (!(eh <= kOpsTolerance[prec]))
+    return fmt::format("Hessian action differs from ref-mls's by {:.2e} of its norm (tolerance {:g})", eh,
+                       kOpsTolerance[prec]);
+  // One step from a fresh start: the particles' velocity change against the reference's.
+  ops->set_up(vp.params, ps);
+  ref->set_up(vp.params, ps);
+  mpm::implicit_step(*ops, vp.params, mpm::with_test_control(mpm::ImplicitSettings{}));
+  mpm::implicit_step(*ref, vp.params, mpm::ImplicitSettings{});
+  mpm::Particles<double> a, b;
+  ops->read_particles(a);
+  ref->read_particles(b);
+  std::vector<double> dva, dvb;
+  for (int c = 0; c < 3; ++c)
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      dva.push_back(a.v(c)[i] - ps.v(c)[i]);
+      dvb.push_back(b.v(c)[i] - ps.v(c)[i]);
+    }
+  const double es = rel_diff(dva, dvb);
+  if (!(es <= kStepTolerance[prec]))
+    return fmt::format("one implicit step's velocity change differs from ref-mls's by {:.2e} of its norm (tolerance {:g})",
+                       es, kStepTolerance[prec]);
+  fmt::print(stderr, "bench: {} implicit ops verified against ref-mls: force {:.1e}, Hessian action {:.1e}, step {:.1e}\n",
+             name, ef, eh, es);
+  return "";
+}
+
 }  // namespace
 
 // --hvp: implicit MLS-MPM (docs/design.md §10) for each timed variant with implicit ops
@@ -35,6 +102,9 @@ mpm::Particles<double> sheared(const mpm::Particles<double>& scene, const mpm::S
 //   hvp            one Hessian action (Eq. 9-10) at the state after begin_step and a force()
 //                  at v*: --hvp-reps applications (each a repetition), ns per particle, useful
 //                  FLOPs per particle counted (count_hvp_flops), so GFLOP/s and utilization
+// Before timing, verify_implicit checks the variant's ops against ref-mls's; a variant that
+// fails it, or whose timed implicit steps fail (SimulationError), is a FAIL: no rows of its
+// implicit phases, and bench's exit status 1.
 //   implicit_step  --implicit-steps backward-Euler steps (mpm/implicit/solver.hpp, default
 //                  tolerances) from the sheared scene (above) after one untimed step (the first
 //                  touch of the solver's vectors, kept between steps), each a repetition: ns per
@@ -42,9 +112,10 @@ mpm::Particles<double> sheared(const mpm::Particles<double>& scene, const mpm::S
 //                  newton_per_step, cg_per_step)
 // The ops use the threads of --threads where they are threaded (avx2-mls's are; ref-mls's
 // are serial, like its explicit transfer).
-void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
+bool time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm::SimParams& params,
                    const mpm::Particles<double>& scene, std::map<std::string, VariantRun>& runs,
                    Samples& samples, const Options& o) {
+  bool any_failed = false;
   const double n = double(scene.size());
   const double flops = mpm::count_hvp_flops(params.material.model);
   const mpm::Particles<double> start = sheared(scene, params);
@@ -56,6 +127,17 @@ void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm:
   for (const mpm::VariantInfo* v : timed) {
     if (!mpm::find_implicit(v->name)) continue;
     VariantRun& run = runs.at(v->name);
+    try {
+      if (const std::string why = verify_implicit(v->name, params, scene); !why.empty()) {
+        fmt::print("{:<12} FAIL: implicit ops not verified: {}; not timed\n", v->name, why);
+        any_failed = true;
+        continue;
+      }
+    } catch (const mpm::SimulationError& e) {
+      fmt::print("{:<12} FAIL: implicit ops not verified: {}; not timed\n", v->name, e.what());
+      any_failed = true;
+      continue;
+    }
     auto ops = mpm::make_implicit(v->name);
     ops->set_up(params, scene);
     const std::size_t na = ops->begin_step();
@@ -87,6 +169,12 @@ void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm:
         break;
       }
     }
+    if (!failed.empty()) {  // a FAIL: none of the variant's implicit rows
+      samples.erase(PhaseKey{v->name, Phase::hvp});
+      fmt::print("{:<12} FAIL: implicit step failed: {}; no implicit rows written\n", v->name, failed);
+      any_failed = true;
+      continue;
+    }
     const double steps = double(step_ns.size());
     if (!step_ns.empty()) {
       samples[PhaseKey{v->name, Phase::implicit_step}] = step_ns;
@@ -97,8 +185,8 @@ void time_implicit(const std::vector<const mpm::VariantInfo*>& timed, const mpm:
                run.peak.gflops > 0 ? fmt::format("{:.1f}%", 100 * gflops / run.peak.gflops) : std::string("-"),
                step_ns.empty() ? NAN : median(step_ns), steps > 0 ? run.newton_per_step : NAN,
                steps > 0 ? run.cg_per_step : NAN);
-    if (!failed.empty()) fmt::print("{:<12} implicit step failed: {}\n", v->name, failed);
   }
+  return any_failed;
 }
 
 }  // namespace bench

@@ -83,11 +83,23 @@ double median(std::vector<double> v) {
 // The implicit solver's work, summed over the steps.
 struct ImplicitTotals {
   long newton = 0, cg = 0, line_cuts = 0;
+  std::vector<mpm::ImplicitStats> steps;  // each step's, for --report and the warnings
+  int floor_stops() const {
+    int k = 0;
+    for (const auto& s : steps) k += s.stop == mpm::NewtonStop::rounding_floor;
+    return k;
+  }
+  double worst_residual() const {
+    double w = 0;
+    for (const auto& s : steps) w = std::max(w, s.residual);
+    return w;
+  }
 };
 
 void write_report(const std::string& file, const mpm::VariantInfo& info, const Options& o, std::size_t particles,
                   int steps, double dt, const std::vector<double>& step_s, const std::string& date,
-                  const mpm::SimParams& params, const mpm::GridPathCounts& tiles, const ImplicitTotals* imp) {
+                  const mpm::SimParams& params, const mpm::GridPathCounts& tiles, const ImplicitTotals* imp,
+                  const mpm::ImplicitSettings* settings) {
   double wall = 0;
   std::vector<double> per_particle;
   for (double s : step_s) {  // the wall time of each transfer->step()
@@ -125,6 +137,25 @@ void write_report(const std::string& file, const mpm::VariantInfo& info, const O
     field("newton_iterations", std::to_string(imp->newton));
     field("cg_iterations", std::to_string(imp->cg));
     field("line_search_cuts", std::to_string(imp->line_cuts));
+    const mpm::ImplicitSettings& is = *settings;
+    field("preconditioner", json_string(mpm::to_string(is.preconditioner)));
+    field("newton_tol_requested", json_number(is.newton_tol));
+    field("cg_tol_requested", json_number(is.cg_tol));
+    field("newton_floor_stops", std::to_string(imp->floor_stops()));
+    field("newton_residual_max", json_number(imp->worst_residual()));
+    // Per step: the work, the final relative residual |g| / |g_0|, the rule that stopped
+    // Newton (tolerance or rounding_floor, mpm/implicit/solver.hpp), the floor as a relative
+    // residual, and the tolerances used.
+    std::string rows = "[";
+    for (std::size_t i = 0; i < imp->steps.size(); ++i) {
+      const mpm::ImplicitStats& t = imp->steps[i];
+      rows += fmt::format("{}\n    {{\"step\": {}, \"newton\": {}, \"cg\": {}, \"line_cuts\": {}, \"residual\": {}, "
+                          "\"stop\": \"{}\", \"floor\": {}, \"newton_tol\": {}, \"cg_tol\": {}, \"nodes\": {}}}",
+                          i ? "," : "", i + 1, t.newton, t.cg, t.line_cuts, json_number(t.residual),
+                          mpm::to_string(t.stop), json_number(t.floor), json_number(t.newton_tol),
+                          json_number(t.cg_tol), t.nodes);
+    }
+    field("implicit_steps", rows + "\n  ]");
   }
   field("cpu", json_string(mpm::cpu_model()));
   field("compiler", json_string(mpm::compiler_id()));
@@ -233,6 +264,9 @@ int run(const Options& o) {
   else
     transfer->set_up(params, particles);
   ImplicitTotals totals;
+  scene.implicit = mpm::with_test_control(scene.implicit);
+  if (implicit && scene.implicit.return_vstar)
+    fmt::print(stderr, "simulate: MPM_TEST_IMPLICIT_RETURN_VSTAR=1: the implicit solver returns v* (a test control)\n");
 
   const bool with_jp = mpm::is_plastic(params.material.model);  // docs/design.md §9: jp is written for the plastic models
   std::vector<double> step_s;
@@ -254,6 +288,7 @@ int run(const Options& o) {
       totals.newton += st.newton;
       totals.cg += st.cg;
       totals.line_cuts += st.line_cuts;
+      totals.steps.push_back(st);
       ops->read_particles(particles);
     } else {
       transfer->step();
@@ -274,11 +309,23 @@ int run(const Options& o) {
   }
   if (!o.out.empty()) mpm::write_particle_csv(o.out, particles, with_jp);
   if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date, params, tiles,
-                                     implicit ? &totals : nullptr);
+                                     implicit ? &totals : nullptr, &scene.implicit);
   if (!o.quiet && implicit)
     fmt::print(stderr, "simulate: implicit: {} Newton iterations, {} CG iterations, {} line-search halvings ({:.2f} Newton, "
                "{:.1f} CG per step)\n", totals.newton, totals.cg, totals.line_cuts,
                scene.steps ? double(totals.newton) / scene.steps : 0.0, scene.steps ? double(totals.cg) / scene.steps : 0.0);
+  if (implicit && !totals.steps.empty()) {
+    // Where float could not do what the scene asked, say so (also with -q): the tolerances
+    // are never changed in silence.
+    const mpm::ImplicitStats& t = totals.steps.front();
+    if (t.cg_tol > scene.implicit.cg_tol)
+      fmt::print(stderr, "simulate: implicit: warning: cg_tol = {:g} is below what {}'s Hessian action resolves; CG used "
+                 "cg_tol = {:g} (1024 eps)\n", scene.implicit.cg_tol, info.name, t.cg_tol);
+    if (const int k = totals.floor_stops())
+      fmt::print(stderr, "simulate: implicit: warning: {} of {} steps stopped at the rounding floor of {}'s arithmetic "
+                 "before newton_tol = {:g} (largest relative residual {:.2e}); per step in --report\n", k,
+                 totals.steps.size(), info.name, scene.implicit.newton_tol, totals.worst_residual());
+  }
   if (!o.quiet)
     fmt::print(stderr, "simulate: done in {:.2f} s{}{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
                o.out.empty() ? "" : ", wrote " + o.out, o.report.empty() ? "" : ", report " + o.report);

@@ -13,7 +13,6 @@
 #include "mpm/harness/scene_file.hpp"
 
 namespace bench {
-namespace {
 
 // The verification problem for a scene: verification_problem()'s small problem (6^3 cells
 // of shuffled particles with random v, C, F; its dx, dt, E and nu, so that its 3 steps are
@@ -66,7 +65,6 @@ mpm::VerifyProblem verification_for_scene(const mpm::SimParams& scene, const mpm
   return vp;
 }
 
-}  // namespace
 
 TimedScene builtin_setup(const Options& o) {
   TimedScene ts;

@@ -245,10 +245,11 @@ TEST(ImplicitStep, TinyDtMatchesExplicit) {
 // initial velocity field: backward Euler stays finite, in the domain, and conserves the total
 // momentum sum m_p v_p (sum_i f_i = 0 by sum_i N_i (x_i - x_p) = 0; the solver's residual
 // is the only source of a change).
-// Every variant with implicit ops. The float ops' Newton stops at the floor the float force's
-// precision sets (solver.hpp: 32 dt^2 |H dv|, about 2e-3 of the step's residual here), and the
-// momentum changes by the residual's sum each step: 1.9e-3 of sum m |v| after 10 steps,
-// against 1e-8 in double with tight tolerances.
+// Every variant with implicit ops. The momentum changes by the residual's sum each step. In
+// float, with the stopping rule relative to |g_0| and the force evaluated at v - v_ref
+// (solver.hpp), measured 6e-5 of sum m |v| after 10 steps (it was 1.9e-3 when the rule was
+// relative to |M v*| and the drift was gathered in float); 1e-8 in double with tight
+// tolerances.
 TEST(ImplicitStep, StiffAt30xStaysFiniteAndConservesMomentum) {
   for (const mpm::ImplicitInfo* info : mpm::implicit_variants()) {
     const char* variant = info->name;
@@ -285,7 +286,7 @@ TEST(ImplicitStep, StiffAt30xStaysFiniteAndConservesMomentum) {
     double m1[3] = {0, 0, 0};
     for (std::size_t i = 0; i < out.size(); ++i)
       for (int d = 0; d < 3; ++d) m1[d] += out.mass()[i] * out.v(d)[i];
-    for (int d = 0; d < 3; ++d) EXPECT_NEAR(m1[d], m0[d], (f32 ? 5e-3 : 1e-8) * mscale) << variant << " axis " << d;
+    for (int d = 0; d < 3; ++d) EXPECT_NEAR(m1[d], m0[d], (f32 ? 3e-4 : 1e-8) * mscale) << variant << " axis " << d;
   }
 }
 

@@ -13,6 +13,7 @@ of the isa column, parts of one, or variant names) treats those as unavailable, 
 path on a machine that has them."""
 import argparse
 import csv
+import json
 import math
 import os
 import random
@@ -113,7 +114,9 @@ class Implicit(unittest.TestCase):
                             ('newton_tol = 0.0', ["[time] newton_tol", "must be in (0, 1)"]),
                             ('newton_tol = "tight"', ["[time] newton_tol", "expected a number"]),
                             ('max_cg = 0', ["[time] max_cg", "must be an integer in [1, 1000000]"]),
-                            ('max_newton = 2.5', ["[time] max_newton", "expected an integer"])]:
+                            ('max_newton = 2.5', ["[time] max_newton", "expected an integer"]),
+                            ('preconditioner = "ilu"', ["[time] preconditioner", "unknown value 'ilu'",
+                                                        "valid: jacobi, block-jacobi"])]:
             with self.subTest(time=time):
                 r = run(SIMULATE, self.scene(time='integrator = "implicit"\n' + time), "--out", self.out)
                 self.assert_fails(r, 2, *frags)
@@ -183,6 +186,108 @@ class Implicit(unittest.TestCase):
                 d2 = [sum((a[k] - b[k]) ** 2 for k in ("x", "y", "z")) for a, b in zip(big, read_csv(fine_exp))]
                 rms = math.sqrt(sum(d2) / len(d2))
                 self.assertLess(rms, 0.5 * 0.0625, f"RMS position difference from explicit {rms}")
+
+    # Float against double, implicit, on stiff scenes a user writes (docs/design.md §11): a cube
+    # compressed to F = 0.97 I with small random velocities, the same drifting at 3 m/s, and
+    # stiff_implicit.toml (gravity and a slip floor). Tolerance, relative to the elastic
+    # displacement (the particles' displacement from the reference run's mean motion, RMS):
+    # each float step's velocity change is within its stopping residual of the double one
+    # (at most 6e-4 of |g_0|, measured; solver.hpp), and over a run such errors add at most
+    # linearly: 12 steps x 6e-4 = 7e-3, so 1e-2. Measured: 1.0e-4 to 6.4e-4. A solver that returns
+    # v* (MPM_TEST_IMPLICIT_RETURN_VSTAR=1, the control) is off by 1.0 (the cubes) to 2000 (the floor).
+    def cube_scene(self, name, drift, n=16, steps=12):
+        rng = random.Random(11)
+        dx, h, rho = 1 / 125, 1 / 250, 400.0
+        vol = h ** 3
+        rows = []
+        for i in range(n):
+            for j in range(n):
+                for k in range(n):
+                    rows.append([0.45 + (a + 0.5) * h for a in (i, j, k)] + [rng.gauss(0, 0.01) for _ in range(3)])
+        mean = [sum(r[3 + a] for r in rows) / len(rows) for a in range(3)]
+        with open(os.path.join(self.dir, name + ".csv"), "w") as f:
+            f.write(",".join(ref.COLUMNS) + "\n")
+            for r in rows:
+                v = [r[3 + a] - mean[a] + (drift if a == 0 else 0.0) for a in range(3)]
+                F = [0.97, 0, 0, 0, 0.97, 0, 0, 0, 0.97]
+                f.write(",".join(repr(float(x)) for x in r[:3] + v + [0.0] * 9 + F + [rho * vol, vol]) + "\n")
+        c = math.sqrt(1e6 * (1 - 0.3) / ((1 + 0.3) * (1 - 0.6)) / rho)
+        path = os.path.join(self.dir, name + ".toml")
+        with open(path, "w") as f:
+            f.write(f'[grid]\ndx = {dx}\n[time]\ndt = {30 * dx / c}\nsteps = {steps}\nintegrator = "implicit"\n'
+                    '[material]\nmodel = "linear"\nE = 1e6\nnu = 0.3\ndensity = 400\n'
+                    '[effects]\ngravity = [0.0, 0.0, 0.0]\nboundary = "none"\n'
+                    f'[particles]\nfile = "{name}.csv"\n')
+        return path, dx
+
+    def elastic_ratio(self, start, reference, other):
+        """RMS of other - reference over the RMS of reference's displacement from start less its mean."""
+        a, b, s0 = read_csv(reference), read_csv(other), read_csv(start)
+        disp = [[x[k] - y[k] for k in ("x", "y", "z")] for x, y in zip(a, s0)]
+        mean = [sum(d[i] for d in disp) / len(disp) for i in range(3)]
+        elastic = math.sqrt(sum(sum((d[i] - mean[i]) ** 2 for i in range(3)) for d in disp) / len(disp))
+        diff = math.sqrt(sum(sum((x[k] - y[k]) ** 2 for k in ("x", "y", "z")) for x, y in zip(a, b)) / len(a))
+        return diff / elastic, elastic
+
+    def test_float_matches_double_on_stiff_scenes(self):
+        if not runnable(["avx2-mls"]):
+            self.skipTest("this processor cannot run avx2-mls")
+        stiff = os.path.join(ROOT, "scenes", "stiff_implicit.toml")
+        stiff_start = os.path.join(self.dir, "stiff_start.csv")
+        r = run(SIMULATE, stiff, "--steps=0", "--out", stiff_start, "-q")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        cases = []
+        for name, drift in (("compressed", 0.0), ("drifting", 3.0)):
+            path, _ = self.cube_scene(name, drift)
+            cases.append((name, path, os.path.join(self.dir, name + ".csv")))
+        cases.append(("gravity_slip_floor", stiff, stiff_start))
+        for name, scene, start in cases:
+            with self.subTest(scene=name):
+                outs = {}
+                for variant, control in (("ref-mls", False), ("avx2-mls", False), ("avx2-mls", True)):
+                    out = os.path.join(self.dir, f"{name}-{variant}-{int(control)}.csv")
+                    env = dict(os.environ, MPM_TEST_IMPLICIT_RETURN_VSTAR="1" if control else "0")
+                    rr = subprocess.run([SIMULATE, scene, f"--variant={variant}", "--out", out, "--report",
+                                         out + ".json"], capture_output=True, text=True, timeout=600, env=env)
+                    self.assertEqual(rr.returncode, 0, rr.stderr)
+                    outs[(variant, control)] = (out, rr.stderr)
+                ratio, elastic = self.elastic_ratio(start, outs[("ref-mls", False)][0], outs[("avx2-mls", False)][0])
+                self.assertGreater(elastic, 0)
+                self.assertLess(ratio, 1e-2, f"{name}: float differs from double by {ratio:.2e} of the elastic displacement")
+                ctrl, _ = self.elastic_ratio(start, outs[("ref-mls", False)][0], outs[("avx2-mls", True)][0])
+                self.assertGreater(ctrl, 0.1, f"{name}: the return-v* control is within {ctrl:.2e}: the test cannot fail")
+                # The report says per step what stopped Newton and with which tolerances; float's
+                # raised cg_tol is a warning, never silent.
+
+                with open(outs[("avx2-mls", False)][0] + ".json") as f:
+                    rep = json.load(f)
+                steps = rep["implicit_steps"]
+                self.assertEqual(len(steps), rep["steps"])
+                for st in steps:
+                    self.assertIn(st["stop"], ("tolerance", "rounding_floor", "force_below_floor"))
+                    self.assertEqual(st["newton_tol"], 1e-6)
+                    self.assertAlmostEqual(st["cg_tol"], 2.0 ** -13)  # 1024 eps in float
+                    if st["stop"] == "tolerance":
+                        self.assertLessEqual(st["residual"], 1e-6)
+                    else:
+                        self.assertLessEqual(st["residual"], st["floor"])
+                self.assertIn("cg_tol = 1e-08 is below what avx2-mls's Hessian action resolves", outs[("avx2-mls", False)][1])
+                self.assertEqual(rep["newton_floor_stops"], sum(st["stop"] == "rounding_floor" for st in steps))
+
+    def test_block_jacobi_agrees_with_jacobi(self):
+        path, dx = self.cube_scene("bj", 0.0, n=10, steps=4)
+        outs = []
+        for pc in ("jacobi", "block-jacobi"):
+            scene = os.path.join(self.dir, f"bj-{pc}.toml")
+            with open(path) as f, open(scene, "w") as g:
+                g.write(f.read().replace('integrator = "implicit"', f'integrator = "implicit"\npreconditioner = "{pc}"'))
+            out = os.path.join(self.dir, f"bj-{pc}.out.csv")
+            r = run(SIMULATE, scene, "--variant=ref-mls", "--out", out, "--report", out + ".json")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            outs.append(out)
+        a, b = read_csv(outs[0]), read_csv(outs[1])
+        worst = max(abs(x[k] - y[k]) for x, y in zip(a, b) for k in ("x", "y", "z"))
+        self.assertLess(worst, 1e-6 * dx)  # both solve to newton_tol 1e-6 in double
 
     def test_hessian_check_on_generated_particles(self):
         rng = random.Random(3)
@@ -255,6 +360,20 @@ class Implicit(unittest.TestCase):
         r = run(sys.executable, table, plain)
         self.assertEqual(r.returncode, 2)
         self.assertIn("plain.csv: no hvp rows", r.stderr)
+        # The implicit ops are verified against ref-mls's before they are timed: a solver that
+        # returns v* (the control) is a FAIL, exit 1, and none of its implicit rows are written.
+        bad = os.path.join(self.dir, "bad.csv")
+        rr = subprocess.run([BENCH, "--variant=avx2-mls", "--cells=2", "--hvp", "--hvp-reps=1", "--implicit-steps=1",
+                             "--benchmark_repetitions=1", "--benchmark_min_time=0.005", "--no-peak", f"--csv={bad}"],
+                            capture_output=True, text=True, timeout=600,
+                            env=dict(os.environ, MPM_TEST_IMPLICIT_RETURN_VSTAR="1"))
+        self.assertEqual(rr.returncode, 1, rr.stdout + rr.stderr)
+        self.assertIn("avx2-mls     FAIL: implicit ops not verified: one implicit step's velocity change", rr.stdout)
+        with open(bad) as f:
+            phases = {x["phase"] for x in csv.DictReader(f)}
+        self.assertNotIn("hvp", phases)
+        self.assertNotIn("implicit_step", phases)
+        self.assertIn("p2g", phases)  # the explicit rows, verified and timed, are kept
         r = run(BENCH, "--variant=avx2-mls", "--cells=2", "--hvp", "--hvp-reps=0")
         self.assertEqual(r.returncode, 2)
         self.assertIn("--hvp-reps", r.stderr)
@@ -281,7 +400,10 @@ class Implicit(unittest.TestCase):
             self.assertAlmostEqual(got / want, 1, delta=0.1)
         for x in implicit:
             self.assertEqual(x["finite"], "1", x)
-            self.assertGreater(float(x["newton_per_step"]), 0.5)  # float: some steps start at its floor
+            # Fewer than one Newton iteration per step on average, because the study's first
+            # step releases the block at rest with F = I: v* (free fall) is the answer, and Newton
+            # stops before iterating (force_below_floor); every later step needs at least one.
+            self.assertGreater(float(x["newton_per_step"]), 0.5)
         with open(doc) as f:
             text = f.read()
         self.assertIn("| implicit ref-mls | 1 |", text)

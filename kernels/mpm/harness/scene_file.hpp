@@ -17,7 +17,7 @@ enum class Integrator { explicit_euler, implicit_euler };
 struct SceneFile {
   SimParams params;
   // [time] integrator (docs/design.md §11): "explicit" (the default) or "implicit" (backward Euler,
-  // mpm/implicit/solver.hpp, with the keys newton_tol, cg_tol, max_newton, max_cg).
+  // mpm/implicit/solver.hpp, with the keys newton_tol, cg_tol, max_newton, max_cg, preconditioner).
   Integrator integrator = Integrator::explicit_euler;
   ImplicitSettings implicit;
   int steps = 1;

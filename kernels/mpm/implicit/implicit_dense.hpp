@@ -146,17 +146,8 @@ class ImplicitDense final : public ImplicitOps {
     from_t(out_, out);
   }
 
-  void diagonal(std::span<double> d) override {
-    out_.assign(d.size(), T(0));
-    with_model(params_.material.model, [&]<Model Md>() {
-      const StepConstants<T, kOrder, Md> k(params_);
-      T mu, lambda;
-      diagonal_lame<Md>(k.mat, mu, lambda);
-      for (std::size_t p = 0; p < particles_.size(); ++p)
-        diagonal_particle(stencil(p, k), load_F(p), particles_.volume()[p], k, mu, lambda, scatterer(p));
-    });
-    from_t(out_, d);
-  }
+  void diagonal(std::span<double> d) override { node_blocks<BlockPart::diagonal>(d); }
+  void off_diagonal(std::span<double> o) override { node_blocks<BlockPart::off_diagonal>(o); }
 
   void finish_step(std::span<const double> v) override {
     to_t(v, vin_);
@@ -173,6 +164,19 @@ class ImplicitDense final : public ImplicitOps {
   void read_particles(Particles<double>& out) const override { out.assign_from(particles_); }
 
  private:
+  template <BlockPart Part>
+  void node_blocks(std::span<double> d) {
+    out_.assign(d.size(), T(0));
+    with_model(params_.material.model, [&]<Model Md>() {
+      const StepConstants<T, kOrder, Md> k(params_);
+      T mu, lambda;
+      diagonal_lame<Md>(k.mat, mu, lambda);
+      for (std::size_t p = 0; p < particles_.size(); ++p)
+        node_block_particle<Part>(stencil(p, k), load_F(p), particles_.volume()[p], k, mu, lambda, scatterer(p));
+    });
+    from_t(out_, d);
+  }
+
   std::int64_t id(int i, int j, int k) const {
     return (std::int64_t(i - lo_[0]) * n_[1] + (j - lo_[1])) * n_[2] + (k - lo_[2]);
   }

@@ -89,17 +89,8 @@ class ImplicitF8 final : public ImplicitBlocked {
     from_node4(out);
   }
 
-  void diagonal(std::span<double> d) override {
-    with_model(params_.material.model, [&]<Model Md>() {
-      const StepConstants<F8, kOrder, Md> k(params_);
-      F8 mu, lambda;
-      diagonal_lame<Md>(k.mat, mu, lambda);
-      scatter_pass(k, false, [&](std::uint32_t, const Batch& in, std::size_t, const float*, float* aout) {
-        diagonal_particle(in.s, in.F, in.volume, k, mu, lambda, scatterer(in, aout));
-      });
-    });
-    from_node4(d);
-  }
+  void diagonal(std::span<double> d) override { node_blocks<BlockPart::diagonal>(d); }
+  void off_diagonal(std::span<double> o) override { node_blocks<BlockPart::off_diagonal>(o); }
 
   void finish_step(std::span<const double> v) override {
     to_node4(v);
@@ -125,6 +116,19 @@ class ImplicitF8 final : public ImplicitBlocked {
   }
 
  private:
+  template <BlockPart Part>
+  void node_blocks(std::span<double> d) {
+    with_model(params_.material.model, [&]<Model Md>() {
+      const StepConstants<F8, kOrder, Md> k(params_);
+      F8 mu, lambda;
+      diagonal_lame<Md>(k.mat, mu, lambda);
+      scatter_pass(k, false, [&](std::uint32_t, const Batch& in, std::size_t, const float*, float* aout) {
+        node_block_particle<Part>(in.s, in.F, in.volume, k, mu, lambda, scatterer(in, aout));
+      });
+    });
+    from_node4(d);
+  }
+
   struct Batch {
     Stencil<F8, kOrder> s;
     Mat3<F8> F;

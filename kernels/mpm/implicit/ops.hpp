@@ -16,6 +16,8 @@
 //   hessian_action(du, out)     out = -df = H du (Eq. 9-10) at the last force() point, du a
 //                               node position increment
 //   diagonal(d)                 an approximation of H's diagonal (the Jacobi preconditioner)
+//   off_diagonal(o)             the same approximation's off-diagonal entries of each node's
+//                               3x3 block (xy, yz, xz per node: block-Jacobi's)
 //   finish_step(v)              G2P with the solved velocities: v_p, C_p, F_p = F_p(v), x_p
 //   read_particles(out)         the particles, in double, input order
 #pragma once
@@ -45,6 +47,7 @@ class ImplicitOps {
   virtual double force(std::span<const double> v, std::span<double> f) = 0;
   virtual void hessian_action(std::span<const double> du, std::span<double> out) = 0;
   virtual void diagonal(std::span<double> d) = 0;
+  virtual void off_diagonal(std::span<double> o) = 0;
   virtual void finish_step(std::span<const double> v) = 0;
   virtual void read_particles(Particles<double>& out) const = 0;
   virtual std::size_t particles() const = 0;

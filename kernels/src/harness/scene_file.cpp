@@ -137,7 +137,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
   }
 
   const toml::table& time = *r.table(root, "time", true);
-  r.only(time, "[time]", {"dt", "steps", "integrator", "newton_tol", "cg_tol", "max_newton", "max_cg"});
+  r.only(time, "[time]", {"dt", "steps", "integrator", "newton_tol", "cg_tol", "max_newton", "max_cg", "preconditioner"});
   p.dt = *r.number(time, "[time]", "dt", true);
   if (p.dt <= 0) r.fail(time.get("dt"), "[time] dt: must be positive");
   if (auto st = r.integer(time, "[time]", "steps")) {
@@ -165,6 +165,12 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
       if (!(v > 0 && v < 1)) r.fail(n, fmt::format("[time] {}: must be in (0, 1) (a relative residual), got {}", key, v));
       (key == "newton_tol" ? s.implicit.newton_tol : s.implicit.cg_tol) = v;
     }
+  if (const toml::node* n = implicit_only("preconditioner")) {
+    const std::string name = *r.string(time, "[time]", "preconditioner");
+    if (name == "jacobi") s.implicit.preconditioner = Preconditioner::jacobi;
+    else if (name == "block-jacobi") s.implicit.preconditioner = Preconditioner::block_jacobi;
+    else r.fail(n, fmt::format("[time] preconditioner: unknown value '{}'; valid: {}", name, kPreconditioners));
+  }
   for (std::string_view key : {"max_newton", "max_cg"})
     if (const toml::node* n = implicit_only(key)) {
       const std::int64_t v = *r.integer(time, "[time]", key);

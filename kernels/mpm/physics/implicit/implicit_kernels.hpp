@@ -92,18 +92,30 @@ inline void g2p_implicit(ParticleState<T>& p, const StepConstants<T, Order, Md>&
   g2p_finish<Scheme::mls>(p, k, v, B, B);
 }
 
-// Eq. 6-7: F_p(v) = (I + dt D^-1 B_v) F^n.
+// Eq. 6-7: F_p(v) = (I + dt D^-1 B_v) F^n, with the strain G = F_p(v) - I beside it, summed
+// as (F^n - I) + dt D^-1 B_v F^n: F^n - I is exact (F^n's entries lie within a factor 2 of
+// I's, Sterbenz) and the sum rounds relative to |G|. From F itself G would carry F's
+// rounding, eps |F| = 6e-8 in float, a strain that does not change smoothly with v: the
+// force becomes a staircase of E eps steps, and a stiff body's float Newton stalls on it
+// (results/IMPLICIT.md, "Float precision").
+template <class T>
+struct MovedF {
+  Mat3<T> F, G;
+};
 template <int Order, class T, Model Md>
-inline Mat3<T> moved_F(const Mat3<T>& Bv, const Mat3<T>& Fn, const StepConstants<T, Order, Md>& k) {
+inline MovedF<T> moved_F(const Mat3<T>& Bv, const Mat3<T>& Fn, const StepConstants<T, Order, Md>& k) {
   Mat3<T> L;
   const T s = k.dt * k.m_inv;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) L(r, c) = s * Bv(r, c);
   const Mat3<T> LF = matmul(L, Fn);
-  Mat3<T> F;
+  MovedF<T> m;
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) F(r, c) = Fn(r, c) + LF(r, c);
-  return F;
+    for (int c = 0; c < 3; ++c) {
+      m.F(r, c) = Fn(r, c) + LF(r, c);
+      m.G(r, c) = (r == c ? Fn(r, c) - T(1) : Fn(r, c)) + LF(r, c);
+    }
+  return m;
 }
 
 // K = V D^-1 S F^nT, the per-particle factor of both scatters (S = P for the force, with
@@ -134,7 +146,8 @@ template <int Order, class T, Model Md, class Gather, class Scatter>
 inline T force_particle(const Stencil<T, Order>& s, const Mat3<T>& Fn, T volume, const StepConstants<T, Order, Md>& k,
                         ElasticPoint<Md, T>& point, Gather&& gather, Scatter&& scatter) {
   const Mat3<T> Bv = gather_moment(s, k, gather);
-  point.make(k.mat, moved_F(Bv, Fn, k));
+  const MovedF<T> moved = moved_F(Bv, Fn, k);
+  point.make(k.mat, moved.F, moved.G);
   Mat3<T> K = stress_factor(point.P, Fn, volume, k);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) K(r, c) = T(0) - K(r, c);
@@ -153,21 +166,31 @@ inline void hessian_particle(const Stencil<T, Order>& s, const Mat3<T>& Fn, T vo
   scatter_moment(s, k, stress_factor(A, Fn, volume, k), scatter);
 }
 
-// The Jacobi preconditioner's diagonal, approximated with the linear model's stiffness at
-// the material's mu, lambda (exact for linear): for node i, axis a, dF = D^-1 N_i e_a g^T
-// with g = F^nT d_i, and (e_a g^T) : C : (e_a g^T) = mu (|g|^2 + g_a^2) + lambda g_a^2.
+// The preconditioners' node blocks of H, approximated with the linear model's stiffness at
+// the material's mu, lambda (exact for linear): for node i, axes a and b, dF_a = D^-1 N_i
+// e_a g^T with g = F^nT d_i, and dF_a : C : dF_b = mu (|g|^2 delta_ab + g_a g_b) + lambda
+// g_a g_b. Part::diagonal scatters the 3 diagonal entries (a = b: Jacobi), Part::off_diagonal
+// the 3 others (xy, yz, xz: with the diagonal, block-Jacobi's symmetric 3x3 block).
 // scatter(node, const T val[3]).
-template <int Order, class T, Model Md, class Scatter>
-inline void diagonal_particle(const Stencil<T, Order>& s, const Mat3<T>& Fn, T volume,
-                              const StepConstants<T, Order, Md>& k, T mu, T lambda, Scatter&& scatter) {
+enum class BlockPart { diagonal, off_diagonal };
+template <BlockPart Part, int Order, class T, Model Md, class Scatter>
+inline void node_block_particle(const Stencil<T, Order>& s, const Mat3<T>& Fn, T volume,
+                                const StepConstants<T, Order, Md>& k, T mu, T lambda, Scatter&& scatter) {
   for_each_implicit_node(s, k, [&](const ImplicitNode<T>& n) {
     T g[3];
     for (int c = 0; c < 3; ++c) g[c] = Fn(0, c) * n.dpos[0] + Fn(1, c) * n.dpos[1] + Fn(2, c) * n.dpos[2];
-    const T gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
     const T sN = k.m_inv * n.N;
     const T w = volume * sN * sN;
     T val[3];
-    for (int a = 0; a < 3; ++a) val[a] = w * (mu * (gg + g[a] * g[a]) + lambda * g[a] * g[a]);
+    if constexpr (Part == BlockPart::diagonal) {
+      const T gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+      for (int a = 0; a < 3; ++a) val[a] = w * (mu * (gg + g[a] * g[a]) + lambda * g[a] * g[a]);
+    } else {
+      const T ml = w * (mu + lambda);
+      val[0] = ml * g[0] * g[1];
+      val[1] = ml * g[1] * g[2];
+      val[2] = ml * g[0] * g[2];
+    }
     scatter(n, val);
   });
 }

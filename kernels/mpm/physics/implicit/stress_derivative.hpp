@@ -91,6 +91,14 @@ inline Mat3<T> mul_atb(const Mat3<T>& A, const Mat3<T>& B) {
 
 }  // namespace implicit_detail
 
+// F - I (exact in floating point for F's entries within a factor 2 of I's).
+template <class T>
+inline Mat3<T> strain_of(const Mat3<T>& F) {
+  Mat3<T> G = F;
+  for (int i = 0; i < 3; ++i) G(i, i) = F(i, i) - T(1);
+  return G;
+}
+
 template <Model Md, class T>
 struct ElasticPoint;
 
@@ -98,10 +106,23 @@ template <class T>
 struct ElasticPoint<Model::linear, T> {
   Mat3<T> P;
   T psi;
-  void make(const LinearMaterial<T>& m, const Mat3<T>& F) {
-    P = linear_piola(F, m.mu, m.lambda);
-    psi = m.energy(F);
+  // From the strain G = F - I (moved_F's, rounded relative to |G|): P = mu (G + G^T) +
+  // lambda tr(G) I, psi = mu e : e + lambda / 2 (tr G)^2 with e = (G + G^T) / 2.
+  void make(const LinearMaterial<T>& m, const Mat3<T>& F, const Mat3<T>& G) {
+    (void)F;
+    const T tr = G(0, 0) + G(1, 1) + G(2, 2);
+    const T ltr = m.lambda * tr;
+    T ee = T(0);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        const T e2 = G(r, c) + G(c, r);
+        P(r, c) = m.mu * e2;
+        ee = ee + e2 * e2;
+      }
+    for (int i = 0; i < 3; ++i) P(i, i) = P(i, i) + ltr;
+    psi = T(0.25) * m.mu * ee + T(0.5) * m.lambda * tr * tr;
   }
+  void make(const LinearMaterial<T>& m, const Mat3<T>& F) { make(m, F, strain_of(F)); }
   Mat3<T> dP(const LinearMaterial<T>& m, const Mat3<T>& dF) const {
     const T ltr = m.lambda * (dF(0, 0) + dF(1, 1) + dF(2, 2));
     Mat3<T> A;
@@ -116,18 +137,33 @@ template <class T>
 struct ElasticPoint<Model::neohookean, T> {
   Mat3<T> P, FinvT;
   T psi, c1;  // c1 = mu - lambda ln J
-  void make(const NeoHookeanMaterial<T>& m, const Mat3<T>& F) {
+  // F - F^-T = (F F^T - I) F^-T with F F^T - I = G + G^T + G G^T, and J - 1 from G: both
+  // round relative to the strain G = F - I (moved_F's), not to F.
+  void make(const NeoHookeanMaterial<T>& m, const Mat3<T>& F, const Mat3<T>& G) {
     const Mat3<T> cof = implicit_detail::cofactor(F);
-    const T J = T(1) + det_minus_one(F);
-    const T inv_J = T(1) / J;
+    const T jm1 = det_minus_one_of_strain(G);
+    const T inv_J = T(1) / (T(1) + jm1);
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) FinvT(r, c) = cof(r, c) * inv_J;
-    const T lnJ = material_detail::log_j(det_minus_one(F));
+    const T lnJ = material_detail::log_j(jm1);
+    const Mat3<T> GGt = mul_abt(G, G);
+    Mat3<T> E;  // F F^T - I
+    T trG = T(0), gg = T(0);
+    for (int r = 0; r < 3; ++r) {
+      trG = trG + G(r, r);
+      for (int c = 0; c < 3; ++c) {
+        E(r, c) = (G(r, c) + G(c, r)) + GGt(r, c);
+        gg = gg + G(r, c) * G(r, c);
+      }
+    }
+    const Mat3<T> EF = matmul(E, FinvT);
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) P(r, c) = m.mu * (F(r, c) - FinvT(r, c)) + m.lambda * lnJ * FinvT(r, c);
+      for (int c = 0; c < 3; ++c) P(r, c) = m.mu * EF(r, c) + m.lambda * lnJ * FinvT(r, c);
     c1 = m.mu - m.lambda * lnJ;
-    psi = m.energy(F);
+    // psi = mu / 2 (tr F^T F - 3) - mu ln J + lambda / 2 (ln J)^2, tr F^T F - 3 = 2 tr G + |G|^2
+    psi = T(0.5) * m.mu * (T(2) * trG + gg) - m.mu * lnJ + T(0.5) * m.lambda * lnJ * lnJ;
   }
+  void make(const NeoHookeanMaterial<T>& m, const Mat3<T>& F) { make(m, F, strain_of(F)); }
   Mat3<T> dP(const NeoHookeanMaterial<T>& m, const Mat3<T>& dF) const {
     // F^-T dF^T F^-T = (F^-T dF^T) F^-T; (F^-T dF^T)(r, k) = sum_j FinvT(r, j) dF(k, j)
     const Mat3<T> G = mul_abt(FinvT, dF);
@@ -145,14 +181,20 @@ struct ElasticPoint<Model::corotated, T> {
   Mat3<T> P, F, U, V, cof;
   T inv_sum[3];  // 1 / (sigma_i + sigma_j) for the pairs (0,1), (1,2), (0,2), floored
   T psi, jm1;
-  void make(const CorotatedMaterial<T>& m, const Mat3<T>& F_) {
+  // F - R = U Y V^T with Y = U^T F V - I in exact arithmetic. Y is formed from the strain G
+  // = F - I (moved_F's) instead, so that it rounds relative to |G|, not to |F|: with W =
+  // V^T (F^T F - I) V, F^T F - I = G + G^T + G^T G, the relation (S - I)(S + I) = S^2 - I
+  // for S = V Sigma V^T gives Y_ij = 2 W_ij / (sigma_i + sigma_j + 2) (to first order in the
+  // SVD's own rounding). Where the denominator is under 1/2 (an inverted F, sigma near -1),
+  // Y = U^T F V - I directly. J - 1 from G likewise.
+  void make(const CorotatedMaterial<T>& m, const Mat3<T>& F_, const Mat3<T>& G) {
+    using namespace implicit_detail;
     F = F_;
     const Svd3<T> d = svd3(F);
     U = d.U;
     V = d.V;
-    const Mat3<T> R = mul_abt(U, V);
-    cof = implicit_detail::cofactor(F);
-    jm1 = det_minus_one(F);
+    cof = cofactor(F);
+    jm1 = det_minus_one_of_strain(G);
     const T floor = T(kRotationFloor) * max_of(d.sigma[0], T(1));
     const int pi[3] = {0, 1, 0}, pj[3] = {1, 2, 2};
     for (int q = 0; q < 3; ++q) {
@@ -160,13 +202,27 @@ struct ElasticPoint<Model::corotated, T> {
       const T safe = select(abs_of(s) < floor, select(s < T(0), T(0) - floor, floor), s);
       inv_sum[q] = T(1) / safe;
     }
+    const Mat3<T> GtG = mul_atb(G, G);
+    Mat3<T> E;  // F^T F - I
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) P(r, c) = T(2) * m.mu * (F(r, c) - R(r, c)) + m.lambda * jm1 * cof(r, c);
+      for (int c = 0; c < 3; ++c) E(r, c) = (G(r, c) + G(c, r)) + GtG(r, c);
+    const Mat3<T> W = matmul(mul_atb(V, E), V);
+    const Mat3<T> UtFV = matmul(mul_atb(U, F), V);
+    Mat3<T> Y;
     T dev = T(0);
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) dev = dev + (F(r, c) - R(r, c)) * (F(r, c) - R(r, c));
+      for (int c = 0; c < 3; ++c) {
+        const T den = d.sigma[r] + d.sigma[c] + T(2);
+        const T direct = UtFV(r, c) - T(r == c ? 1 : 0);
+        Y(r, c) = select(den < T(0.5), direct, T(2) * W(r, c) / max_of(den, T(0.5)));
+        dev = dev + Y(r, c) * Y(r, c);
+      }
+    const Mat3<T> FmR = mul_abt(matmul(U, Y), V);  // U Y V^T
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) P(r, c) = T(2) * m.mu * FmR(r, c) + m.lambda * jm1 * cof(r, c);
     psi = m.mu * dev + T(0.5) * m.lambda * jm1 * jm1;
   }
+  void make(const CorotatedMaterial<T>& m, const Mat3<T>& F_) { make(m, F_, strain_of(F_)); }
   Mat3<T> dP(const CorotatedMaterial<T>& m, const Mat3<T>& dF) const {
     using namespace implicit_detail;
     const Mat3<T> M = matmul(mul_atb(U, dF), V);  // U^T dF V
