@@ -18,7 +18,8 @@ a shear wave) so that stiffness, not only free fall, decides the answer. Runs:
               the largest f that finishes with a position error below 0.5 dx is "the largest
               stable dt" (dt_max); every explicit try is a row (failed ones with finite = 0)
   implicit    each variant with implicit ops at dt = 1, 10, 30 and 100 times dt_max
-              (the step count rounded so that every run ends at the same time)
+              (the step count rounded so that every run ends at the same time), once per
+              --preconditioners value (jacobi, block-jacobi), interleaved
 Errors, at the end time, over particles against the reference: position RMS and max in
 units of dx, velocity RMS in m/s. Wall time from simulate --report (the steps alone).
 """
@@ -41,7 +42,7 @@ LAM = E * NU / ((1 + NU) * (1 - 2 * NU))
 MU = E / (2 * (1 + NU))
 C = math.sqrt((LAM + 2 * MU) / RHO)
 CFL = DX / C
-COLUMNS = ["problem", "integrator", "variant", "precision", "dt", "dt_over_cfl", "dt_over_explicit_max", "steps",
+COLUMNS = ["problem", "integrator", "variant", "preconditioner", "precision", "dt", "dt_over_cfl", "dt_over_explicit_max", "steps",
            "end_time", "finite", "wall_s", "ns_per_particle_step", "newton_per_step", "cg_per_step",
            "position_rms_error_dx", "position_max_error_dx", "velocity_rms_error", "particles", "cpu", "git_revision",
            "date"]
@@ -88,9 +89,9 @@ def read_particles(path):
         return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
 
 
-def run(simulate, folder, name, variant, dt, steps, implicit):
+def run(simulate, folder, name, variant, dt, steps, implicit, preconditioner="jacobi"):
     scene = os.path.join(folder, name + ".toml")
-    extra = 'integrator = "implicit"\nmax_cg = 5000' if implicit else ""
+    extra = f'integrator = "implicit"\nmax_cg = 5000\npreconditioner = "{preconditioner}"' if implicit else ""
     with open(scene, "w") as f:
         f.write(SCENE.format(dx=DX, dt=repr(dt), steps=steps, implicit=extra, E=E, nu=NU, rho=RHO))
     out, rep = os.path.join(folder, name + ".csv"), os.path.join(folder, name + ".json")
@@ -117,6 +118,8 @@ def main():
     ap.add_argument("--doc", help="a Markdown file whose implicit-study markers get the table")
     ap.add_argument("--variants", default="ref-mls,avx2-mls")
     ap.add_argument("--end-time", type=float, default=0.96)
+    ap.add_argument("--preconditioners", default="jacobi,block-jacobi",
+                    help="the implicit runs' [time] preconditioner values, each a row set")
     ap.add_argument("--quick", action="store_true", help="a shorter end time (0.2 s), for tests")
     a = ap.parse_args()
     T = 0.2 if a.quick else a.end_time
@@ -130,8 +133,9 @@ def main():
             sys.exit(f"implicit.py: the reference run failed: {err}")
         print(f"reference: explicit ref-mls, {ref_steps} steps of dt = {T / ref_steps:.4g} ({rep['wall_s']:.2f} s)")
 
-        def add(integrator, variant, dt, steps, ps, report, dt_max):
-            row = dict(problem="stiff_shear", integrator=integrator, variant=variant, dt=dt, dt_over_cfl=dt / CFL,
+        def add(integrator, variant, dt, steps, ps, report, dt_max, preconditioner=""):
+            row = dict(problem="stiff_shear", integrator=integrator, variant=variant, preconditioner=preconditioner,
+                       dt=dt, dt_over_cfl=dt / CFL,
                        dt_over_explicit_max=dt / dt_max if dt_max else "", steps=steps, end_time=dt * steps,
                        finite=int(ps is not None), particles=len(ref))
             if ps is not None:
@@ -168,16 +172,17 @@ def main():
         for v in variants:
             base = dt_max[v]
             for mult in (1, 10, 30, 100):
-                steps = max(1, int(round(T / (mult * base))))
-                dt = T / steps
-                ps, report, err = run(a.simulate, folder, f"implicit-{v}-{mult}", v, dt, steps, True)
-                if ps is None and "has no implicit ops" in err:
-                    break
-                row = add("implicit", v, dt, steps, ps, report, base)
-                print(f"implicit {v} dt = {dt:.4g} ({dt / base:.1f} x dt_max): "
-                      + (f"position error {row['position_rms_error_dx']:.3g} dx, {row['wall_s']:.2f} s, "
-                         f"{row['newton_per_step']:.2f} Newton, {row['cg_per_step']:.1f} CG per step"
-                         if ps is not None else f"failed: {err}"))
+                for pc in a.preconditioners.split(","):
+                    steps = max(1, int(round(T / (mult * base))))
+                    dt = T / steps
+                    ps, report, err = run(a.simulate, folder, f"implicit-{v}-{mult}-{pc}", v, dt, steps, True, pc)
+                    if ps is None and "has no implicit ops" in err:
+                        break
+                    row = add("implicit", v, dt, steps, ps, report, base, pc)
+                    print(f"implicit {v} {pc} dt = {dt:.4g} ({dt / base:.1f} x dt_max): "
+                          + (f"position error {row['position_rms_error_dx']:.3g} dx, {row['wall_s']:.2f} s, "
+                             f"{row['newton_per_step']:.2f} Newton, {row['cg_per_step']:.1f} CG per step"
+                             if ps is not None else f"failed: {err}"))
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     out = io.StringIO()
     w = csv.DictWriter(out, fieldnames=COLUMNS, lineterminator="\n")
@@ -200,7 +205,8 @@ def table(rows):
     for r in rows:
         if r["integrator"] == "explicit" and not r["finite"]:
             continue
-        head = f"| {r['integrator']} {r['variant']} | {r['dt_over_explicit_max']:.3g} | "
+        pc = f" {r['preconditioner']}" if r["preconditioner"] not in ("", "jacobi") else ""
+        head = f"| {r['integrator']} {r['variant']}{pc} | {r['dt_over_explicit_max']:.3g} | "
         if not r["finite"]:
             lines.append(head + "failed | | | |")
             continue
@@ -222,12 +228,14 @@ def plot(rows, path, T):
         print("implicit.py: no matplotlib, no plot")
         return
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    for (integ, v), marker in zip(sorted({(r["integrator"], r["variant"]) for r in rows if r["finite"]}),
-                                  "osD^v<>"):
-        pts = [r for r in rows if r["integrator"] == integ and r["variant"] == v and r["finite"]]
+    for (integ, v, pc), marker in zip(sorted({(r["integrator"], r["variant"], r["preconditioner"])
+                                              for r in rows if r["finite"]}), "osD^v<>"):
+        pts = [r for r in rows
+               if r["integrator"] == integ and r["variant"] == v and r["preconditioner"] == pc and r["finite"]]
         xs = [r["wall_s"] for r in pts]
         ys = [max(r["position_rms_error_dx"], 1e-6) for r in pts]
-        ax.loglog(xs, ys, marker=marker, linestyle="-" if integ == "implicit" else ":", label=f"{integ} {v}")
+        ax.loglog(xs, ys, marker=marker, linestyle="-" if integ == "implicit" else ":",
+                  label=f"{integ} {v}" + (f" {pc}" if pc else ""))
         for r, x, y in zip(pts, xs, ys):
             lab = f"{r['dt_over_explicit_max']:.0f}x" if integ == "implicit" else f"{r['dt_over_cfl']:.2f} CFL"
             ax.annotate(lab, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
