@@ -19,7 +19,7 @@ a shear wave) so that stiffness, not only free fall, decides the answer. Runs:
               stable dt" (dt_max); every explicit try is a row (failed ones with finite = 0)
   implicit    each variant with implicit ops at dt = 1, 10, 30 and 100 times dt_max
               (the step count rounded so that every run ends at the same time), once per
-              --preconditioners value (jacobi, block-jacobi), interleaved
+              --preconditioners value (jacobi, block-jacobi, two-level), interleaved
 Errors, at the end time, over particles against the reference: position RMS and max in
 units of dx, velocity RMS in m/s. Wall time from simulate --report (the steps alone).
 """
@@ -118,7 +118,7 @@ def main():
     ap.add_argument("--doc", help="a Markdown file whose implicit-study markers get the table")
     ap.add_argument("--variants", default="ref-mls,avx2-mls")
     ap.add_argument("--end-time", type=float, default=0.96)
-    ap.add_argument("--preconditioners", default="jacobi,block-jacobi",
+    ap.add_argument("--preconditioners", default="jacobi,block-jacobi,two-level",
                     help="the implicit runs' [time] preconditioner values, each a row set")
     ap.add_argument("--quick", action="store_true", help="a shorter end time (0.2 s), for tests")
     a = ap.parse_args()

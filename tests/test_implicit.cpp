@@ -13,6 +13,7 @@
 #include "mpm/harness/particle_io.hpp"
 #include "mpm/implicit/ops.hpp"
 #include "mpm/implicit/solver.hpp"
+#include "mpm/implicit/two_level.hpp"
 #include "mpm/physics/implicit/stress_derivative.hpp"
 #include "mpm/physics/materials/model.hpp"
 #include "test_util.hpp"
@@ -395,3 +396,39 @@ TEST(ImplicitRegistry, UnknownVariantNamesTheOnesWithOps) {
 }
 
 }  // namespace
+
+// The two-level preconditioner's coarse operator is the Galerkin product P^T (M + dt^2 H) P
+// for the linear model (two_level.hpp): for a coarse vector y, r = (M + dt^2 H) P y through
+// the ops (a different code path: the particles' Hessian action), and the coarse solve of
+// P^T r must give back P y. With a slip boundary (fixed components) and without.
+TEST(ImplicitTwoLevel, CoarseOperatorIsGalerkin) {
+  for (mpm::Boundary boundary : {mpm::Boundary::none, mpm::Boundary::slip}) {
+    mpm::SimParams p = mpm_test::small_params();
+    p.E = 1e5;
+    p.dt = 1e-2;
+    p.effects.boundary = boundary;
+    const mpm::Particles<double> ps = random_particles(0.05);
+    auto ops = mpm::make_implicit("ref-mls");
+    ops->set_up(p, ps);
+    const std::size_t na = ops->begin_step();
+    const std::span<const double> m = ops->node_mass();
+    const std::vector<double> mask = mpm::boundary_mask(*ops, p);
+    std::vector<double> v(ops->node_velocity().begin(), ops->node_velocity().end()), f(3 * na);
+    ops->force(v, f);
+    mpm::TwoLevel tl;
+    tl.build(*ops, p, m, mask);
+    ASSERT_GT(tl.coarse_unknowns(), 3u);
+    std::vector<double> y(tl.coarse_unknowns()), Py(3 * na), Hp(3 * na), r(3 * na), z(3 * na, 0.0);
+    for (std::size_t j = 0; j < y.size(); ++j) y[j] = std::sin(0.7 * double(j) + 0.3);
+    tl.prolong(y, Py);
+    ops->hessian_action(Py, Hp);
+    for (std::size_t i = 0; i < 3 * na; ++i) r[i] = mask[i] * (m[i / 3] * Py[i] + p.dt * p.dt * Hp[i]);
+    tl.add_coarse(r, z);
+    double err = 0, norm = 0;
+    for (std::size_t i = 0; i < 3 * na; ++i) {
+      err = std::max(err, std::abs(z[i] - Py[i]));
+      norm = std::max(norm, std::abs(Py[i]));
+    }
+    EXPECT_LT(err, 1e-9 * norm) << "boundary " << int(boundary) << " spacing " << tl.spacing();
+  }
+}

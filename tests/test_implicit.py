@@ -116,7 +116,7 @@ class Implicit(unittest.TestCase):
                             ('max_cg = 0', ["[time] max_cg", "must be an integer in [1, 1000000]"]),
                             ('max_newton = 2.5', ["[time] max_newton", "expected an integer"]),
                             ('preconditioner = "ilu"', ["[time] preconditioner", "unknown value 'ilu'",
-                                                        "valid: jacobi, block-jacobi"])]:
+                                                        "valid: jacobi, block-jacobi, two-level"])]:
             with self.subTest(time=time):
                 r = run(SIMULATE, self.scene(time='integrator = "implicit"\n' + time), "--out", self.out)
                 self.assert_fails(r, 2, *frags)
@@ -274,10 +274,13 @@ class Implicit(unittest.TestCase):
                 self.assertIn("cg_tol = 1e-08 is below what avx2-mls's Hessian action resolves", outs[("avx2-mls", False)][1])
                 self.assertEqual(rep["newton_floor_stops"], sum(st["stop"] == "rounding_floor" for st in steps))
 
-    def test_block_jacobi_agrees_with_jacobi(self):
+    def test_preconditioners_agree_and_two_level_halves_cg(self):
+        """Every preconditioner gives the same answer (to newton_tol in double); on the stiff
+        scene at 30x the explicit step, two-level needs at most half of Jacobi's CG iterations
+        (the issue's target; iteration counts are deterministic, measured 0.42x)."""
         path, dx = self.cube_scene("bj", 0.0, n=10, steps=4)
         outs = []
-        for pc in ("jacobi", "block-jacobi"):
+        for pc in ("jacobi", "block-jacobi", "two-level"):
             scene = os.path.join(self.dir, f"bj-{pc}.toml")
             with open(path) as f, open(scene, "w") as g:
                 g.write(f.read().replace('integrator = "implicit"', f'integrator = "implicit"\npreconditioner = "{pc}"'))
@@ -285,9 +288,25 @@ class Implicit(unittest.TestCase):
             r = run(SIMULATE, scene, "--variant=ref-mls", "--out", out, "--report", out + ".json")
             self.assertEqual(r.returncode, 0, r.stderr)
             outs.append(out)
-        a, b = read_csv(outs[0]), read_csv(outs[1])
-        worst = max(abs(x[k] - y[k]) for x, y in zip(a, b) for k in ("x", "y", "z"))
-        self.assertLess(worst, 1e-6 * dx)  # both solve to newton_tol 1e-6 in double
+        a = read_csv(outs[0])
+        for other in outs[1:]:
+            b = read_csv(other)
+            worst = max(abs(x[k] - y[k]) for x, y in zip(a, b) for k in ("x", "y", "z"))
+            self.assertLess(worst, 1e-6 * dx, other)  # all solve to newton_tol 1e-6 in double
+        stiff = os.path.join(ROOT, "scenes", "stiff_implicit.toml")
+        cg = {}
+        for pc in ("jacobi", "two-level"):
+            scene = os.path.join(self.dir, f"stiff-{pc}.toml")
+            with open(stiff) as f, open(scene, "w") as g:
+                g.write(f.read().replace('integrator = "implicit"', f'integrator = "implicit"\npreconditioner = "{pc}"'))
+            rep = os.path.join(self.dir, f"stiff-{pc}.json")
+            r = run(SIMULATE, scene, "--variant=ref-mls", "--out", os.path.join(self.dir, f"stiff-{pc}.csv"), "--report", rep)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with open(rep) as f:
+                d = json.load(f)
+            self.assertEqual(d["preconditioner"], pc)
+            cg[pc] = d["cg_iterations"] / max(1, d["newton_iterations"])
+        self.assertLessEqual(cg["two-level"], 0.5 * cg["jacobi"], cg)
 
     def test_hessian_check_on_generated_particles(self):
         rng = random.Random(3)

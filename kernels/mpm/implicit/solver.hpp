@@ -9,8 +9,10 @@
 // "jacobi" (the default), the inverse of the diagonal M + dt^2 diag(H) (ops.diagonal), or
 // "block-jacobi", the inverse of each node's 3x3 block M_i I + dt^2 H_ii (ops.diagonal and
 // ops.off_diagonal; H_ii with the linear model's stiffness at the material's mu, lambda).
-// Block-Jacobi does not cut the iterations on the stiff scenes (results/IMPLICIT.md): what
-// sets their count is the body's low-frequency modes, which no node-local inverse reaches.
+// or "two-level", Jacobi plus an exact solve on a coarse space of node aggregates
+// (two_level.hpp). Block-Jacobi does not cut the iterations on the stiff scenes
+// (results/IMPLICIT.md): what sets their count is the body's low-frequency modes, which no
+// node-local inverse reaches; the two-level one's coarse space holds them.
 // Then a backtracking line search on Phi (Armijo, c = 1e-4, halving; a step that lowers |g|
 // is also taken, since near the solution Phi's change is below its rounding). Initial guess
 // v = v*.
@@ -56,12 +58,13 @@
 #include <vector>
 
 #include "mpm/implicit/ops.hpp"
+#include "mpm/implicit/two_level.hpp"
 #include "mpm/types.hpp"
 
 namespace mpm {
 
-enum class Preconditioner { jacobi, block_jacobi };
-inline constexpr const char* kPreconditioners = "jacobi, block-jacobi";
+enum class Preconditioner { jacobi, block_jacobi, two_level };
+inline constexpr const char* kPreconditioners = "jacobi, block-jacobi, two-level";
 const char* to_string(Preconditioner p);
 
 struct ImplicitSettings {
@@ -105,6 +108,7 @@ struct ImplicitWorkspace {
   std::vector<double> v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, vrel;
   std::vector<double> off, block;  // block-Jacobi: H's off-diagonal entries, each node's inverse block (6)
   std::vector<double> mask;  // boundary_mask's
+  TwoLevel two_level;        // [time] preconditioner = "two-level"'s coarse space
 };
 
 // One backward-Euler step: begin_step, the Newton solve, finish_step (G2P). Throws

@@ -169,6 +169,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
     const std::string name = *r.string(time, "[time]", "preconditioner");
     if (name == "jacobi") s.implicit.preconditioner = Preconditioner::jacobi;
     else if (name == "block-jacobi") s.implicit.preconditioner = Preconditioner::block_jacobi;
+    else if (name == "two-level") s.implicit.preconditioner = Preconditioner::two_level;
     else r.fail(n, fmt::format("[time] preconditioner: unknown value '{}'; valid: {}", name, kPreconditioners));
   }
   for (std::string_view key : {"max_newton", "max_cg"})

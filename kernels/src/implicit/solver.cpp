@@ -60,7 +60,9 @@ bool invert_block(const double a[6], const double mask[3], double out[6]) {
 
 }  // namespace
 
-const char* to_string(Preconditioner p) { return p == Preconditioner::jacobi ? "jacobi" : "block-jacobi"; }
+const char* to_string(Preconditioner p) {
+  return p == Preconditioner::jacobi ? "jacobi" : p == Preconditioner::block_jacobi ? "block-jacobi" : "two-level";
+}
 const char* to_string(NewtonStop s) {
   return s == NewtonStop::tolerance ? "tolerance" : s == NewtonStop::rounding_floor ? "rounding_floor" : "force_below_floor";
 }
@@ -124,7 +126,7 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   // Every element of these is written before it is read, so resizing within the capacity
   // costs nothing; the capacity gets an eighth of slack, since the active nodes change by a
   // few from one step to the next (a resize by one past the capacity would reallocate all).
-  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, vrel, off, block, mask] = ws;
+  auto& [v, f, g, inert, diag, precond, x, r, z, p, Ap, Hp, vt, ft, gt, inert_t, vrel, off, block, mask, two_level] = ws;
   const bool blocks = st.preconditioner == Preconditioner::block_jacobi;
   for (std::vector<double>* a : {&v, &f, &g, &inert, &diag, &precond, &x, &r, &z, &p, &Ap, &Hp, &vt, &ft, &gt, &inert_t, &vrel}) {
     if (a->capacity() < n) a->reserve(n + n / 8 + 64);
@@ -153,8 +155,14 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
       }
     }
   }
+  const bool coarse = st.preconditioner == Preconditioner::two_level;
+  if (coarse) two_level.build(ops, params, m, mask);
   // z = the preconditioner applied to r, in the free components.
   const auto precondition = [&](const std::vector<double>& rr, std::vector<double>& zz) {
+    if (coarse) {
+      two_level.apply(rr, zz);
+      return;
+    }
     if (!blocks) {
       for (std::size_t i = 0; i < n; ++i) zz[i] = precond[i] * rr[i];
       return;
