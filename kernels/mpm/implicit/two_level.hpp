@@ -23,8 +23,11 @@
 // particles directly, without Hessian actions: with q_i = N_i F_p^nT d_i, node i axis a and
 // node j axis b receive dt^2 V_p M_p^-2 (mu (delta_ab q_i . q_j + q_i[b] q_j[a]) +
 // lambda q_i[a] q_j[b]); for A_c, q_i is summed over a coarse node's fine nodes with their
-// weights first. Built once per step (F^n, the masses and the mask do not change within it),
-// and kept for up to kReuseSteps steps while the active nodes and the mask stay the same.
+// weights first. Built once per step (F^n, the masses and the mask do not change within it).
+// Not kept across steps: a body that moves changes its edge nodes' masses by orders of
+// magnitude within a few steps with the same active nodes, and a preconditioner built on
+// the old masses stalled CG (stiff_implicit.toml at 10x, kept 8 steps: no convergence in
+// 1000 iterations at step 12).
 // The coarse spacing is kSpacing = 4 fine nodes, or more where that would give over
 // kMaxCoarseUnknowns coarse unknowns. Memory: 2 x 4.6 kB per 8 active nodes for the patches.
 #pragma once
@@ -60,10 +63,7 @@ class TwoLevel {
   // out = P y (y: 3 per coarse node; out: 3 per active node, the fixed components 0).
   void prolong(std::span<const double> y, std::span<double> out) const;
   int spacing() const { return a_; }
-  long reused() const { return reused_; }  // builds skipped (kReuseSteps)
-  // A build is skipped, and the last one kept, when the step's active nodes and mask are
-  // those of the last build, fewer than kReuseSteps steps ago.
-  static constexpr int kReuseSteps = 8;
+
   std::size_t coarse_unknowns() const { return 3 * coarse_; }
 
  private:
@@ -86,9 +86,6 @@ class TwoLevel {
   std::vector<double> mask_;       // a copy of the solver's mask
   mutable std::vector<double> rc_;  // P^T r
   std::size_t coarse_ = 0;         // coarse nodes
-  std::vector<std::array<int, 3>> nodes_;  // the active nodes of the last build
-  int age_ = 0;                    // steps since it
-  long reused_ = 0;
   int a_ = 2;
 };
 

@@ -58,14 +58,6 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
   const std::size_t na = m.size();
   std::vector<std::array<int, 3>> ijk(na);
   for (std::size_t s = 0; s < na; ++s) ijk[s] = ops.node_index(s);
-  // Kept from the last step when its active nodes and mask are the same and it is recent
-  // (any SPD preconditioner leaves CG's answer unchanged; a stale one costs iterations only).
-  if (++age_ < kReuseSteps && ijk == nodes_ && std::equal(mask.begin(), mask.end(), mask_.begin(), mask_.end())) {
-    ++reused_;
-    return;
-  }
-  age_ = 0;
-  nodes_ = ijk;
   mask_.assign(mask.begin(), mask.end());
   parents_.clear();
   coarse_ = 0;
