@@ -133,70 +133,7 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
     const int off = ((l[0] - k[0] + R) * Wd + (l[1] - k[1] + R)) * Wd + (l[2] - k[2] + R);
     return &A[(std::size_t(J) * NB + std::size_t(off)) * 9];
   };
-  Particles<double> ps;
-  ops.read_particles(ps);
-  const double dx = params.dx, inv_dx = 1.0 / dx, m_inv = 4.0 * inv_dx * inv_dx, dt2 = params.dt * params.dt;
-  const double mu = params.mu(), lambda = params.lambda();
-  struct Local {
-    std::int32_t J;
-    double S[3][3];  // S[a]: sum over the free (i, a) in p's stencil of phi_J(i) N_i q_i
-  };
-  std::vector<Local> loc;
-  for (std::size_t p = 0; p < ps.size(); ++p) {
-    int base[3];
-    double fx[3], w[3][3];
-    for (int d = 0; d < 3; ++d) {
-      const double X = ps.x(d)[p] * inv_dx;
-      const double b = std::floor(X - 0.5);
-      base[d] = int(b);
-      fx[d] = X - b;
-      quadratic(fx[d], w[d]);
-    }
-    double F[3][3];
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) F[r][c] = ps.F(r, c)[p];
-    loc.clear();
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j)
-        for (int k = 0; k < 3; ++k) {
-          const std::array<int, 3> c{base[0] + i, base[1] + j, base[2] + k};
-          if (!nodes.inside(c)) continue;
-          const std::int32_t s = slot[nodes.at(c)];
-          if (s < 0) continue;  // (a node the ops' own rounding of x_p left out: skipped, A_c stays PSD)
-          const double N = w[0][i] * w[1][j] * w[2][k];
-          const double dpos[3] = {(i - fx[0]) * dx, (j - fx[1]) * dx, (k - fx[2]) * dx};
-          double q[3];
-          for (int cc = 0; cc < 3; ++cc) q[cc] = N * (F[0][cc] * dpos[0] + F[1][cc] * dpos[1] + F[2][cc] * dpos[2]);
-          for (std::uint32_t e = first_[std::size_t(s)]; e < first_[std::size_t(s) + 1]; ++e) {
-            const Parent& pa = parents_[e];
-            std::size_t li = 0;
-            while (li < loc.size() && loc[li].J != pa.J) ++li;
-            if (li == loc.size()) {
-              loc.push_back(Local{pa.J, {}});
-              std::fill(&loc[li].S[0][0], &loc[li].S[0][0] + 9, 0.0);
-            }
-            for (int a = 0; a < 3; ++a)
-              if (mask[3 * std::size_t(s) + a] != 0)
-                for (int cc = 0; cc < 3; ++cc) loc[li].S[a][cc] += pa.w * q[cc];
-          }
-        }
-    const double wp = dt2 * ps.volume()[p] * m_inv * m_inv;
-    for (const Local& x : loc)
-      for (const Local& y : loc) {
-        double* B = block(x.J, y.J);
-        for (int a = 0; a < 3; ++a)
-          for (int b = 0; b < 3; ++b) {
-            const double* SK = x.S[a];
-            const double* SL = y.S[b];
-            double v = mu * SK[b] * SL[a] + lambda * SK[a] * SL[b];
-            if (a == b) v += mu * (SK[0] * SL[0] + SK[1] * SL[1] + SK[2] * SL[2]);
-            B[a * 3 + b] += wp * v;
-          }
-      }
-  }
-  // The patches' matrices: for each tiling and patch, (M + dt^2 H_lin) on its 8 nodes' 24
-  // components, summed like A_c but node by node (pairs of a particle's stencil nodes in the
-  // same patch), with the fixed components' rows and columns replaced by the identity.
+  // The patches: for each tiling, the patch of every active node and its place in it.
   for (int tiling = 0; tiling < kTilings; ++tiling) {
     Tiling& T = tilings_[tiling];
     T.patch.assign(na, -1);
@@ -225,6 +162,25 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
     T.slots.assign(count * 8, -1);
     for (std::size_t s = 0; s < na; ++s) T.slots[std::size_t(T.patch[s]) * 8 + T.local[s]] = std::int32_t(s);
   }
+
+  // One pass over the particles: each one's stencil nodes (slot, q_i = N_i F^nT d_i), then
+  // its terms of A_c (S_J^a summed over each coarse node's fine nodes first) and of the
+  // patches' matrices (pairs of its stencil nodes in the same patch), both with the fixed
+  // components' terms left out of A_c and replaced by the identity in the patches below.
+  Particles<double> ps;
+  ops.read_particles(ps);
+  const double dx = params.dx, inv_dx = 1.0 / dx, m_inv = 4.0 * inv_dx * inv_dx, dt2 = params.dt * params.dt;
+  const double mu = params.mu(), lambda = params.lambda();
+  // Node i axis a against node j axis b: mu (delta_ab qi . qj + qi[b] qj[a]) + lambda qi[a] qj[b].
+  const auto entry = [mu, lambda](const double* qi, const double* qj, int a, int b) {
+    const double d = a == b ? qi[0] * qj[0] + qi[1] * qj[1] + qi[2] * qj[2] : 0.0;
+    return mu * (d + qi[b] * qj[a]) + lambda * qi[a] * qj[b];
+  };
+  struct Local {
+    std::int32_t J;
+    double S[3][3];  // S[a]: sum over the free (i, a) in p's stencil of phi_J(i) q_i
+  };
+  std::vector<Local> loc;
   for (std::size_t p = 0; p < ps.size(); ++p) {
     int base[3];
     double fx[3], w[3][3];
@@ -244,7 +200,7 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
           const std::array<int, 3> c{base[0] + i, base[1] + j, base[2] + k};
           if (!nodes.inside(c)) continue;
           const std::int32_t s = slot[nodes.at(c)];
-          if (s < 0) continue;
+          if (s < 0) continue;  // (a node the ops' own rounding of x_p left out: skipped, all stays PSD)
           const double N = w[0][i] * w[1][j] * w[2][k];
           const double dpos[3] = {(i - fx[0]) * dx, (j - fx[1]) * dx, (k - fx[2]) * dx};
           for (int cc = 0; cc < 3; ++cc)
@@ -252,6 +208,28 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
           sl[ns++] = s;
         }
     const double wp = dt2 * ps.volume()[p] * m_inv * m_inv;
+    loc.clear();
+    for (int x = 0; x < ns; ++x) {
+      const std::size_t s = std::size_t(sl[x]);
+      for (std::uint32_t e = first_[s]; e < first_[s + 1]; ++e) {
+        const Parent& pa = parents_[e];
+        std::size_t li = 0;
+        while (li < loc.size() && loc[li].J != pa.J) ++li;
+        if (li == loc.size()) {
+          loc.push_back(Local{pa.J, {}});
+          std::fill(&loc[li].S[0][0], &loc[li].S[0][0] + 9, 0.0);
+        }
+        for (int a = 0; a < 3; ++a)
+          if (mask[3 * s + a] != 0)
+            for (int cc = 0; cc < 3; ++cc) loc[li].S[a][cc] += pa.w * q[x][cc];
+      }
+    }
+    for (const Local& x : loc)
+      for (const Local& y : loc) {
+        double* B = block(x.J, y.J);
+        for (int a = 0; a < 3; ++a)
+          for (int b = 0; b < 3; ++b) B[a * 3 + b] += wp * entry(x.S[a], y.S[b], a, b);
+      }
     for (Tiling& T : tilings_)
       for (int x = 0; x < ns; ++x) {
         const std::int32_t P = T.patch[std::size_t(sl[x])];
@@ -259,16 +237,9 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
         const int lx = T.local[std::size_t(sl[x])];
         for (int y = 0; y < ns; ++y) {
           if (T.patch[std::size_t(sl[y])] != P) continue;
-          const int ly = T.local[std::size_t(sl[y])];
-          const double* qi = q[x];
-          const double* qj = q[y];
-          const double qq = qi[0] * qj[0] + qi[1] * qj[1] + qi[2] * qj[2];
+          double* B = Mp + 3 * lx * kPatch + 3 * T.local[std::size_t(sl[y])];
           for (int a = 0; a < 3; ++a)
-            for (int b = 0; b < 3; ++b) {
-              double v = mu * qi[b] * qj[a] + lambda * qi[a] * qj[b];
-              if (a == b) v += mu * qq;
-              Mp[(3 * lx + a) * kPatch + 3 * ly + b] += wp * v;
-            }
+            for (int b = 0; b < 3; ++b) B[a * kPatch + b] += wp * entry(q[x], q[y], a, b);
         }
       }
   }
