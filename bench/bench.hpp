@@ -85,7 +85,7 @@ struct Options {
   int fixed_samples = 0;     // --benchmark_repetitions=N: exactly N samples; 0: until the intervals are narrow
   int min_samples = 6;       // the fewest with a 95 % interval of the median
   int max_samples = 30;
-  double max_seconds = 600;  // of sampling, after which every variant stops at its next sample
+  double max_seconds = 120;  // of a variant's own sampling, after which it stops at its next sample
   double ci_target = 0.03;   // the headline medians' 95 % interval half-width, relative
   double min_time = 0.5;     // timed work per sample, seconds
   bool console_color = false;  // Google Benchmark's --benchmark_color (auto: a terminal)
@@ -109,6 +109,7 @@ struct VariantRun {
   int steps_since_reset = 0;
   int steps_per_sample = 0;      // fixed at its first round
   int samples_taken = 0;
+  double sampling_s = 0;  // the wall time of its samples so far (--max-seconds caps it)
   bool done = false;             // no more samples
   double clock_gap = 0;          // largest |step clock - sum of its phase clocks| / step clock over the samples
   double max_cells_per_step = -1;  // the fastest particle's motion per step at the end of its last sample

@@ -67,7 +67,7 @@ constexpr const char* kFooter =
     "its phases' medians and says so. Samples run in rounds: each round sets up every variant afresh and takes one\n"
     "sample of each, in an order rotated by one per round (--no-interleave: a variant's samples back to back).\n"
     "Rounds go on until the 95 % interval of every variant's step, p2g and g2p median is within --ci-target (and the\n"
-    "step within 1 % of its phase sum), from --min-samples to --max-samples, or until --max-seconds of sampling;\n"
+    "step within 1 % of its phase sum), from --min-samples to --max-samples, or until a variant's own --max-seconds of sampling;\n"
     "--benchmark_repetitions=N takes exactly N samples instead. Resets between cycles are untimed.\n"
     "The summary gives per variant and phase the median ns per particle, the cv over the samples, the half-width of\n"
     "the median's 95 % interval (order statistics, 6 or more samples; '!' past +-5 %), the FPU utilization and the\n"
@@ -159,7 +159,8 @@ CommandLine parse_command_line(int argc, char** argv) {
       ->check(CLI::Range(1, 1000));
   app.add_option("--max-samples", o.max_samples, "samples per variant at most")->capture_default_str()->check(CLI::Range(1, 1000));
   app.add_option("--max-seconds", o.max_seconds,
-                 "seconds of sampling after which every variant stops at its next sample (once it has --min-samples)")
+                 "seconds of a variant's own sampling after which it stops at its next sample (once it has "
+                 "--min-samples); each variant has its own")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   app.add_option("--ci-target", o.ci_target,

@@ -19,7 +19,7 @@
 // interval of its step, p2g and g2p medians (order statistics, mpm/harness/stats.hpp) is
 // within --ci-target of each median, its step median is within 1 % of the sum of its phase
 // medians, and it has --min-samples; or at --max-samples; or, once
-// it has --min-samples, when --max-seconds of sampling have passed. --benchmark_repetitions=N
+// it has --min-samples, when its own samples have taken --max-seconds of wall time. --benchmark_repetitions=N
 // takes exactly N samples. After a variant's last sample, outside every clock and the
 // peak-memory window, the state its timed steps left is checked (mpm/harness/timed_state.hpp).
 #include <benchmark/benchmark.h>
@@ -126,6 +126,20 @@ class Sampler {
       run.transfer = mpm::make_variant(v);
       fresh_start(run, ts_);
     });
+    if (ts_.setup == Setup::file && run.samples_taken == 0) {
+      // A scene file's cycle, once, untimed, checked after every step: a scene that blows up
+      // (a dt past the explicit limit) is a FAIL here, before a particle outside the grid
+      // can be scattered in a timed step.
+      if (const std::string why = dry_cycle(run); !why.empty()) {
+        fmt::print(stderr, " FAIL\nbench: FAIL {} on {}: {}; not timed\n", v.name, ts_.name, why);
+        run.timed_state_failed = true;
+        out_.any_failed = true;
+        run.done = true;
+        run.transfer.reset();
+        return;
+      }
+      fresh_start(run, ts_);
+    }
     // Warm-up, untimed: the first touch of every array (after the settling steps, if any),
     // then on the steady setup, for a variant that bins, 0 to 3 more steps by round, so that
     // its samples start at different places in the cycle (the sort's work varies along it).
@@ -147,8 +161,8 @@ class Sampler {
                warm.phase[int(Phase::step)], run.steps_per_sample,
                v.threading == mpm::Threading::serial && o_.threads != 1 ? " (single-threaded variant)" : "");
     do {
-      take_sample(run, v);
-      run.done = finished(run, seconds_of_sampling());
+      run.sampling_s += seconds_of([&] { take_sample(run, v); });
+      run.done = finished(run);
     } while (o_.no_interleave && !run.done);
     run.peak_rss = std::max(run.peak_rss, mpm::peak_rss_bytes());  // before the check's double copy
     if (run.done) check_state(run, v);
@@ -160,6 +174,21 @@ class Sampler {
   double seconds_of_sampling() const { return seconds_between(t0_, Clock::now()); }
 
  private:
+  // One reset cycle of steps from the fresh start, with every particle checked after each:
+  // what went wrong first, or "" when nothing did.
+  std::string dry_cycle(VariantRun& run) const {
+    mpm::Particles<double> now;
+    for (int k = run.steps_since_reset; k < ts_.reset_steps; ++k) {
+      run.transfer->step();
+      run.transfer->read_particles(now);
+      if (auto bad = mpm::find_bad_particle(now, ts_.params.domain))
+        return fmt::format("in an untimed check of one reset cycle, step {}: particle {}: {} (the scene is not stable "
+                           "at dt = {:g}; simulate prints its CFL estimate)",
+                           k + 1, bad->index, bad->what, ts_.params.dt);
+    }
+    return "";
+  }
+
   void maybe_reset(VariantRun& run) {
     if (run.steps_since_reset >= ts_.reset_steps) fresh_start(run, ts_);
   }
@@ -247,11 +276,14 @@ class Sampler {
     return true;
   }
 
-  bool finished(const VariantRun& run, double elapsed_s) const {
+  // Each variant's own cap: --max-seconds of its own samples' wall time, so that a run of many
+  // variants gives each as long as a run of one would (a cap on the whole run left 25
+  // variants at 6 samples each).
+  bool finished(const VariantRun& run) const {
     const int n = run.samples_taken;
     if (o_.fixed_samples > 0) return n >= o_.fixed_samples;
     if (n >= o_.max_samples) return true;
-    return n >= o_.min_samples && (converged(run) || elapsed_s >= o_.max_seconds);
+    return n >= o_.min_samples && (converged(run) || run.sampling_s >= o_.max_seconds);
   }
 
   // The state the timed steps left (mpm/harness/timed_state.hpp), after the variant's last sample.

@@ -21,8 +21,9 @@
 # then the tables, the claims, the plots and results/NOTES.md from whatever parts exist.
 #
 # Resumable: each part writes its CSV as it finishes, and a part whose CSV exists, comes
-# from a clean tree, and names a revision whose code (everything but results/ and
-# README.md) is the code of this one is skipped. So a run that does not fit one session
+# from a clean tree, and names a revision whose code (everything but results/, tests/,
+# docs/, .ci/ and Markdown files: what builds and runs the parts) is the code of this one
+# is skipped. So a run that does not fit one session
 # goes on where it stopped, and committing finished parts does not invalidate them.
 # results/parts.csv records how long each part took (part,seconds,revision,finished).
 # --only=a,b runs just those parts (and the tables); --redo re-runs parts that exist.
@@ -74,7 +75,7 @@ fresh() {
   rev=$(python3 -c 'import csv,sys; r=next(csv.DictReader(open(sys.argv[1])), {}); print(r.get("git_revision", ""))' "$1" 2>/dev/null) || return 1
   [ -n "$rev" ] && [ "${rev%-dirty}" = "$rev" ] || return 1
   git cat-file -e "$rev^{commit}" 2>/dev/null || return 1
-  git diff --quiet "$rev" HEAD -- . ':(exclude)results' ':(exclude)README.md'
+  git diff --quiet "$rev" HEAD -- . ':(exclude)results' ':(exclude)tests' ':(exclude)docs' ':(exclude)*.md' ':(exclude).ci'
 }
 
 # part NAME CSV COMMAND...: runs COMMAND (its output to results/NAME.log) unless CSV is fresh.

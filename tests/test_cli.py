@@ -281,6 +281,25 @@ class Cli(unittest.TestCase):
         os.remove(self.out)
         self.assert_fails(run(BENCH, "--min-samples=9", "--max-samples=6", f"--csv={self.out}"), 2, "--min-samples")
         self.assert_fails(run(BENCH, "--benchmark_filter=/p2g", f"--csv={self.out}"), 2, "cannot be filtered")
+        # --max-seconds is each variant's own: a cap already spent stops every variant at the
+        # minimum, however many variants share the run.
+        r = run(BENCH, "--variant=scalar-mls,scalar-apic", "--cells=2", "--benchmark_min_time=0.002", "--no-peak",
+                "--min-samples=6", "--ci-target=0.0001", "--max-seconds=0.001", f"--csv={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.out) as f:
+            self.assertEqual({(x["variant"], x["samples"]) for x in csv.DictReader(f) if x["phase"] == "step"},
+                             {("scalar-mls", "6"), ("scalar-apic", "6")})
+        os.remove(self.out)
+
+    def test_bench_unstable_scene_is_a_fail(self):
+        """A scene whose dt is past the explicit limit: bench's untimed check of one reset cycle
+        finds the particle that left, a FAIL (exit 1) naming it, and nothing written (before,
+        the timed steps scattered it outside the grid: a segmentation fault)."""
+        scene = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes", "cfl_blowup.toml")
+        r = run(BENCH, f"--scene={scene}", "--variant=scalar-mls", "--benchmark_repetitions=1", "--no-peak",
+                f"--csv={self.out}")
+        self.assert_fails(r, 1, "FAIL scalar-mls on cfl_blowup.toml: in an untimed check of one reset cycle",
+                          "the scene is not stable at dt = 0.05")
 
     def test_bench_list_csv(self):
         r = run(BENCH, "--list", "--csv")
