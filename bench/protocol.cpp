@@ -138,6 +138,10 @@ class Sampler {
         run.transfer.reset();
         return;
       }
+      // Afresh, and the peak-memory window with it: the check's steps grew the arrays.
+      run.transfer.reset();
+      mpm::reset_peak_rss();
+      run.transfer = mpm::make_variant(v);
       fresh_start(run, ts_);
     }
     // Warm-up, untimed: the first touch of every array (after the settling steps, if any),
