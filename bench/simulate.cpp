@@ -82,8 +82,12 @@ double median(std::vector<double> v) {
 
 // The implicit solver's work, summed over the steps.
 struct ImplicitTotals {
-  long newton = 0, cg = 0, line_cuts = 0;
   std::vector<mpm::ImplicitStats> steps;  // each step's, for --report and the warnings
+  long sum(int mpm::ImplicitStats::*field) const {
+    long k = 0;
+    for (const auto& s : steps) k += s.*field;
+    return k;
+  }
   int floor_stops() const {
     int k = 0;
     for (const auto& s : steps) k += s.stop == mpm::NewtonStop::rounding_floor;
@@ -134,9 +138,9 @@ void write_report(const std::string& file, const mpm::VariantInfo& info, const O
   field("grid_edge_fraction", json_number(tiles.plain + tiles.edge > 0 ? double(tiles.edge) / double(tiles.plain + tiles.edge) : NAN));
   field("integrator", json_string(imp ? "implicit" : "explicit"));
   if (imp) {
-    field("newton_iterations", std::to_string(imp->newton));
-    field("cg_iterations", std::to_string(imp->cg));
-    field("line_search_cuts", std::to_string(imp->line_cuts));
+    field("newton_iterations", std::to_string(imp->sum(&mpm::ImplicitStats::newton)));
+    field("cg_iterations", std::to_string(imp->sum(&mpm::ImplicitStats::cg)));
+    field("line_search_cuts", std::to_string(imp->sum(&mpm::ImplicitStats::line_cuts)));
     const mpm::ImplicitSettings& is = *settings;
     field("preconditioner", json_string(mpm::to_string(is.preconditioner)));
     field("newton_tol_requested", json_number(is.newton_tol));
@@ -285,9 +289,6 @@ int run(const Options& o) {
         throw mpm::SimulationError(fmt::format("step {}: {}", s, e.what()));
       }
       step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-      totals.newton += st.newton;
-      totals.cg += st.cg;
-      totals.line_cuts += st.line_cuts;
       totals.steps.push_back(st);
       ops->read_particles(particles);
     } else {
@@ -310,10 +311,12 @@ int run(const Options& o) {
   if (!o.out.empty()) mpm::write_particle_csv(o.out, particles, with_jp);
   if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date, params, tiles,
                                      implicit ? &totals : nullptr, &scene.implicit);
-  if (!o.quiet && implicit)
+  if (!o.quiet && implicit) {
+    const long newton = totals.sum(&mpm::ImplicitStats::newton), cg = totals.sum(&mpm::ImplicitStats::cg);
     fmt::print(stderr, "simulate: implicit: {} Newton iterations, {} CG iterations, {} line-search halvings ({:.2f} Newton, "
-               "{:.1f} CG per step)\n", totals.newton, totals.cg, totals.line_cuts,
-               scene.steps ? double(totals.newton) / scene.steps : 0.0, scene.steps ? double(totals.cg) / scene.steps : 0.0);
+               "{:.1f} CG per step)\n", newton, cg, totals.sum(&mpm::ImplicitStats::line_cuts),
+               scene.steps ? double(newton) / scene.steps : 0.0, scene.steps ? double(cg) / scene.steps : 0.0);
+  }
   if (implicit && !totals.steps.empty()) {
     // Where float could not do what the scene asked, say so (also with -q): the tolerances
     // are never changed in silence.

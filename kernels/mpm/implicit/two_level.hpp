@@ -60,8 +60,9 @@ class TwoLevel {
   void apply(std::span<const double> r, std::span<double> z) const;
   // z += P A_c^-1 P^T r alone.
   void add_coarse(std::span<const double> r, std::span<double> z) const;
-  // out = P y (y: 3 per coarse node; out: 3 per active node, the fixed components 0).
-  void prolong(std::span<const double> y, std::span<double> out) const;
+  // out = P y, or out += P y with add (y: 3 per coarse node; out: 3 per active node, the
+  // fixed components get nothing).
+  void prolong(std::span<const double> y, std::span<double> out, bool add = false) const;
   int spacing() const { return a_; }
 
   std::size_t coarse_unknowns() const { return 3 * coarse_; }

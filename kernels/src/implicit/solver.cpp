@@ -6,9 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <string_view>
 #include <limits>
-#include <cstdlib>
+#include <string_view>
 
 #include "mpm/harness/errors.hpp"
 
@@ -138,10 +137,15 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
   }
   boundary_mask(ops, params, mask);
   for (std::size_t i = 0; i < n; ++i) v[i] = vstar[i] * mask[i];
-  ops.diagonal(diag);
-  for (std::size_t i = 0; i < n; ++i) {
-    const double d = m[i / 3] + dt2 * diag[i];
-    precond[i] = mask[i] != 0 && d > 0 ? 1.0 / d : 0.0;
+  const bool coarse = st.preconditioner == Preconditioner::two_level;
+  if (coarse) {
+    two_level.build(ops, params, m, mask);
+  } else {  // Jacobi's diagonal (block-Jacobi's fallback too)
+    ops.diagonal(diag);
+    for (std::size_t i = 0; i < n; ++i) {
+      const double d = m[i / 3] + dt2 * diag[i];
+      precond[i] = mask[i] != 0 && d > 0 ? 1.0 / d : 0.0;
+    }
   }
   if (blocks) {
     ops.off_diagonal(off);
@@ -155,8 +159,6 @@ ImplicitStats implicit_step(ImplicitOps& ops, const SimParams& params, const Imp
       }
     }
   }
-  const bool coarse = st.preconditioner == Preconditioner::two_level;
-  if (coarse) two_level.build(ops, params, m, mask);
   // z = the preconditioner applied to r, in the free components.
   const auto precondition = [&](const std::vector<double>& rr, std::vector<double>& zz) {
     if (coarse) {

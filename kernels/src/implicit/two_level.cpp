@@ -14,6 +14,7 @@
 
 #include "mpm/harness/errors.hpp"
 #include "mpm/particles.hpp"
+#include "mpm/physics/transfer_kernels.hpp"
 
 namespace mpm {
 
@@ -44,13 +45,6 @@ struct Box {
 
 int floor_div(int x, int a) { return x >= 0 ? x / a : -((-x + a - 1) / a); }
 
-// The quadratic B-spline's weights at fx = X - base (base = floor(X - 0.5)).
-void quadratic(double fx, double w[3]) {
-  w[0] = 0.5 * (1.5 - fx) * (1.5 - fx);
-  w[1] = 0.75 - (fx - 1.0) * (fx - 1.0);
-  w[2] = 0.5 * (fx - 0.5) * (fx - 0.5);
-}
-
 }  // namespace
 
 void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<const double> m,
@@ -60,8 +54,10 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
   for (std::size_t s = 0; s < na; ++s) ijk[s] = ops.node_index(s);
   mask_.assign(mask.begin(), mask.end());
   parents_.clear();
+  first_.assign(na + 1, 0);
+  for (Tiling& T : tilings_) T = Tiling{};
   coarse_ = 0;
-  if (na == 0) return;
+  if (na == 0) return;  // (apply then gives z = 0)
   Box nodes;
   std::array<int, 3> hi{};
   for (int d = 0; d < 3; ++d) {
@@ -110,7 +106,6 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
     if (3 * count <= kMaxCoarseUnknowns || a_ >= 64) break;
   }
   std::vector<std::array<int, 3>> coord(coarse_);
-  first_.assign(na + 1, 0);
   for (std::size_t s = 0; s < na; ++s) {
     each_parent(ijk[s], [&](const std::array<int, 3>& c, double w) {
       const std::int32_t J = ids[cbox.at(c)];
@@ -182,15 +177,11 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
   };
   std::vector<Local> loc;
   for (std::size_t p = 0; p < ps.size(); ++p) {
-    int base[3];
-    double fx[3], w[3][3];
-    for (int d = 0; d < 3; ++d) {
-      const double X = ps.x(d)[p] * inv_dx;
-      const double b = std::floor(X - 0.5);
-      base[d] = int(b);
-      fx[d] = X - b;
-      quadratic(fx[d], w[d]);
-    }
+    const double x[3] = {ps.x(0)[p], ps.x(1)[p], ps.x(2)[p]};
+    const Stencil<double, 2> st = stencil_at<2>(x, inv_dx);  // the ops' own stencil
+    const auto& base = st.base;
+    const auto& fx = st.fx;
+    const auto& w = st.w;
     std::int32_t sl[27];
     double q[27][3];
     int ns = 0;
@@ -200,7 +191,7 @@ void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<
           const std::array<int, 3> c{base[0] + i, base[1] + j, base[2] + k};
           if (!nodes.inside(c)) continue;
           const std::int32_t s = slot[nodes.at(c)];
-          if (s < 0) continue;  // (a node the ops' own rounding of x_p left out: skipped, all stays PSD)
+          if (s < 0) continue;  // (not active: none should be, as this is the ops' own stencil)
           const double N = w[0][i] * w[1][j] * w[2][k];
           const double dpos[3] = {(i - fx[0]) * dx, (j - fx[1]) * dx, (k - fx[2]) * dx};
           for (int cc = 0; cc < 3; ++cc)
@@ -344,22 +335,16 @@ void TwoLevel::add_coarse(std::span<const double> r, std::span<double> z) const 
       for (int a = 0; a < 3; ++a) rc_[3 * std::size_t(parents_[e].J) + a] += parents_[e].w * mask_[3 * s + a] * r[3 * s + a];
   const Eigen::Map<const Eigen::VectorXd> rhs(rc_.data(), Eigen::Index(rc_.size()));
   const Eigen::VectorXd y = factor_->ldlt.solve(rhs);
-  for (std::size_t s = 0; s < na; ++s)
-    for (int a = 0; a < 3; ++a) {
-      double v = 0;
-      for (std::uint32_t e = first_[s]; e < first_[s + 1]; ++e)
-        v += parents_[e].w * y[Eigen::Index(3 * std::size_t(parents_[e].J) + a)];
-      z[3 * s + a] += mask_[3 * s + a] * v;
-    }
+  prolong(std::span<const double>(y.data(), std::size_t(y.size())), z, true);
 }
 
-void TwoLevel::prolong(std::span<const double> y, std::span<double> out) const {
+void TwoLevel::prolong(std::span<const double> y, std::span<double> out, bool add) const {
   const std::size_t na = first_.empty() ? 0 : first_.size() - 1;
   for (std::size_t s = 0; s < na; ++s)
     for (int a = 0; a < 3; ++a) {
       double v = 0;
       for (std::uint32_t e = first_[s]; e < first_[s + 1]; ++e) v += parents_[e].w * y[3 * std::size_t(parents_[e].J) + a];
-      out[3 * s + a] = mask_[3 * s + a] * v;
+      out[3 * s + a] = (add ? out[3 * s + a] : 0.0) + mask_[3 * s + a] * v;
     }
 }
 

@@ -91,14 +91,6 @@ inline Mat3<T> mul_atb(const Mat3<T>& A, const Mat3<T>& B) {
 
 }  // namespace implicit_detail
 
-// F - I (exact in floating point for F's entries within a factor 2 of I's).
-template <class T>
-inline Mat3<T> strain_of(const Mat3<T>& F) {
-  Mat3<T> G = F;
-  for (int i = 0; i < 3; ++i) G(i, i) = F(i, i) - T(1);
-  return G;
-}
-
 template <Model Md, class T>
 struct ElasticPoint;
 
@@ -108,8 +100,7 @@ struct ElasticPoint<Model::linear, T> {
   T psi;
   // From the strain G = F - I (moved_F's, rounded relative to |G|): P = mu (G + G^T) +
   // lambda tr(G) I, psi = mu e : e + lambda / 2 (tr G)^2 with e = (G + G^T) / 2.
-  void make(const LinearMaterial<T>& m, const Mat3<T>& F, const Mat3<T>& G) {
-    (void)F;
+  void make(const LinearMaterial<T>& m, const Mat3<T>& /*F*/, const Mat3<T>& G) {
     const T tr = G(0, 0) + G(1, 1) + G(2, 2);
     const T ltr = m.lambda * tr;
     T ee = T(0);

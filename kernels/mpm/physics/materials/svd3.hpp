@@ -113,21 +113,25 @@ T det(const Mat3<T>& F) {
 // diagonal F_ii - 1 is exact for F_ii in [0.5, 2]), det(I + H) - 1 = tr H + (the sum of
 // H's principal 2x2 minors) + det H. At strains of 1e-6 in float, det F - 1 is off by up
 // to 12 % of the strain, this by 1e-7 of it (MaterialsTest.DetMinusOneKeepsSmallStrains).
-template <class T>
-T det_minus_one_of_strain(const Mat3<T>& H);  // the same from H = F - I itself
-
-template <class T>
-T det_minus_one(const Mat3<T>& F) {
-  Mat3<T> H = F;
-  for (int i = 0; i < 3; ++i) H(i, i) = F(i, i) - T(1);
-  return det_minus_one_of_strain(H);
-}
-
+// From H = F - I itself (det_minus_one's, or a strain carried beside F).
 template <class T>
 T det_minus_one_of_strain(const Mat3<T>& H) {
   const T minors = (H(0, 0) * H(1, 1) - H(0, 1) * H(1, 0)) + (H(0, 0) * H(2, 2) - H(0, 2) * H(2, 0)) +
                    (H(1, 1) * H(2, 2) - H(1, 2) * H(2, 1));
   return (H(0, 0) + H(1, 1) + H(2, 2)) + minors + det(H);
+}
+
+// F - I (exact in floating point for F's diagonal in [0.5, 2]).
+template <class T>
+Mat3<T> strain_of(const Mat3<T>& F) {
+  Mat3<T> H = F;
+  for (int i = 0; i < 3; ++i) H(i, i) = F(i, i) - T(1);
+  return H;
+}
+
+template <class T>
+T det_minus_one(const Mat3<T>& F) {
+  return det_minus_one_of_strain(strain_of(F));
 }
 
 namespace svd_detail {
