@@ -17,6 +17,8 @@ import json
 import math
 import os
 import random
+import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -293,6 +295,41 @@ class Implicit(unittest.TestCase):
             b = read_csv(other)
             worst = max(abs(x[k] - y[k]) for x, y in zip(a, b) for k in ("x", "y", "z"))
             self.assertLess(worst, 1e-6 * dx, other)  # all solve to newton_tol 1e-6 in double
+        # Inputs users write: scenes/cell_centres.toml (particles exactly at cell centres:
+        # stencil nodes of weight 0, no mass) and faces.toml (on cell faces and nodes), made
+        # implicit; one particle alone; a block against the slip boundary's corner.
+        with open(os.path.join(self.dir, "one.csv"), "w") as f:
+            f.write(",".join(ref.COLUMNS) + "\n" + ",".join(["0.5"] * 3 + ["0.1", "0", "0"] + ["0"] * 9 +
+                                                             ["1", "0", "0", "0", "1", "0", "0", "0", "1"] +
+                                                             ["1e-3", "1e-6"]) + "\n")
+        def from_file(name):
+            shutil.copy(os.path.join(ROOT, "scenes", name + ".csv"), self.dir)
+            with open(os.path.join(ROOT, "scenes", name + ".toml")) as f:
+                text = f.read()
+            return lambda pc: re.sub(r"\ndamping = [^\n]*", "", text.replace(
+                "[time]\n", f'[time]\nintegrator = "implicit"\npreconditioner = "{pc}"\n', 1))
+        def from_template(particles):
+            return lambda pc: SCENE.format(time=f'integrator = "implicit"\npreconditioner = "{pc}"',
+                                           material='model = "linear"', effects="", dt="3.2e-2",
+                                           steps=2).split("[particles]")[0] + "[particles]\n" + particles + "\n"
+        cases = {"cell_centres": from_file("cell_centres"), "faces": from_file("faces"),
+                 "one": from_template('file = "one.csv"'),
+                 "edge": from_template("lattice = { lower = [0.0, 0.0, 0.25], upper = [0.25, 0.25, 0.5], per_cell = 8 }")}
+        for name, text in cases.items():
+            outs = []
+            for pc in ("jacobi", "two-level"):
+                scene = os.path.join(self.dir, f"{name}-{pc}.toml")
+                with open(scene, "w") as f:
+                    f.write(text(pc))
+                out = os.path.join(self.dir, f"{name}-{pc}.out.csv")
+                r = run(SIMULATE, scene, "--variant=ref-mls", "--out", out)
+                self.assertEqual(r.returncode, 0, f"{name} {pc}: {r.stderr}")
+                outs.append(read_csv(out))
+            # Both to newton_tol 1e-6 of steps that move the particles up to ~0.16 dx: 1e-5 of
+            # the scene's dx (measured at most 1.4e-6).
+            dx = float(re.search(r"\ndx = ([0-9.e-]+)", text("jacobi")).group(1))
+            worst = max(abs(x[k] - y[k]) for x, y in zip(*outs) for k in ("x", "y", "z"))
+            self.assertLess(worst, 1e-5 * dx, name)
         stiff = os.path.join(ROOT, "scenes", "stiff_implicit.toml")
         cg = {}
         for pc in ("jacobi", "two-level"):

@@ -48,11 +48,17 @@ int floor_div(int x, int a) { return x >= 0 ? x / a : -((-x + a - 1) / a); }
 }  // namespace
 
 void TwoLevel::build(const ImplicitOps& ops, const SimParams& params, std::span<const double> m,
-                     std::span<const double> mask) {
+                     std::span<const double> solver_mask) {
   const std::size_t na = m.size();
   std::vector<std::array<int, 3>> ijk(na);
   for (std::size_t s = 0; s < na; ++s) ijk[s] = ops.node_index(s);
-  mask_.assign(mask.begin(), mask.end());
+  // The solver's mask, with the components of nodes without mass fixed as well (a stencil
+  // node of weight 0, as for a particle at a cell centre: no mass, no stiffness, nothing to
+  // precondition; Jacobi gives it 0 likewise).
+  mask_.assign(solver_mask.begin(), solver_mask.end());
+  for (std::size_t s = 0; s < na; ++s)
+    if (!(m[s] > 0)) mask_[3 * s] = mask_[3 * s + 1] = mask_[3 * s + 2] = 0.0;
+  const std::span<const double> mask = mask_;
   parents_.clear();
   first_.assign(na + 1, 0);
   for (Tiling& T : tilings_) T = Tiling{};
