@@ -51,6 +51,11 @@ find_package(TBB REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(tomlplusplus REQUIRED)
 find_package(fmt REQUIRED)
+# SLEEF: the vectorized log, exp and cbrt of the SIMD number types (mpm/simd/vector_math.hpp).
+find_library(SLEEF_LIBRARY sleef)
+if(NOT SLEEF_LIBRARY)
+  message(FATAL_ERROR "libsleef not found: install Debian's libsleef-dev (scripts/install-deps.sh does)")
+endif()
 find_library(LIKWID_LIBRARY likwid)
 find_path(LIKWID_INCLUDE_DIR likwid-marker.h)
 

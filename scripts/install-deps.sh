@@ -8,7 +8,7 @@ packages=(
   build-essential cmake ninja-build git pkg-config
   libbenchmark-dev libgtest-dev libgmock-dev
   libeigen3-dev libtbb-dev likwid
-  libcli11-dev libtomlplusplus-dev libfmt-dev
+  libcli11-dev libtomlplusplus-dev libfmt-dev libsleef-dev
   python3 python3-matplotlib python3-numpy
   binutils qemu-user
 )

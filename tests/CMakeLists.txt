@@ -33,8 +33,10 @@ add_test(NAME accuracy COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_ac
 add_test(NAME implicit_cli COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_implicit.py
          --simulate $<TARGET_FILE:simulate> --hessian-check $<TARGET_FILE:hessian_check>
          --bench $<TARGET_FILE:bench>)
+add_test(NAME svd_bench COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_svd_bench.py
+         --svd-bench $<TARGET_FILE:svd_bench>)
 add_test(NAME accuracy_scripts COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_accuracy_scripts.py)
-set_tests_properties(cli implicit_cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy PROPERTIES TIMEOUT 900)
+set_tests_properties(cli implicit_cli independent_physics result_scripts scenes reference_model accuracy_scripts accuracy svd_bench PROPERTIES TIMEOUT 900)
 # These exit 77 when all they ran passed but they left out variants this processor cannot run
 # (named on their last line): ctest reports them as skipped, not passed.
 set_tests_properties(independent_physics scenes implicit_cli PROPERTIES SKIP_RETURN_CODE 77)
@@ -44,7 +46,8 @@ set_tests_properties(independent_physics scenes implicit_cli PROPERTIES SKIP_RET
 # emulated_cpu: the test binary and bench under QEMU emulating a Haswell (no AVX-512) and bare
 # x86-64 (no AVX); not in the sanitizer build, whose shadow memory QEMU cannot map.
 add_test(NAME isa_regions COMMAND ${MPM_PYTHON} ${PROJECT_SOURCE_DIR}/scripts/check_isa.py
-         $<TARGET_FILE:mpm_tests> $<TARGET_FILE:bench> $<TARGET_FILE:simulate> $<TARGET_FILE:hessian_check>)
+         $<TARGET_FILE:mpm_tests> $<TARGET_FILE:bench> $<TARGET_FILE:simulate> $<TARGET_FILE:hessian_check>
+         $<TARGET_FILE:svd_bench>)
 set_tests_properties(isa_regions PROPERTIES TIMEOUT 600)
 if(NOT MPM_SANITIZE)
   add_test(NAME emulated_cpu COMMAND ${MPM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_emulated_cpu.py

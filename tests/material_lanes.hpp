@@ -160,6 +160,49 @@ double max_diff(const Mat3<float>& A, const Mat3<float>& B) {
 
 constexpr double kTol = 1e-5;
 
+// |got - exact| in units of the last place of float at exact (exact from double, whose
+// rounding is 2^-29 of a float ulp).
+inline double ulps_off(float got, double exact) {
+  const float e = float(exact);
+  const double ulp = double(std::nextafter(std::fabs(e), std::numeric_limits<float>::infinity())) - std::fabs(e);
+  if (!std::isfinite(exact)) return got == e ? 0.0 : std::numeric_limits<double>::infinity();
+  return std::fabs(double(got) - exact) / ulp;
+}
+
+// log, exp and cbrt (SLEEF, simd/vector_math.hpp) over the ranges the models use, every
+// 1/512 of an octave (log-spaced), against double: ln of J and of singular values in
+// [1e-6, 1e4] (kStrainFloor up), exp on [-80, 80] (kExpCap: snow's hardening, sand's volume
+// and singular values), cbrt of J on [-1e4, -1e-6] and [1e-6, 1e4]. The largest error
+// measured is printed; SLEEF's bound for these functions is 1.0 ulp.
+template <class L>
+[[gnu::noinline]] void check_transcendental_ranges() {
+  using V = typename L::V;
+  const auto scan = [](const char* what, double lo, double hi, bool geometric, auto fn, auto ref) {
+    double worst = 0, at = 0;
+    float x[L::n];
+    int n = 0;
+    const int steps = geometric ? int(512 * std::log2(hi / lo)) : 40000;
+    for (int i = 0; i <= steps; ++i) {
+      const double t = double(i) / steps;
+      x[n++] = float(geometric ? lo * std::pow(hi / lo, t) : lo + (hi - lo) * t);
+      if (n < L::n && i < steps) continue;
+      const V y = fn(lanes_of<L>(x));
+      for (int l = 0; l < n; ++l) {
+        const double u = ulps_off(lane(y, l), ref(double(x[l])));
+        if (u > worst) worst = u, at = x[l];
+      }
+      n = 0;
+    }
+    EXPECT_LE(worst, 1.0) << what << " at " << at;
+    std::printf("  %s %-28s max error %.3f ulp (at %.6g)\n", L::name, what, worst, at);
+  };
+  scan("log on [1e-6, 1e4]", 1e-6, 1e4, true, [](V v) { return mpm::log_of(v); }, [](double v) { return std::log(v); });
+  scan("exp on [-80, 80]", -80, 80, false, [](V v) { return mpm::exp_of(v); }, [](double v) { return std::exp(v); });
+  scan("cbrt on [1e-6, 1e4]", 1e-6, 1e4, true, [](V v) { return mpm::cbrt_of(v); }, [](double v) { return std::cbrt(v); });
+  scan("cbrt on [-1e4, -1e-6]", -1e4, -1e-6, false, [](V v) { return mpm::cbrt_of(v); },
+       [](double v) { return std::cbrt(v); });
+}
+
 template <class L>
 [[gnu::noinline]] void check_number_ops() {
   using V = typename L::V;
@@ -189,11 +232,12 @@ template <class L>
       EXPECT_EQ(lane(sq, l), std::sqrt(ap));
       const double r_exact = 1 / std::sqrt(double(std::fmax(ap, std::numeric_limits<float>::min())));
       EXPECT_LE(std::fabs(lane(rs, l) - r_exact), 1e-6 * r_exact) << ap;
-      EXPECT_EQ(lane(lg, l), std::log(std::fmax(ap, 1e-6f)));
-      EXPECT_EQ(lane(ex, l), std::exp(p));
-      EXPECT_EQ(lane(cb, l), std::cbrt(p));  // negative lanes too
+      EXPECT_LE(ulps_off(lane(lg, l), std::log(double(std::fmax(ap, 1e-6f)))), 1.0);
+      EXPECT_LE(ulps_off(lane(ex, l), std::exp(double(p))), 1.0);
+      EXPECT_LE(ulps_off(lane(cb, l), std::cbrt(double(p))), 1.0);  // negative lanes too
     }
   }
+  check_transcendental_ranges<L>();
 }
 
 // The SVD of each lane against svd3<float>. U and V are unique only up to flipping the

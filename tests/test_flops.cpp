@@ -49,19 +49,23 @@ TEST(Flops, PinnedCountsOfTheAccuracyKnobs) {
 // projection after the F update (fluid, snow, sand). Pinned as the counter gives them
 // (flop_convention(): sqrt, 1/sqrt, log, exp, cbrt 1 each; select, min, max, abs 0), from
 // a run at the commit that added them; linear is the pin above, unchanged.
-//   corotated: + 1280 in P2G (the branch-free SVD and polar of F, svd3.hpp), G2P as linear;
+//   corotated: + 270 in P2G (the rotation of F by Newton's polar iteration, rotation_of in
+//   svd3.hpp: 2 scaled iterations on the counter's F, 112 FLOPs each; a strongly deformed
+//   F takes 4-5, and an inverted one the SVD's ~1,280), G2P as linear;
 //   neohookean: + 31 in P2G (F F^T, det, one log); fluid: - 41 in P2G (J and K J (J - 1)
 //   only), + 34 in G2P (det F and its cbrt); snow: corotated's stress with the hardening
-//   exp (+ 1285), G2P + 1209 (an SVD, the clamp, F_E and F_P rebuilt); sand: Hencky StVK
+//   exp (+ 275), G2P + 95 (the test that every singular value is inside the elastic
+//   interval, F^T F and six minors: the counter's F is, so no SVD; a yielding particle
+//   adds + 1209: an SVD, the clamp, F_E and F_P rebuilt); sand: Hencky StVK
 //   in P2G (+ 1140: SVD and 3 logs), the return mapping in G2P (+ 1233).
 struct ModelPin {
   mpm::Model model;
   double mls_p2g, mls_g2p, apic_p2g, apic_g2p;
 };
 constexpr ModelPin kModelPins[] = {
-    {mpm::Model::linear, 963, 879, 1655, 1581},      {mpm::Model::corotated, 2243, 879, 2935, 1581},
+    {mpm::Model::linear, 963, 879, 1655, 1581},      {mpm::Model::corotated, 1233, 879, 1925, 1581},
     {mpm::Model::neohookean, 994, 879, 1686, 1581},  {mpm::Model::fluid, 922, 913, 1614, 1615},
-    {mpm::Model::snow, 2248, 2088, 2940, 2790},      {mpm::Model::sand, 2103, 2112, 2795, 2814},
+    {mpm::Model::snow, 1238, 974, 1930, 1676},      {mpm::Model::sand, 2103, 2112, 2795, 2814},
 };
 
 TEST(Flops, PinnedCountsPerModel) {

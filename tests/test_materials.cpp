@@ -316,6 +316,70 @@ TYPED_TEST(Svd3Test, ScaleInvariance) {
   report<TypeParam>("scaled by 1e-30 and 1e30", e);
 }
 
+// rotation_of (Newton's polar iteration, the SVD for det F <= 0 and what does not converge)
+// against polar()'s R from the SVD: the same rotation to rounding, on every kind of F the
+// SVD is tested on, with the iterations it took.
+TYPED_TEST(Svd3Test, PolarNewton) {
+  using T = TypeParam;
+  std::mt19937_64 rng(7);
+  struct Case {
+    const char* what;
+    Mat3<double> (*make)(std::mt19937_64&);
+  };
+  const Case cases[] = {
+      {"near I (+-1e-3)", [](std::mt19937_64& g) { return near_identity(g, 1e-3); }},
+      {"elastic (sigma in [0.7, 1.4])",
+       [](std::mt19937_64& g) {
+         std::uniform_real_distribution<double> u(std::log(0.7), std::log(1.4));
+         return with_values(g, std::exp(u(g)), std::exp(u(g)), std::exp(u(g)));
+       }},
+      {"deformed (sigma in [0.3, 3])", deformed},
+      {"strong (sigma in [0.05, 20])",
+       [](std::mt19937_64& g) {
+         std::uniform_real_distribution<double> u(std::log(0.05), std::log(20.0));
+         return with_values(g, std::exp(u(g)), std::exp(u(g)), std::exp(u(g)));
+       }},
+      {"random entries in [-1, 1]", [](std::mt19937_64& g) { return random_entries(g, -1, 1); }},
+      {"rotations", random_rotation},
+      {"repeated (2, 2, 0.5)", [](std::mt19937_64& g) { return with_values(g, 2, 2, 0.5); }},
+      {"near singular (1, 0.5, 1e-6)", [](std::mt19937_64& g) { return with_values(g, 1, 0.5, 1e-6); }},
+      {"rank 1 (1, 0, 0)", [](std::mt19937_64& g) { return with_values(g, 1, 0, 0); }},
+      {"scaled by 1e30", [](std::mt19937_64& g) { return with_values(g, 1e30, 2e30, 0.7e30); }},
+      {"scaled by 1e-30", [](std::mt19937_64& g) { return with_values(g, 1e-30, 2e-30, 0.7e-30); }},
+  };
+  for (const Case& c : cases) {
+    double err = 0, ortho = 0;
+    int most = 0, svd_lanes = 0;
+    for (int i = 0; i < 2000; ++i) {
+      const Mat3<T> F = to<T>(c.make(rng));
+      int it = 0;
+      const Mat3<double> R = to_d(mpm::rotation_of(F, &it));
+      const Mat3<double> Rs = to_d(mpm::polar(F).R);
+      ASSERT_TRUE(finite(R)) << c.what;
+      // Where the singular values are not distinct enough to fix R (rank 1), both are some
+      // rotation; elsewhere they are the same one.
+      const bool unique = mpm::svd3(to_d(F)).sigma[1] > 1e-3 * mpm::svd3(to_d(F)).sigma[0];
+      if (unique) err = std::max(err, max_diff(R, Rs));
+      ortho = std::max({ortho, orthonormality(R), std::fabs(mpm::det(R) - 1)});
+      most = std::max(most, it);
+      svd_lanes += mpm::det(to_d(F)) <= 0 ? 1 : 0;
+    }
+    // R is well conditioned in F where sigma_1 + sigma_2 is not small against sigma_0 (the
+    // near-singular case: 1e-6 changes R by ~1e-6 relative), so the same tolerance holds.
+    EXPECT_LE(err, 20 * tol<T>()) << c.what;
+    EXPECT_LE(ortho, tol<T>()) << c.what;
+    std::printf("  rotation_of %-6s %-32s |R - R_svd| %.1e ortho %.1e iterations <= %d (%d of 2000 det <= 0)\n",
+                type_name<T>(), c.what, err, ortho, most, svd_lanes);
+  }
+  // Inverted F: the SVD's R (det U = det V = 1, the sign on sigma_2), exactly.
+  Mat3<T> inv = to<T>(diag(1, 1, -1));
+  EXPECT_EQ(max_diff(to_d(mpm::rotation_of(inv)), to_d(mpm::polar(inv).R)), 0.0);
+  // Rest: F = I gives R = I in one iteration.
+  int it = 0;
+  EXPECT_LE(max_diff(to_d(mpm::rotation_of(Mat3<T>::identity(), &it)), Mat3<double>::identity()), 2 * tol<T>() * 1e-3);
+  EXPECT_EQ(it, 1);
+}
+
 // ---------------------------------------------------------------------------------------
 // Stress = derivative of energy (double).
 

@@ -155,9 +155,15 @@ void hard_batch4(Rng& g, int half, Mat3<double> F[4]) {
       EXPECT_EQ(lane4(mn, l), std::fmin(p, q));
       EXPECT_EQ(lane4(sq, l), std::sqrt(ap));
       EXPECT_EQ(lane4(rs, l), 1.0 / std::sqrt(std::fmax(ap, std::numeric_limits<double>::min()))) << ap;
-      EXPECT_EQ(lane4(lg, l), std::log(std::fmax(ap, 1e-6)));
-      EXPECT_EQ(lane4(ex, l), std::exp(p));
-      EXPECT_EQ(lane4(cb, l), std::cbrt(p));  // negative lanes too
+      // SLEEF's double functions (1.0 ulp bound) against long double.
+      const auto ulps = [](double got, long double exact) {
+        const double e = double(exact);
+        const double ulp = std::nextafter(std::fabs(e), std::numeric_limits<double>::infinity()) - std::fabs(e);
+        return double(std::fabs((long double)got - exact) / ulp);
+      };
+      EXPECT_LE(ulps(lane4(lg, l), std::log((long double)std::fmax(ap, 1e-6))), 1.0);
+      EXPECT_LE(ulps(lane4(ex, l), std::exp((long double)p)), 1.0);
+      EXPECT_LE(ulps(lane4(cb, l), std::cbrt((long double)p)), 1.0);  // negative lanes too
     }
   }
   EXPECT_EQ(lane4(mpm::min_normal(D4(1.0)), 2), std::numeric_limits<double>::min());

@@ -7,7 +7,7 @@
 // The set, and nothing else, is what svd3.hpp and materials.hpp use:
 //   T(x)                  construction from a double or int constant
 //   a < b, a <= b,        comparisons, giving a mask: bool for a scalar, a lane mask for a
-//   a > b, a >= b         SIMD type. Masks are only passed to select (no &&, ||, !), so the
+//   a > b, a >= b         SIMD type. Masks are only passed to select and any_lane (no &&, ||, !), so the
 //                         generic code has no branches on values and vectorizes as written
 //   select(m, a, b)       m ? a : b, per lane
 //   abs_of, max_of, min_of
@@ -16,18 +16,27 @@
 //                         Newton step turns 0 into NaN, not inf)
 //   log_of, exp_of, cbrt_of
 //   min_normal(x)         (math.hpp) the smallest positive normal number of x's type
+//   epsilon_of(x)         the machine epsilon of x's precision, as an x (FLT_EPSILON for
+//                         float lanes, DBL_EPSILON for double ones)
+//   any_lane(m)           whether any lane of mask m is set: the one test on values that
+//                         may branch (a batch takes a rare path only when a lane needs it)
 // The names carry `_of`, like floor_of, so that they never hide or collide with std::abs,
 // ::sqrt and friends in code of namespace mpm that includes this header.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "mpm/math.hpp"
 #include "mpm/target.hpp"
 
 namespace mpm {
 MPM_TARGET_BEGIN
+
+inline bool any_lane(bool m) { return m; }
+inline float epsilon_of(float) { return std::numeric_limits<float>::epsilon(); }
+inline double epsilon_of(double) { return std::numeric_limits<double>::epsilon(); }
 
 inline float select(bool m, float a, float b) { return m ? a : b; }
 inline double select(bool m, double a, double b) { return m ? a : b; }

@@ -33,6 +33,14 @@ FlopCounts count_flops(Scheme s, int order = 2, Model model = Model::linear);
 // the models with a stress differential; 0 for the others.
 double count_hvp_flops(Model model = Model::linear);
 
+// The 3x3 kernels of the materials, for svd_bench: the SVD (svd3), the rotation of the polar
+// decomposition from it (polar), and the rotation by Newton's iteration (rotation_of).
+enum class MatrixOp { svd, polar_svd, rotation_newton };
+const char* to_string(MatrixOp);
+// Useful FLOPs of op on the 3x3 matrix F (row-major), by the counter: rotation_of's depend on
+// F (its iterations, and the SVD where det F <= 0).
+double count_matrix_flops(MatrixOp op, const double F[9]);
+
 // The convention above in one line, for bench's output.
 std::string flop_convention();
 

@@ -3,7 +3,8 @@
 // double twin of simd_f8_ops.hpp, which says why each operation is done as it is.
 //   rsqrt: 1 / sqrt (there is no AVX2 double rsqrt estimate; the correctly rounded division
 //          keeps D4 lane-identical to the double reference code).
-//   log, exp, cbrt: per-lane loops over std::log, std::exp, std::cbrt.
+//   log, exp, cbrt: SLEEF's AVX2 double functions of 1-ulp accuracy (simd/vector_math.hpp).
+//   any_lane: _mm256_movemask_pd.
 #pragma once
 
 #include "mpm/target.hpp"
@@ -14,6 +15,7 @@
 #include "mpm/number_ops.hpp"
 #include "mpm/particles.hpp"
 #include "mpm/simd/simd_d4.hpp"
+#include "mpm/simd/vector_math.hpp"
 
 namespace mpm {
 MPM_TARGET_BEGIN
@@ -33,17 +35,12 @@ struct M4 {
 [[gnu::always_inline]] inline D4 sqrt_of(D4 x) { return _mm256_sqrt_pd(x.v); }
 [[gnu::always_inline]] inline D4 rsqrt_of(D4 x) { return _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_sqrt_pd(x.v)); }
 [[gnu::always_inline]] inline D4 min_normal(D4) { return D4(std::numeric_limits<double>::min()); }
+[[gnu::always_inline]] inline D4 epsilon_of(D4) { return D4(std::numeric_limits<double>::epsilon()); }
+[[gnu::always_inline]] inline bool any_lane(M4 m) { return _mm256_movemask_pd(m.v) != 0; }
 
-template <class Fn>
-inline D4 per_lane(D4 x, Fn fn) {
-  alignas(32) double a[4];
-  _mm256_store_pd(a, x.v);
-  for (double& e : a) e = fn(e);
-  return _mm256_load_pd(a);
-}
-inline D4 log_of(D4 x) { return per_lane(x, [](double e) { return std::log(e); }); }
-inline D4 exp_of(D4 x) { return per_lane(x, [](double e) { return std::exp(e); }); }
-inline D4 cbrt_of(D4 x) { return per_lane(x, [](double e) { return std::cbrt(e); }); }
+inline D4 log_of(D4 x) { return Sleef_logd4_u10avx2(x.v); }
+inline D4 exp_of(D4 x) { return Sleef_expd4_u10avx2(x.v); }
+inline D4 cbrt_of(D4 x) { return Sleef_cbrtd4_u10avx2(x.v); }
 
 MPM_TARGET_END
 }  // namespace mpm

@@ -9,8 +9,8 @@
 //   sqrt:    _mm512_sqrt_ps (correctly rounded, as std::sqrt)
 //   rsqrt:   _mm512_rsqrt14_ps (14 bits) plus one Newton step y (1.5 - 0.5 x y^2): about
 //            full float precision. x must be >= FLT_MIN (number_ops.hpp's contract).
-//   log, exp, cbrt: per-lane loops over std::log, std::exp, std::cbrt, as for F8 (lane
-//            results identical to the scalar float code).
+//   log, exp, cbrt: SLEEF's AVX-512 functions of 1-ulp accuracy, as for F8.
+//   any_lane: the mask register is not zero.
 #pragma once
 
 #include "mpm/target.hpp"
@@ -21,6 +21,7 @@
 #include "mpm/number_ops.hpp"
 #include "mpm/particles.hpp"
 #include "mpm/simd/simd_f16.hpp"
+#include "mpm/simd/vector_math.hpp"
 
 namespace mpm {
 MPM_TARGET_BEGIN
@@ -48,18 +49,12 @@ struct M16 {
   return _mm512_mul_ps(y, _mm512_sub_ps(_mm512_set1_ps(1.5f), hx_y2));
 }
 [[gnu::always_inline]] inline F16 min_normal(F16) { return F16(std::numeric_limits<float>::min()); }
+[[gnu::always_inline]] inline F16 epsilon_of(F16) { return F16(std::numeric_limits<float>::epsilon()); }
+[[gnu::always_inline]] inline bool any_lane(M16 m) { return m.v != 0; }
 
-// Per-lane scalar loops (see the top of the file).
-template <class Fn>
-inline F16 per_lane(F16 x, Fn fn) {
-  alignas(64) float a[16];
-  _mm512_store_ps(a, x.v);
-  for (float& e : a) e = fn(e);
-  return _mm512_load_ps(a);
-}
-inline F16 log_of(F16 x) { return per_lane(x, [](float e) { return std::log(e); }); }
-inline F16 exp_of(F16 x) { return per_lane(x, [](float e) { return std::exp(e); }); }
-inline F16 cbrt_of(F16 x) { return per_lane(x, [](float e) { return std::cbrt(e); }); }
+inline F16 log_of(F16 x) { return Sleef_logf16_u10avx512f(x.v); }
+inline F16 exp_of(F16 x) { return Sleef_expf16_u10avx512f(x.v); }
+inline F16 cbrt_of(F16 x) { return Sleef_cbrtf16_u10avx512f(x.v); }
 
 MPM_TARGET_END
 }  // namespace mpm

@@ -7,10 +7,11 @@
 //   rsqrt:   _mm256_rsqrt_ps (12 bits) plus one Newton step y (1.5 - 0.5 x y^2), about 23
 //            bits: within a few ulps of 1 / sqrt(x). x must be >= FLT_MIN: rsqrt(0) = inf
 //            and the Newton step makes that 0 * inf = NaN (number_ops.hpp's contract).
-//   log, exp, cbrt: per-lane loops over std::log, std::exp, std::cbrt. They are off the
-//            SVD's path (which uses only sqrt and rsqrt) and appear a few times per particle
-//            in the materials, so a vectorized polynomial is not worth its error analysis
-//            yet; the loop also gives lane results identical to the scalar float code.
+//   log, exp, cbrt: SLEEF's vectorized functions of 1-ulp accuracy (Sleef_logf8_u10avx2 and
+//            friends, Debian's libsleef, simd/vector_math.hpp), not per-lane loops over
+//            std::log: their error over the models' ranges is measured in
+//            tests/test_vector_math.cpp (results/MATERIALS.md, "Vectorized log, exp, cbrt").
+//   any_lane: _mm256_movemask_ps (a lane's sign bit is its compare result).
 #pragma once
 
 #include "mpm/target.hpp"
@@ -21,6 +22,7 @@
 #include "mpm/number_ops.hpp"
 #include "mpm/particles.hpp"  // simd_f8.hpp uses Particles<float> without including it
 #include "mpm/simd/simd_f8.hpp"
+#include "mpm/simd/vector_math.hpp"
 
 namespace mpm {
 MPM_TARGET_BEGIN
@@ -46,18 +48,12 @@ struct M8 {
   return _mm256_mul_ps(y, _mm256_sub_ps(_mm256_set1_ps(1.5f), hx_y2));
 }
 [[gnu::always_inline]] inline F8 min_normal(F8) { return F8(std::numeric_limits<float>::min()); }
+[[gnu::always_inline]] inline F8 epsilon_of(F8) { return F8(std::numeric_limits<float>::epsilon()); }
+[[gnu::always_inline]] inline bool any_lane(M8 m) { return _mm256_movemask_ps(m.v) != 0; }
 
-// Per-lane scalar loops (see the top of the file).
-template <class Fn>
-inline F8 per_lane(F8 x, Fn fn) {
-  alignas(32) float a[8];
-  _mm256_store_ps(a, x.v);
-  for (float& e : a) e = fn(e);
-  return _mm256_load_ps(a);
-}
-inline F8 log_of(F8 x) { return per_lane(x, [](float e) { return std::log(e); }); }
-inline F8 exp_of(F8 x) { return per_lane(x, [](float e) { return std::exp(e); }); }
-inline F8 cbrt_of(F8 x) { return per_lane(x, [](float e) { return std::cbrt(e); }); }
+inline F8 log_of(F8 x) { return Sleef_logf8_u10avx2(x.v); }
+inline F8 exp_of(F8 x) { return Sleef_expf8_u10avx2(x.v); }
+inline F8 cbrt_of(F8 x) { return Sleef_cbrtf8_u10avx2(x.v); }
 
 MPM_TARGET_END
 }  // namespace mpm

@@ -50,6 +50,7 @@ Counted log_of(Counted x) { return op(std::log(x.v)); }
 Counted exp_of(Counted x) { return op(std::exp(x.v)); }
 Counted cbrt_of(Counted x) { return op(std::cbrt(x.v)); }
 Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
+Counted epsilon_of(Counted) { return Counted(std::numeric_limits<double>::epsilon()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
 Counted rounded(Counted x) { return x; }
 int to_int(Counted x) { return int(x.v); }
@@ -134,6 +135,27 @@ double count_hvp() {
 }
 
 }  // namespace
+
+const char* to_string(MatrixOp op) {
+  switch (op) {
+    case MatrixOp::svd: return "svd";
+    case MatrixOp::polar_svd: return "polar-svd";
+    case MatrixOp::rotation_newton: return "rotation-newton";
+  }
+  return "?";
+}
+
+double count_matrix_flops(MatrixOp op, const double F[9]) {
+  Mat3<Counted> A;
+  for (int e = 0; e < 9; ++e) A(e / 3, e % 3) = Counted(F[e]);
+  g_flops = 0;
+  switch (op) {
+    case MatrixOp::svd: (void)svd3(A); break;
+    case MatrixOp::polar_svd: (void)polar(A); break;
+    case MatrixOp::rotation_newton: (void)rotation_of(A); break;
+  }
+  return double(g_flops);
+}
 
 double count_hvp_flops(Model model) {
   double f = 0;

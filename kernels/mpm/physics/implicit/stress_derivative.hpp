@@ -45,18 +45,7 @@ constexpr bool has_stress_derivative(Model m) {
 
 namespace implicit_detail {
 
-template <class T>
-inline Mat3<T> cofactor(const Mat3<T>& F) {
-  Mat3<T> c;
-  // column k of cof F = f_{k+1} x f_{k+2}
-  for (int k = 0; k < 3; ++k) {
-    const int a = (k + 1) % 3, b = (k + 2) % 3;
-    c(0, k) = F(1, a) * F(2, b) - F(2, a) * F(1, b);
-    c(1, k) = F(2, a) * F(0, b) - F(0, a) * F(2, b);
-    c(2, k) = F(0, a) * F(1, b) - F(1, a) * F(0, b);
-  }
-  return c;
-}
+// cof F (det F F^-T) is svd3.hpp's cofactor().
 
 // d(cof F) in direction dF.
 template <class T>
@@ -131,7 +120,7 @@ struct ElasticPoint<Model::neohookean, T> {
   // F - F^-T = (F F^T - I) F^-T with F F^T - I = G + G^T + G G^T, and J - 1 from G: both
   // round relative to the strain G = F - I (moved_F's), not to F.
   void make(const NeoHookeanMaterial<T>& m, const Mat3<T>& F, const Mat3<T>& G) {
-    const Mat3<T> cof = implicit_detail::cofactor(F);
+    const Mat3<T> cof = cofactor(F);
     const T jm1 = det_minus_one_of_strain(G);
     const T inv_J = T(1) / (T(1) + jm1);
     for (int r = 0; r < 3; ++r)

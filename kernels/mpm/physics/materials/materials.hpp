@@ -82,13 +82,15 @@ inline T log_j(T jm1) {
   return log_of(max_of(J, T(kStrainFloor))) + select(J > T(0.5), near_one, T(0));
 }
 
-// Fixed corotated (docs/design.md §9, "Materials"): tau = 2 mu (F - R) F^T + lambda (J - 1) J I.
+// Fixed corotated (docs/design.md §9, "Materials"): tau = 2 mu (F - R) F^T + lambda (J - 1) J I,
+// R the rotation of F's polar decomposition by Newton's iteration (rotation_of, svd3.hpp;
+// the SVD only for lanes with det F <= 0).
 template <class T>
 inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
-  const Polar3<T> p = polar(F);
+  const Mat3<T> R = rotation_of(F);
   Mat3<T> D;
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) D(r, c) = T(2) * mu * (F(r, c) - p.R(r, c));
+    for (int c = 0; c < 3; ++c) D(r, c) = T(2) * mu * (F(r, c) - R(r, c));
   Mat3<T> tau = mul_abt(D, F);
   const T jm1 = det_minus_one(F);
   const T vol = lambda * jm1 * (T(1) + jm1);
@@ -99,10 +101,10 @@ inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
 // psi = mu |F - R|^2 + lambda / 2 (J - 1)^2, the fixed corotated energy of Stomakhin et al. 2012.
 template <class T>
 inline T corotated_energy(const Mat3<T>& F, T mu, T lambda) {
-  const Polar3<T> p = polar(F);
+  const Mat3<T> R = rotation_of(F);
   T dev = T(0);
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) dev = dev + (F(r, c) - p.R(r, c)) * (F(r, c) - p.R(r, c));
+    for (int c = 0; c < 3; ++c) dev = dev + (F(r, c) - R(r, c)) * (F(r, c) - R(r, c));
   const T jm1 = det_minus_one(F);
   return mu * dev + T(0.5) * lambda * jm1 * jm1;
 }
@@ -208,7 +210,36 @@ struct SnowMaterial {
   }
   // An F_E whose singular values are all inside the interval comes back unchanged, exactly
   // (not as its rounded U Sigma V^T), and so does jp.
+  // Without the SVD where every lane is clearly inside: the eigenvalues of A = F_E^T F_E (the
+  // squared singular values) are inside [lo'^2, hi'^2], lo' = lo (1 + 1e-4), hi' = hi (1 - 1e-4),
+  // iff A - lo'^2 I and hi'^2 I - A are positive definite (Sylvester: their leading principal
+  // minors are > 0). Inside that margin the SVD's values, accurate to ~1e-6, are inside
+  // [lo, hi] too, so the SVD path would return F_E and jp unchanged: the shortcut gives the
+  // same bits. A lane near the interval's ends, outside it, or not finite takes the SVD.
   PlasticState<T> project(const Mat3<T>& Fe, T jp) const {
+    if (!any_lane(select(clearly_inside(Fe) > T(0), T(0), T(1)) > T(0))) return {Fe, jp};
+    return project_svd(Fe, jp);
+  }
+  // > 0 where the singular values of F_E are inside the margin (see project), per lane.
+  T clearly_inside(const Mat3<T>& Fe) const {
+    Mat3<T> A;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) A(r, c) = Fe(0, r) * Fe(0, c) + Fe(1, r) * Fe(1, c) + Fe(2, r) * Fe(2, c);
+    const T lo = (T(1) - theta_c) * T(1 + 1e-4), hi = (T(1) + theta_s) * T(1 - 1e-4);
+    const auto least_minor = [](const Mat3<T>& M) {
+      const T m2 = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
+      return min_of(min_of(M(0, 0), m2), det(M));
+    };
+    Mat3<T> below = A, above;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) above(r, c) = -A(r, c);
+    for (int i = 0; i < 3; ++i) {
+      below(i, i) = A(i, i) - lo * lo;
+      above(i, i) = hi * hi - A(i, i);
+    }
+    return min_of(least_minor(below), least_minor(above));
+  }
+  PlasticState<T> project_svd(const Mat3<T>& Fe, T jp) const {
     const Svd3<T> d = svd3(Fe);
     const T lo = T(1) - theta_c, hi = T(1) + theta_s;
     T s[3], jp_new = jp;

@@ -317,5 +317,99 @@ Polar3<T> polar(const Mat3<T>& F) {
   return p;
 }
 
+// The rotation R of F = R S alone, for the corotated stress (docs/design.md §9): Newton's
+// iteration for the polar decomposition (Higham, "Computing the polar decomposition, with
+// applications", SIAM J. Sci. Stat. Comput. 7(4), 1986),
+//   X_0 = F / max|F_ij|,   X_{k+1} = (zeta_k X_k + X_k^-T / zeta_k) / 2,
+// with X^-T = cof(X) / det X and, for the first kPolarScaled iterations, the Frobenius-norm
+// scaling zeta = (|X^-1|_F / |X|_F)^(1/2); unscaled after. It converges quadratically to R
+// for det F > 0: the change of the last step, delta = max|X_{k+1} - X_k|, bounds the error
+// of X_{k+1} by about delta^2 / 2, so the loop stops when every lane's delta is under
+// sqrt(eps) / 2 (float 1.7e-4, double 7.5e-9), and its result is at rounding.
+// A lane with det F <= 0 (inverted or singular: Newton's limit would be a reflection, or
+// nothing), or one not converged in kPolarMaxIterations, takes polar()'s R from the SVD, with
+// the same conventions; the SVD runs only for a batch that holds such a lane.
+// Cost (results/MATERIALS.md, "The rotation by Newton"): about 45 FLOPs an iteration and 4
+// iterations in float for singular values in [0.2, 5], against the SVD's ~1,300 FLOPs.
+// Accuracy: R matches polar()'s to 2e-7 in float and 1e-15 in double (Svd3Test, PolarNewton).
+inline constexpr int kPolarScaled = 3;
+inline constexpr int kPolarMaxIterations = 10;
+
+template <class T>
+Mat3<T> cofactor(const Mat3<T>& X) {
+  Mat3<T> C;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      const int r1 = (r + 1) % 3, r2 = (r + 2) % 3, c1 = (c + 1) % 3, c2 = (c + 2) % 3;
+      C(r, c) = X(r1, c1) * X(r2, c2) - X(r1, c2) * X(r2, c1);
+    }
+  return C;
+}
+
+// `iterations`, when given, receives the number of Newton steps taken (for tests and the
+// micro-benchmark).
+template <class T>
+Mat3<T> rotation_of(const Mat3<T>& F, int* iterations = nullptr) {
+  T scale = abs_of(F(0, 0));
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) scale = max_of(scale, abs_of(F(r, c)));
+  scale = max_of(scale, min_normal(scale));
+  const T inv_scale = T(1) / scale;
+  Mat3<T> X;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) X(r, c) = F(r, c) * inv_scale;
+  const T tol = T(0.5) * sqrt_of(epsilon_of(scale));
+  // det X_0 <= det_floor: not for Newton. X_0's entries are at most 1, so det X_0 <= 3^(3/2);
+  // the floor keeps 1 / det and cof / det finite (cof <= 2, det >= 1e-30 > FLT_MIN).
+  const T det_floor = T(1e-30);
+  T det0 = T(0), delta = T(0);
+  int k = 0;
+  for (; k < kPolarMaxIterations; ++k) {
+    const Mat3<T> C = cofactor(X);
+    const T d = X(0, 0) * C(0, 0) + X(0, 1) * C(0, 1) + X(0, 2) * C(0, 2);
+    if (k == 0) det0 = d;
+    const T dd = max_of(d, det_floor);  // lanes under the floor are replaced below
+    T a = T(0.5), b = T(0.5) / dd;      // X_{k+1} = a X + b C
+    if (k < kPolarScaled) {
+      T nx = T(0), nc = T(0);
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) {
+          nx = nx + X(r, c) * X(r, c);
+          nc = nc + C(r, c) * C(r, c);
+        }
+      // zeta^2 = |C|_F / (det |X|_F); zeta = sqrt of that.
+      const T zeta = sqrt_of(sqrt_of(nc) / (dd * sqrt_of(nx)));
+      a = a * zeta;
+      b = b / zeta;
+    }
+    delta = T(0);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) {
+        const T y = a * X(r, c) + b * C(r, c);
+        delta = max_of(delta, abs_of(y - X(r, c)));
+        X(r, c) = y;
+      }
+    // Lanes under the determinant's floor do not count: they take the SVD's R.
+    if (!any_lane(select(det0 > det_floor, select(delta <= tol, T(0), T(1)), T(0)) > T(0))) {
+      ++k;
+      break;
+    }
+  }
+  if (iterations) *iterations = k;
+  // Not for Newton: det F <= 0, not converged (delta > tol after the last iteration), or not
+  // finite (a rank-deficient F has cof = 0 and zeta = 0; max_of may drop a NaN, so the
+  // entries are tested: a rotation's are at most 1).
+  T bad = select(delta <= tol, T(0), T(1));
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) bad = select(abs_of(X(r, c)) <= T(1.5), bad, T(1));
+  const auto newton_failed = select(det0 > det_floor, bad, T(1)) > T(0);
+  if (any_lane(newton_failed)) {
+    const Polar3<T> p = polar(F);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) X(r, c) = select(newton_failed, p.R(r, c), X(r, c));
+  }
+  return X;
+}
+
 MPM_TARGET_END
 }  // namespace mpm
