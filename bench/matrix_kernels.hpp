@@ -45,6 +45,8 @@ struct MatrixKernel {
   bool is_double;
   int lanes;         // matrices per call of the generic code (x2: two batches of lanes / 2)
   void (*run)(const MatrixSet&, MatrixOut&);
+  bool judged = true;  // false: its error is measured and shown, not held to the tolerance (fewer sweeps)
+  int sweeps = 0;      // svd3's Jacobi sweeps where not the materials' (0)
 };
 
 std::vector<MatrixKernel> matrix_kernels_scalar();

@@ -24,6 +24,7 @@ struct LaneIo<D4> {
 std::vector<MatrixKernel> kernels() {
   std::vector<MatrixKernel> k;
   add_kernels<F8, false>(k, "f8", Isa::avx2);
+  add_fewer_sweeps<F8>(k, "f8", Isa::avx2);
   add_kernels<X2<F8>, false>(k, "f8x2", Isa::avx2);
   add_kernels<D4, true>(k, "d4", Isa::avx2);
   add_kernels<X2<D4>, true>(k, "d4x2", Isa::avx2);

@@ -17,6 +17,7 @@ struct LaneIo<F16> {
 std::vector<MatrixKernel> kernels() {
   std::vector<MatrixKernel> k;
   add_kernels<F16, false>(k, "f16", Isa::avx512);
+  add_fewer_sweeps<F16>(k, "f16", Isa::avx512);
   add_kernels<X2<F16>, false>(k, "f16x2", Isa::avx512);
   return k;
 }

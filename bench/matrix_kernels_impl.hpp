@@ -115,15 +115,16 @@ struct LaneIo<X2<V>> {
   }
 };
 
-// n is a multiple of every type's lanes (svd_bench rounds it up to 64).
-template <class V, MatrixOp Op, class S>
+// n is a multiple of every type's lanes (svd_bench rounds it up to 64). Sweeps: svd3's
+// Jacobi sweeps (the materials use kSvdSweeps).
+template <class V, MatrixOp Op, int Sweeps = kSvdSweeps, class S>
 void run_matrix_op(const std::vector<S> (&in)[9], std::vector<S> (&out)[21], std::size_t n) {
   using Io = LaneIo<V>;
   for (std::size_t i = 0; i < n; i += Io::lanes) {
     mpm::Mat3<V> F;
     for (int e = 0; e < 9; ++e) F(e / 3, e % 3) = Io::load(in[e].data() + i);
     if constexpr (Op == MatrixOp::svd) {
-      const mpm::Svd3<V> d = mpm::svd3(F);
+      const mpm::Svd3<V> d = mpm::svd3(F, Sweeps);
       for (int e = 0; e < 9; ++e) {
         Io::store(out[e].data() + i, d.U(e / 3, e % 3));
         Io::store(out[9 + e].data() + i, d.V(e / 3, e % 3));
@@ -136,13 +137,21 @@ void run_matrix_op(const std::vector<S> (&in)[9], std::vector<S> (&out)[21], std
   }
 }
 
-template <class V, MatrixOp Op>
+template <class V, MatrixOp Op, int Sweeps = kSvdSweeps>
 void run_float(const MatrixSet& m, MatrixOut& o) {
-  run_matrix_op<V, Op>(m.f, o.f, m.n);
+  run_matrix_op<V, Op, Sweeps>(m.f, o.f, m.n);
 }
-template <class V, MatrixOp Op>
+template <class V, MatrixOp Op, int Sweeps = kSvdSweeps>
 void run_double(const MatrixSet& m, MatrixOut& o) {
-  run_matrix_op<V, Op>(m.d, o.d, m.n);
+  run_matrix_op<V, Op, Sweeps>(m.d, o.d, m.n);
+}
+
+// The SVD with fewer Jacobi sweeps than the materials use ("svd3-3sweeps-f8"): what it
+// would save, and its error (measured and shown, not held to the tolerance: judged = false).
+template <class V>
+void add_fewer_sweeps(std::vector<MatrixKernel>& k, const std::string& type, Isa isa) {
+  k.push_back({"svd3-3sweeps-" + type, MatrixOp::svd, type, isa, false, LaneIo<V>::lanes, &run_float<V, MatrixOp::svd, 3>, false, 3});
+  k.push_back({"svd3-2sweeps-" + type, MatrixOp::svd, type, isa, false, LaneIo<V>::lanes, &run_float<V, MatrixOp::svd, 2>, false, 2});
 }
 
 // The three ops of one number type, named "<op>-<type>".

@@ -193,28 +193,27 @@ int main(int argc, char** argv) {
   fmt::print("svd_bench: {} ({} threads), {} {} matrices per pass, {} rounds of {} ms samples\n", mpm::cpu_model(),
              mpm::hardware_threads(), matrices, input, rounds, sample_ms);
 
-  // Check, count, calibrate.
+  // Check, count (useful FLOPs per matrix, averaged over the inputs), calibrate.
   int failed = 0;
-  std::vector<double> flops[3];
-  for (int op = 0; op < 3; ++op) {
+  const auto flops_of = [&](MatrixOp op, int sweeps) {
     double sum = 0;
     for (std::size_t i = 0; i < matrices; ++i) {
       double F[9];
       for (int e = 0; e < 9; ++e) F[e] = in.d[e][i];
-      sum += mpm::count_matrix_flops(MatrixOp(op), F);
+      sum += mpm::count_matrix_flops(op, F, sweeps);
     }
-    flops[op].push_back(sum / double(matrices));
-  }
+    return sum / double(matrices);
+  };
   for (Row& r : rows) {
     r.k->run(in, out);
     r.error = r.k->is_double ? max_error(*r.k, in, out.d) : max_error(*r.k, in, out.f);
     const double tol = (r.k->is_double ? 1e-12 : 1e-5) * (r.k->op == MatrixOp::svd ? 1 : 20);
-    if (!(r.error <= tol)) {
+    if (r.k->judged && !(r.error <= tol)) {
       fmt::print(stderr, "svd_bench: FAIL {}: error {:.2e} on {} matrices, tolerance {:.0e}\n", r.k->name, r.error, input,
                  tol);
       ++failed;
     }
-    r.flops = r.k->type == "eigen-f32" ? 0 : flops[int(r.k->op)][0];
+    r.flops = r.k->type == "eigen-f32" ? 0 : flops_of(r.k->op, r.k->sweeps);
     const double t0 = now_s();
     r.k->run(in, out);
     r.reps = std::max(1, int(std::ceil(sample_ms * 1e-3 / std::max(now_s() - t0, 1e-7))));
@@ -244,7 +243,7 @@ int main(int argc, char** argv) {
   const std::string rev = mpm::git_revision(), cpu = mpm::cpu_model(), date = mpm::utc_now();
   std::string body =
       "kernel,op,type,isa,lanes,input,matrices,samples,ns_per_matrix,ci_low,ci_high,flops_per_matrix,gflops,"
-      "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,git_revision,cpu,date\n";
+      "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,judged,git_revision,cpu,date\n";
   for (const Row& r : rows) {
     const double med = median_of(r.ns);
     const mpm::MedianInterval ci = mpm::median_interval(r.ns);
@@ -252,13 +251,13 @@ int main(int argc, char** argv) {
     const double gflops = r.flops / med;
     const double util = r.flops > 0 ? gflops / pk.gflops : 0;
     const double speedup = eigen_ns > 0 ? eigen_ns / med : 0;
-    fmt::print("{:<26} {:>9.2f} {:>19} {:>8.0f} {:>8.2f} {:>7.1f}% {:>8.2f}x {:>9.1e}\n", r.k->name, med,
+    fmt::print("{:<26} {:>9.2f} {:>19} {:>8.0f} {:>8.2f} {:>7.1f}% {:>8.2f}x {:>9.1e}{}\n", r.k->name, med,
                ci.exists ? fmt::format("[{:.2f}, {:.2f}]", ci.low, ci.high) : "-", r.flops, gflops, 100 * util, speedup,
-               r.error);
-    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},\"{}\",{}\n",
+               r.error, r.k->judged ? "" : " (not judged)");
+    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{},\"{}\",{}\n",
                         r.k->name, mpm::to_string(r.k->op), r.k->type, mpm::to_string(r.k->isa), r.k->lanes, input,
                         matrices, r.ns.size(), med, ci.low, ci.high, r.flops, gflops, pk.gflops, pk.source, util, speedup,
-                        r.error, rev, cpu, date);
+                        r.error, r.k->judged ? "yes" : "no", rev, cpu, date);
   }
   for (const auto& [isa, pk] : peaks)
     fmt::print("peak {}: {:.1f} GFLOP/s ({}, {})\n", mpm::to_string(isa), pk.gflops, pk.kernel, pk.source);

@@ -6,7 +6,8 @@ when the material is deformed (snow and sand past yield, the jelly squashed), no
     scripts/materials.py [--models linear,corotated,...] [--variants avx2-mls,...]
                          [--threads 1] [--repetitions 5] [--rounds 2] [--cells 40]
                          [--out results/materials.csv] [--doc results/materials.md]
-                         [--bench PATH] [--simulate PATH] [--keep DIR]
+                         [--bench PATH] [--simulate PATH] [--keep DIR [--reuse]]
+                         [--baseline-bench PATH]
 
 Per model: a cube of --cells^3 cells at 8 particles per cell (dx = 0.008 m; 40 cells:
 512,000 particles, a 0.32 m cube) moving down at 2 m/s, 2 cells above the floor of a slip
@@ -26,7 +27,6 @@ Models (E Pa, nu, density kg/m^3, keys):
 """
 import argparse
 import csv
-import json
 import os
 import subprocess
 import sys
@@ -106,7 +106,10 @@ def main():
     ap.add_argument("--bench", default=str(ROOT / "build/release/bench/bench"))
     ap.add_argument("--simulate", default=str(ROOT / "build/release/bench/simulate"))
     ap.add_argument("--keep", help="keep the scenes and states in this folder")
+    ap.add_argument("--reuse", action="store_true", help="with --keep: use the states already there (same --cells)")
     ap.add_argument("--bench-args", default="", help="more arguments for bench (space-separated)")
+    ap.add_argument("--baseline-bench", help="also time every scene with this (older) bench binary, interleaved "
+                    "with --bench in every round, and give the ratios (a before/after of the same states)")
     a = ap.parse_args()
     models = a.models.split(",")
     for m in models:
@@ -120,24 +123,28 @@ def main():
     for m in models:
         start = work / f"{m}_start.csv"
         state = work / f"{m}_impact.csv"
-        n = write_cube(start, a.cells, MODELS[m]["density"])
-        drop = work / f"{m}_drop.toml"
-        drop.write_text(scene_text(m, start.name, 240))
-        run([a.simulate, drop, "--variant=avx2-mls", "--out", state, "-q", f"--threads={a.threads}"])
+        n = 8 * a.cells ** 3
+        if not (a.reuse and state.exists()):
+            write_cube(start, a.cells, MODELS[m]["density"])
+            drop = work / f"{m}_drop.toml"
+            drop.write_text(scene_text(m, start.name, 240))
+            run([a.simulate, drop, "--variant=avx2-mls", "--out", state, "-q", f"--threads={a.threads}"])
         timed = work / f"{m}.toml"
         timed.write_text(scene_text(m, state.name, 10))
         scenes[m] = (timed, n)
-    rows = {}
+    rows, base_rows = {}, {}
+    benches = [(a.bench, rows)] + ([(a.baseline_bench, base_rows)] if a.baseline_bench else [])
     for r in range(a.rounds):
         order = models[r % len(models):] + models[:r % len(models)]
         for m in order:
-            out = work / f"{m}_r{r}.csv"
-            run([a.bench, f"--scene={scenes[m][0]}", f"--variant={a.variants}", f"--threads={a.threads}",
-                 f"--benchmark_repetitions={a.repetitions}", f"--csv={out}", "--allow-noisy",
-                 *a.bench_args.split()], stdout=subprocess.DEVNULL)
-            for row in csv.DictReader(open(out)):
-                rows.setdefault((m, row["variant"], row["phase"]), []).append(row)
-    write_outputs(a, models, rows, scenes)
+            for i, (exe, into) in enumerate(benches if (r + models.index(m)) % 2 == 0 else benches[::-1]):
+                out = work / f"{m}_r{r}_{'base' if into is base_rows else 'new'}.csv"
+                run([exe, f"--scene={scenes[m][0]}", f"--variant={a.variants}", f"--threads={a.threads}",
+                     f"--benchmark_repetitions={a.repetitions}", f"--csv={out}", "--allow-noisy",
+                     *a.bench_args.split()], stdout=subprocess.DEVNULL)
+                for row in csv.DictReader(open(out)):
+                    into.setdefault((m, row["variant"], row["phase"]), []).append(row)
+    write_outputs(a, models, rows, scenes, base_rows)
 
 
 def median(xs):
@@ -146,7 +153,11 @@ def median(xs):
     return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
-def write_outputs(a, models, rows, scenes):
+def pooled(rows):
+    return {k: median([float(r["ns_per_particle_median"]) for r in rs]) for k, rs in rows.items()}
+
+
+def write_outputs(a, models, rows, scenes, base_rows):
     variants = a.variants.split(",")
     table = {}
     out_rows = []
@@ -188,6 +199,22 @@ def write_outputs(a, models, rows, scenes):
             pr = f"{t[1] / base_p2g:.2f}" if base_p2g and t[1] else "-"
             lines.append(f"| {m} | " + " | ".join("-" if x is None else f"{x:.1f}" for x in t) + f" | {ratio} | {pr} |")
         lines.append("")
+    if base_rows:
+        base = pooled(base_rows)
+        brev = next(iter(base_rows.values()))[0]["git_revision"]
+        lines += [f"Before ({brev}) and after ({meta['git_revision']}), the same states, interleaved in every round; "
+                  "after / before:", ""]
+        for v in variants:
+            lines += [f"`{v}`:", "", "| model | P2G before | P2G after | G2P before | G2P after | step before | step after "
+                      "| step after / before |", "|---|---|---|---|---|---|---|---|"]
+            for m in models:
+                g = lambda t, ph: t.get((m, v, ph))
+                if g(base, "step") is None or g(table, "step") is None:
+                    continue
+                lines.append(f"| {m} | {g(base, 'p2g'):.1f} | {g(table, 'p2g'):.1f} | {g(base, 'g2p'):.1f} | "
+                             f"{g(table, 'g2p'):.1f} | {g(base, 'step'):.1f} | {g(table, 'step'):.1f} | "
+                             f"{g(table, 'step') / g(base, 'step'):.2f} |")
+            lines.append("")
     tmp = a.doc + ".tmp"
     Path(tmp).write_text("\n".join(lines) + "\n")
     os.replace(tmp, a.doc)

@@ -39,7 +39,7 @@ def main():
                 failures.append(f"--input={inp}: the CSV's kernels are not --list's")
             for row in rows:
                 tol = (1e-12 if row["type"] in ("f64", "d4", "d4x2") else 1e-5) * (1 if row["op"] == "svd" else 20)
-                if not float(row["max_error"]) <= tol:
+                if row["judged"] == "yes" and not float(row["max_error"]) <= tol:
                     failures.append(f"{row['kernel']} on {inp}: max_error {row['max_error']} > {tol}")
                 if not float(row["ns_per_matrix"]) > 0:
                     failures.append(f"{row['kernel']}: ns_per_matrix {row['ns_per_matrix']}")

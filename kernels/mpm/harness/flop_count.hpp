@@ -38,8 +38,9 @@ double count_hvp_flops(Model model = Model::linear);
 enum class MatrixOp { svd, polar_svd, rotation_newton };
 const char* to_string(MatrixOp);
 // Useful FLOPs of op on the 3x3 matrix F (row-major), by the counter: rotation_of's depend on
-// F (its iterations, and the SVD where det F <= 0).
-double count_matrix_flops(MatrixOp op, const double F[9]);
+// F (its iterations, and the SVD where det F <= 0). sweeps > 0: svd3's Jacobi sweeps
+// where not the materials'.
+double count_matrix_flops(MatrixOp op, const double F[9], int sweeps = 0);
 
 // The convention above in one line, for bench's output.
 std::string flop_convention();

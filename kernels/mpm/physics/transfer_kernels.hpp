@@ -107,10 +107,11 @@ struct P2GTerms {
   Mat3<T> A, Sf;
 };
 
+// From the particle's Kirchhoff stress tau (p2g_terms computes it; the dense variants
+// compute it for eight particles at once beforehand, material_batch.hpp).
 template <Scheme S, int Order, class T, Model Md>
-inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k) {
+inline P2GTerms<T> p2g_terms_from(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const Mat3<T>& tau) {
   P2GTerms<T> t;
-  const Mat3<T> tau = kirchhoff<Md>(k.mat, p.F, p.jp);
   for (int d = 0; d < 3; ++d) t.mv[d] = p.mass * p.v[d];
   if constexpr (!uses_grad_n(S)) {  // mls, polypic: the stress fused into the affine term
     const T stress_scale = -k.dt * p.volume * k.m_inv;
@@ -127,6 +128,11 @@ inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, O
   return t;
 }
 
+template <Scheme S, int Order, class T, Model Md>
+inline P2GTerms<T> p2g_terms(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k) {
+  return p2g_terms_from<S>(p, k, kirchhoff<Md>(k.mat, p.F, p.jp));
+}
+
 // The stencil of a particle at world position x.
 template <int Order, class T>
 inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
@@ -140,7 +146,9 @@ inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
 // The end of G2P, shared by every variant: given v_p and B = sum N_i v_i (x_i - x_p)^T
 // (and, for APIC, G = sum v_i gradN_i^T), set C_p = M_p^-1 B, update F, project it (the
 // fluid's and the plastic models' step after the F update, docs/design.md §9) and advect.
-template <Scheme S, int Order, class T, Model Md>
+// Project = false leaves the projection to the caller (the dense variants project eight
+// particles at once afterwards, material_batch.hpp).
+template <Scheme S, bool Project = true, int Order, class T, Model Md>
 inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const T v[3], const Mat3<T>& B,
                        const Mat3<T>& G) {
   for (int d = 0; d < 3; ++d) p.v[d] = v[d];
@@ -154,7 +162,7 @@ inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order, Md>& k
   const Mat3<T> dFF = matmul(dF, p.F);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
-  plastic_project<Md>(k.mat, p.F, p.jp);
+  if constexpr (Project) plastic_project<Md>(k.mat, p.F, p.jp);
   for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
 }
 

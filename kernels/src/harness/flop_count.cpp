@@ -145,12 +145,12 @@ const char* to_string(MatrixOp op) {
   return "?";
 }
 
-double count_matrix_flops(MatrixOp op, const double F[9]) {
+double count_matrix_flops(MatrixOp op, const double F[9], int sweeps) {
   Mat3<Counted> A;
   for (int e = 0; e < 9; ++e) A(e / 3, e % 3) = Counted(F[e]);
   g_flops = 0;
   switch (op) {
-    case MatrixOp::svd: (void)svd3(A); break;
+    case MatrixOp::svd: (void)svd3(A, sweeps > 0 ? sweeps : kSvdSweeps); break;
     case MatrixOp::polar_svd: (void)polar(A); break;
     case MatrixOp::rotation_newton: (void)rotation_of(A); break;
   }
