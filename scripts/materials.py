@@ -140,7 +140,7 @@ def main():
             for i, (exe, into) in enumerate(benches if (r + models.index(m)) % 2 == 0 else benches[::-1]):
                 out = work / f"{m}_r{r}_{'base' if into is base_rows else 'new'}.csv"
                 run([exe, f"--scene={scenes[m][0]}", f"--variant={a.variants}", f"--threads={a.threads}",
-                     f"--benchmark_repetitions={a.repetitions}", f"--csv={out}", "--allow-noisy",
+                     f"--benchmark_repetitions={a.repetitions}", f"--csv={out}",
                      *a.bench_args.split()], stdout=subprocess.DEVNULL)
                 for row in csv.DictReader(open(out)):
                     into.setdefault((m, row["variant"], row["phase"]), []).append(row)

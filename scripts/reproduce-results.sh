@@ -16,6 +16,9 @@
 #   implicit-study        explicit against backward Euler on a stiff scene (scripts/implicit.py)
 #   accuracy              the accuracy knobs (scripts/accuracy.py: results/accuracy.csv)
 #   effects               each material and effect (scripts/effects.py: results/effects.csv)
+#   svd                   the materials' 3x3 SVD and rotations alone (svd_bench: results/svd.csv)
+#   materials-1thread, materials-2threads
+#                         each model's step after impact (scripts/materials.py: results/materials-*.csv)
 #   peer-taichi           the Taichi peer, only when asked (--peer or MPM_PEER=1): installs
 #                         Taichi from PyPI into .venv-peer/
 # then the tables, the claims, the plots and results/NOTES.md from whatever parts exist.
@@ -127,6 +130,12 @@ part implicit-bench-2threads results/implicit-bench-2threads.csv \
 part implicit-study results/implicit.csv scripts/implicit.py --doc results/IMPLICIT.md
 part accuracy results/accuracy.csv scripts/accuracy.py --out=results/accuracy.csv
 part effects results/effects.csv scripts/effects.py --readme=README.md
+# The materials' 3x3 kernels alone, and what each model costs after impact (results/MATERIALS.md).
+part svd results/svd.csv build/release/bench/svd_bench --csv=results/svd.csv
+part materials-1thread results/materials-1thread.csv scripts/materials.py --variants=avx2-mls,avx2-mls-dense \
+  --threads=1 --out=results/materials-1thread.csv --doc=results/materials-1thread.md --bench-args="${common[*]}"
+part materials-2threads results/materials-2threads.csv scripts/materials.py --variants=avx2-mls \
+  --threads=2 --out=results/materials-2threads.csv --doc=results/materials-2threads.md --bench-args="${common[*]}"
 
 # Tables, claims, plots and notes from the parts that exist.
 [ -f results/implicit-bench-1thread.csv ] && [ -f results/implicit-bench-2threads.csv ] &&

@@ -49,12 +49,12 @@ TEST(Flops, PinnedCountsOfTheAccuracyKnobs) {
 // projection after the F update (fluid, snow, sand). Pinned as the counter gives them
 // (flop_convention(): sqrt, 1/sqrt, log, exp, cbrt 1 each; select, min, max, abs 0), from
 // a run at the commit that added them; linear is the pin above, unchanged.
-//   corotated: + 270 in P2G (the rotation of F by Newton's polar iteration, rotation_of in
-//   svd3.hpp: 2 scaled iterations on the counter's F, 112 FLOPs each; a strongly deformed
-//   F takes 4-5, and an inverted one the SVD's ~1,280), G2P as linear;
+//   corotated: + 227 in P2G (the rotation of F by Newton's polar iteration, rotation_of in
+//   svd3.hpp: on the counter's F one scaled iteration of 112 FLOPs and one unscaled of 69; a
+//   strongly deformed F takes 4-5, and an inverted one the SVD's ~1,280 too), G2P as linear;
 //   neohookean: + 31 in P2G (F F^T, det, one log); fluid: - 41 in P2G (J and K J (J - 1)
 //   only), + 34 in G2P (det F and its cbrt); snow: corotated's stress with the hardening
-//   exp (+ 275), G2P + 95 (the test that every singular value is inside the elastic
+//   exp (+ 232), G2P + 95 (the test that every singular value is inside the elastic
 //   interval, F^T F and six minors: the counter's F is, so no SVD; a yielding particle
 //   adds + 1209: an SVD, the clamp, F_E and F_P rebuilt); sand: Hencky StVK
 //   in P2G (+ 1140: SVD and 3 logs), the return mapping in G2P (+ 1233).
@@ -63,9 +63,9 @@ struct ModelPin {
   double mls_p2g, mls_g2p, apic_p2g, apic_g2p;
 };
 constexpr ModelPin kModelPins[] = {
-    {mpm::Model::linear, 963, 879, 1655, 1581},      {mpm::Model::corotated, 1233, 879, 1925, 1581},
+    {mpm::Model::linear, 963, 879, 1655, 1581},      {mpm::Model::corotated, 1190, 879, 1882, 1581},
     {mpm::Model::neohookean, 994, 879, 1686, 1581},  {mpm::Model::fluid, 922, 913, 1614, 1615},
-    {mpm::Model::snow, 1238, 974, 1930, 1676},      {mpm::Model::sand, 2103, 2112, 2795, 2814},
+    {mpm::Model::snow, 1195, 974, 1887, 1676},      {mpm::Model::sand, 2103, 2112, 2795, 2814},
 };
 
 TEST(Flops, PinnedCountsPerModel) {

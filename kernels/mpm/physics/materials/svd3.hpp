@@ -321,18 +321,21 @@ Polar3<T> polar(const Mat3<T>& F) {
 // iteration for the polar decomposition (Higham, "Computing the polar decomposition, with
 // applications", SIAM J. Sci. Stat. Comput. 7(4), 1986),
 //   X_0 = F / max|F_ij|,   X_{k+1} = (zeta_k X_k + X_k^-T / zeta_k) / 2,
-// with X^-T = cof(X) / det X and, for the first kPolarScaled iterations, the Frobenius-norm
-// scaling zeta = (|X^-1|_F / |X|_F)^(1/2); unscaled after. It converges quadratically to R
-// for det F > 0: the change of the last step, delta = max|X_{k+1} - X_k|, bounds the error
-// of X_{k+1} by about delta^2 / 2, so the loop stops when every lane's delta is under
-// sqrt(eps) / 2 (float 1.7e-4, double 7.5e-9), and its result is at rounding.
+// with X^-T = cof(X) / det X and the Frobenius-norm scaling zeta = (|X^-1|_F / |X|_F)^(1/2)
+// in the first iteration and while some lane's last change is above kPolarScaleWhile (the
+// scaling costs two norms and three roots and matters only far from convergence). It
+// converges quadratically to R for det F > 0: the change of the last step,
+// delta = max|X_{k+1} - X_k|, bounds the error of X_{k+1} by about delta^2 / 2, so the loop
+// stops when every lane's delta is under sqrt(eps) / 2 (float 1.7e-4, double 7.5e-9), and
+// its result is at rounding.
 // A lane with det F <= 0 (inverted or singular: Newton's limit would be a reflection, or
 // nothing), or one not converged in kPolarMaxIterations, takes polar()'s R from the SVD, with
 // the same conventions; the SVD runs only for a batch that holds such a lane.
-// Cost (results/MATERIALS.md, "The rotation by Newton"): about 45 FLOPs an iteration and 4
-// iterations in float for singular values in [0.2, 5], against the SVD's ~1,300 FLOPs.
-// Accuracy: R matches polar()'s to 2e-7 in float and 1e-15 in double (Svd3Test, PolarNewton).
-inline constexpr int kPolarScaled = 3;
+// Cost (svd_bench; results/MATERIALS.md, section 8): 112 FLOPs a scaled iteration, 69 an
+// unscaled one; in float 4 iterations for singular values in [0.7, 1.4], 5 for [0.05, 20]
+// and near-singular F; 390-470 FLOPs a matrix against the SVD polar's 1,246.
+// Accuracy: R matches polar()'s to 1.1e-6 in float and 3e-15 in double (Svd3Test, PolarNewton).
+inline constexpr double kPolarScaleWhile = 0.1;
 inline constexpr int kPolarMaxIterations = 10;
 
 template <class T>
@@ -370,7 +373,7 @@ Mat3<T> rotation_of(const Mat3<T>& F, int* iterations = nullptr) {
     if (k == 0) det0 = d;
     const T dd = max_of(d, det_floor);  // lanes under the floor are replaced below
     T a = T(0.5), b = T(0.5) / dd;      // X_{k+1} = a X + b C
-    if (k < kPolarScaled) {
+    if (k == 0 || any_lane(select(det0 > det_floor, delta, T(0)) > T(kPolarScaleWhile))) {
       T nx = T(0), nc = T(0);
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) {
