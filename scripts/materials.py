@@ -4,7 +4,7 @@ table"): a cube of each model dropped on the floor, timed by `bench --scene` aft
 when the material is deformed (snow and sand past yield, the jelly squashed), not at rest.
 
     scripts/materials.py [--models linear,corotated,...] [--variants avx2-mls,...]
-                         [--threads 1] [--repetitions 5] [--rounds 2] [--cells 40]
+                         [--threads 1] [--repetitions 7] [--rounds 2] [--cells 40]
                          [--out results/materials.csv] [--doc results/materials.md]
                          [--bench PATH] [--simulate PATH] [--keep DIR [--reuse]]
                          [--baseline-bench PATH]
@@ -16,8 +16,9 @@ box, its model's parameters below. `simulate --variant=avx2-mls` runs it 240 ste
 scene `bench --scene` times: each sample is a reset cycle of 10 steps from it, with
 sort, P2G, grid and G2P timed within the same steps. Rounds: every round runs one bench
 process per model (all --variants interleaved inside it), the models in an order rotated
-from round to round; the samples of all rounds are pooled. Ratios to linear are of
-medians from the same rounds.
+from round to round. A row's value is the median of its rounds' medians, its interval the
+union of their 95 % intervals (ci_low, ci_high). Ratios to linear are of values from the
+same rounds.
 
 Models (E Pa, nu, density kg/m^3, keys):
   linear, corotated, neohookean   E 1e5, nu 0.3, 1000
@@ -98,7 +99,8 @@ def main():
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--variants", default="avx2-mls")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--repetitions", type=int, default=5, help="samples per variant per round")
+    ap.add_argument("--repetitions", type=int, default=7,
+                    help="samples per variant per round (6 or more give each round's median a 95 %% interval)")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--cells", type=int, default=40)
     ap.add_argument("--out", default=str(ROOT / "results/materials.csv"))
@@ -159,16 +161,20 @@ def pooled(rows):
 
 def write_outputs(a, models, rows, scenes, base_rows):
     variants = a.variants.split(",")
-    table = {}
+    table, intervals = {}, {}
     out_rows = []
     meta = None
     for (m, v, ph), rs in rows.items():
         # each bench row's ns_per_particle is a median of its samples; pool the rounds by the
         # median of the round medians, and keep the widest interval
         ns = median([float(r["ns_per_particle_median"]) for r in rs])
-        lo = min(float(r["ci_low"] or "nan") for r in rs)
-        hi = max(float(r["ci_high"] or "nan") for r in rs)
+        # the union of the rounds' 95 % intervals of the median (bench's order statistics:
+        # with 6 or more samples a round has one)
+        cis = [(float(r["ci_low"]), float(r["ci_high"])) for r in rs if r.get("ci_low") and r.get("ci_high")]
+        lo = min((c[0] for c in cis), default=float("nan"))
+        hi = max((c[1] for c in cis), default=float("nan"))
         table[(m, v, ph)] = ns
+        intervals[(m, v, ph)] = (lo, hi)
         meta = rs[0]
         out_rows.append(dict(model=m, variant=v, phase=ph, threads=a.threads, particles=scenes[m][1],
                              ns_per_particle=f"{ns:.3f}", ci_low=f"{lo:.3f}", ci_high=f"{hi:.3f}",
@@ -187,8 +193,8 @@ def write_outputs(a, models, rows, scenes, base_rows):
              f"{a.threads} thread(s), {scenes[models[0]][1]:,} particles after impact; "
              f"revision {meta['git_revision']}, {meta.get('cpu', '')}", ""]
     for v in variants:
-        lines += [f"`{v}`:", "", "| model | sort | P2G | grid | G2P | step | step / linear | P2G / linear |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [f"`{v}`:", "", "| model | sort | P2G | grid | G2P | step | step's 95 % interval | step / linear "
+                  "| P2G / linear |", "|---|---|---|---|---|---|---|---|---|"]
         base = table.get(("linear", v, "step"))
         base_p2g = table.get(("linear", v, "p2g"))
         for m in models:
@@ -197,7 +203,9 @@ def write_outputs(a, models, rows, scenes, base_rows):
                 continue
             ratio = f"{t[4] / base:.2f}" if base else "-"
             pr = f"{t[1] / base_p2g:.2f}" if base_p2g and t[1] else "-"
-            lines.append(f"| {m} | " + " | ".join("-" if x is None else f"{x:.1f}" for x in t) + f" | {ratio} | {pr} |")
+            lo, hi = intervals[(m, v, "step")]
+            ci = f"[{lo:.1f}, {hi:.1f}]" if lo == lo and hi == hi else "-"
+            lines.append(f"| {m} | " + " | ".join("-" if x is None else f"{x:.1f}" for x in t) + f" | {ci} | {ratio} | {pr} |")
         lines.append("")
     if base_rows:
         base = pooled(base_rows)
