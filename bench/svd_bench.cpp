@@ -21,6 +21,7 @@
 #include "matrix_kernels.hpp"
 #include "mpm/fp_env.hpp"
 #include "mpm/harness/peak.hpp"
+#include "mpm/harness/random_matrices.hpp"
 #include "mpm/harness/stats.hpp"
 #include "mpm/harness/sysinfo.hpp"
 #include "mpm/math.hpp"
@@ -41,22 +42,6 @@ const std::map<std::string, std::pair<double, double>> kInputs = {
     {"random", {0, 0}},        // entries uniform in [-1, 1]: half of them inverted (det < 0)
 };
 
-Mat3<double> random_rotation(std::mt19937_64& g) {
-  std::normal_distribution<double> n(0.0, 1.0);
-  double q[4], s = 0;
-  for (double& x : q) {
-    x = n(g);
-    s += x * x;
-  }
-  s = 1 / std::sqrt(s);
-  const double w = q[0] * s, x = q[1] * s, y = q[2] * s, z = q[3] * s;
-  Mat3<double> R;
-  R(0, 0) = 1 - 2 * (y * y + z * z), R(0, 1) = 2 * (x * y - w * z), R(0, 2) = 2 * (x * z + w * y);
-  R(1, 0) = 2 * (x * y + w * z), R(1, 1) = 1 - 2 * (x * x + z * z), R(1, 2) = 2 * (y * z - w * x);
-  R(2, 0) = 2 * (x * z - w * y), R(2, 1) = 2 * (y * z + w * x), R(2, 2) = 1 - 2 * (x * x + y * y);
-  return R;
-}
-
 MatrixSet make_inputs(const std::string& kind, std::size_t n) {
   std::mt19937_64 g(2018);
   std::uniform_real_distribution<double> u(0, 1);
@@ -71,7 +56,7 @@ MatrixSet make_inputs(const std::string& kind, std::size_t n) {
     } else {
       double s[3];
       for (double& x : s) x = lo * std::pow(hi / lo, u(g));
-      F = mpm::mul_udvt(random_rotation(g), s, random_rotation(g));
+      F = mpm::with_singular_values(g, s[0], s[1], s[2]);
     }
     for (int e = 0; e < 9; ++e) {
       m.f[e][i] = float(F(e / 3, e % 3));

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "mpm/harness/random_matrices.hpp"
 #include "mpm/physics/materials/materials.hpp"
 #include "mpm/physics/materials/svd3.hpp"
 
@@ -72,27 +73,11 @@ double orthonormality(const Mat3<double>& A) {
   return max_diff(AtA, Mat3<double>::identity());
 }
 
-// A uniformly random rotation (from a normalized Gaussian quaternion).
-Mat3<double> random_rotation(std::mt19937_64& rng) {
-  std::normal_distribution<double> n(0.0, 1.0);
-  double q[4], s = 0;
-  for (double& x : q) {
-    x = n(rng);
-    s += x * x;
-  }
-  s = 1.0 / std::sqrt(s);
-  const double w = q[0] * s, x = q[1] * s, y = q[2] * s, z = q[3] * s;
-  Mat3<double> R;
-  R(0, 0) = 1 - 2 * (y * y + z * z), R(0, 1) = 2 * (x * y - w * z), R(0, 2) = 2 * (x * z + w * y);
-  R(1, 0) = 2 * (x * y + w * z), R(1, 1) = 1 - 2 * (x * x + z * z), R(1, 2) = 2 * (y * z - w * x);
-  R(2, 0) = 2 * (x * z - w * y), R(2, 1) = 2 * (y * z + w * x), R(2, 2) = 1 - 2 * (x * x + y * y);
-  return R;
-}
-
-// R1 diag(s) R2^T: an F with known singular values s.
+// A uniformly random rotation, and R1 diag(s) R2^T: an F with known singular values s
+// (mpm/harness/random_matrices.hpp).
+Mat3<double> random_rotation(std::mt19937_64& rng) { return mpm::random_rotation(rng); }
 Mat3<double> with_values(std::mt19937_64& rng, double s0, double s1, double s2) {
-  const double s[3] = {s0, s1, s2};
-  return mpm::mul_udvt(random_rotation(rng), s, random_rotation(rng));
+  return mpm::with_singular_values(rng, s0, s1, s2);
 }
 
 Mat3<double> random_entries(std::mt19937_64& rng, double lo, double hi) {

@@ -136,6 +136,20 @@ T det_minus_one(const Mat3<T>& F) {
 
 namespace svd_detail {
 
+// F / max|F_ij| (step 0), with scale = max|F_ij| floored at the smallest normal number.
+template <class T>
+inline Mat3<T> scaled_to_unit(const Mat3<T>& F, T& scale) {
+  scale = abs_of(F(0, 0));
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) scale = max_of(scale, abs_of(F(r, c)));
+  scale = max_of(scale, min_normal(scale));
+  const T inv_scale = T(1) / scale;
+  Mat3<T> Fs;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) Fs(r, c) = F(r, c) * inv_scale;
+  return Fs;
+}
+
 // The half angle (ch, sh) = (cos, sin)(theta / 2) of the Jacobi rotation that diagonalizes
 // [[a, b], [b, d]]: tan(2 theta) = 2 b / (a - d), |theta| <= pi/4. With h = (a - d) / 2 and
 // D = |h| + sqrt(h^2 + b^2) (the root without cancellation), tan theta = sgn(h) b / D and
@@ -253,14 +267,8 @@ template <class T>
 Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
   using namespace svd_detail;
   // 0. Scale.
-  T scale = abs_of(F(0, 0));
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) scale = max_of(scale, abs_of(F(r, c)));
-  scale = max_of(scale, min_normal(scale));
-  const T inv_scale = T(1) / scale;
-  Mat3<T> Fs;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) Fs(r, c) = F(r, c) * inv_scale;
+  T scale;
+  const Mat3<T> Fs = scaled_to_unit(F, scale);
 
   // 1. Jacobi on S = Fs^T Fs.
   Mat3<T> S;
@@ -353,14 +361,8 @@ Mat3<T> cofactor(const Mat3<T>& X) {
 // micro-benchmark).
 template <class T>
 Mat3<T> rotation_of(const Mat3<T>& F, int* iterations = nullptr) {
-  T scale = abs_of(F(0, 0));
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) scale = max_of(scale, abs_of(F(r, c)));
-  scale = max_of(scale, min_normal(scale));
-  const T inv_scale = T(1) / scale;
-  Mat3<T> X;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) X(r, c) = F(r, c) * inv_scale;
+  T scale;
+  Mat3<T> X = svd_detail::scaled_to_unit(F, scale);
   const T tol = T(0.5) * sqrt_of(epsilon_of(scale));
   // det X_0 <= det_floor: not for Newton. X_0's entries are at most 1, so det X_0 <= 3^(3/2);
   // the floor keeps 1 / det and cof / det finite (cof <= 2, det >= 1e-30 > FLT_MIN).

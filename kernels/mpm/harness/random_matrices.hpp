@@ -1,0 +1,38 @@
+// Random 3x3 matrices for the material tests and svd_bench: a uniformly random rotation (a
+// normalized Gaussian quaternion) and R1 diag(s) R2^T, a matrix of given singular values.
+#pragma once
+
+#include <cmath>
+#include <random>
+
+#include "mpm/math.hpp"
+#include "mpm/physics/materials/svd3.hpp"
+
+namespace mpm {
+
+template <class Rng>
+Mat3<double> random_rotation(Rng& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  double q[4], s = 0;
+  for (double& x : q) {
+    x = n(rng);
+    s += x * x;
+  }
+  s = 1.0 / std::sqrt(s);
+  const double w = q[0] * s, x = q[1] * s, y = q[2] * s, z = q[3] * s;
+  Mat3<double> R;
+  R(0, 0) = 1 - 2 * (y * y + z * z), R(0, 1) = 2 * (x * y - w * z), R(0, 2) = 2 * (x * z + w * y);
+  R(1, 0) = 2 * (x * y + w * z), R(1, 1) = 1 - 2 * (x * x + z * z), R(1, 2) = 2 * (y * z - w * x);
+  R(2, 0) = 2 * (x * z - w * y), R(2, 1) = 2 * (y * z + w * x), R(2, 2) = 1 - 2 * (x * x + y * y);
+  return R;
+}
+
+// R1 diag(s0, s1, s2) R2^T with R1, R2 random rotations.
+template <class Rng>
+Mat3<double> with_singular_values(Rng& rng, double s0, double s1, double s2) {
+  const double s[3] = {s0, s1, s2};
+  const Mat3<double> R1 = random_rotation(rng);
+  return mul_udvt(R1, s, random_rotation(rng));
+}
+
+}  // namespace mpm
