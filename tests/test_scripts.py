@@ -230,7 +230,7 @@ class EffectSweep(unittest.TestCase):
             r = by[(v, c, "p2g")]
             self.assertEqual((r["model"], r["effects"], r["dispatch"]), (model, fx, dispatch), c)
         self.assertEqual(by[(v, "benchmark", "p2g")]["scene"], "falling")
-        self.assertEqual(by[(v, "snow", "p2g")]["useful_flops_per_particle"], "2248")  # the model's count
+        self.assertEqual(by[(v, "snow", "p2g")]["useful_flops_per_particle"], "1195")  # the model's count (snow: corotated by Newton, near I)
 
     def test_tables(self):
         self.assertEqual(self.result.returncode, 0, self.result.stderr)
