@@ -28,6 +28,7 @@
 #include "mpm/harness/quiet.hpp"
 #include "mpm/harness/scene.hpp"
 #include "mpm/harness/verify.hpp"
+#include "mpm/harness/stats.hpp"
 #include "mpm/transfer.hpp"
 
 namespace benchmark {
@@ -160,7 +161,7 @@ double seconds_of(auto&& f) {
 
 // Threads a variant runs on: its own count for threaded ones, 1 for serial ones.
 int threads_of(const mpm::VariantInfo& v, const RunFacts& f);
-double median(std::vector<double> v);
+using mpm::median;  // mpm/harness/stats.hpp
 
 // cli.cpp
 struct CommandLine {

@@ -40,13 +40,6 @@ const char* phase_name(Phase p) {
 
 int threads_of(const mpm::VariantInfo& v, const RunFacts& f) { return v.threading == mpm::Threading::serial ? 1 : f.threads; }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 // The short table at the end of a run: per variant and phase, the median ns per particle and
 // step over the samples, their coefficient of variation, the median's 95 % interval, the FPU
 // utilization and the ratio to the first variant named (same phase); then the protocol's

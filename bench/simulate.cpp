@@ -37,6 +37,7 @@
 #include "mpm/harness/sysinfo.hpp"
 #include "mpm/implicit/ops.hpp"
 #include "mpm/implicit/solver.hpp"
+#include "mpm/harness/stats.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {
@@ -73,12 +74,7 @@ std::string json_string(std::string_view s) {
 // A JSON number in shortest round-trip form, or null where there is none (no steps).
 std::string json_number(double x) { return std::isfinite(x) ? fmt::format("{}", x) : "null"; }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+using mpm::median;
 
 // The implicit solver's work, summed over the steps.
 struct ImplicitTotals {

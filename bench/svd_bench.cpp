@@ -98,12 +98,6 @@ double max_error(const MatrixKernel& k, const MatrixSet& m, const std::vector<S>
   return worst;
 }
 
-double median_of(std::vector<double> x) {
-  std::sort(x.begin(), x.end());
-  const std::size_t n = x.size();
-  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
-}
-
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -123,12 +117,13 @@ int main(int argc, char** argv) {
       "and two batches in flight: f8x2, f16x2, d4x2), in ns per matrix with 95 % intervals, useful FLOPs per\n"
       "matrix (the FLOP counter's convention) and the share of this machine's measured FMA peak, next to Eigen's\n"
       "JacobiSVD<Matrix3f>. Every kernel is checked against the double SVD first. One thread."};
-  std::string kernels_arg = "all", input = "elastic", csv;
+  std::vector<std::string> kernel_names = {"all"};
+  std::string input = "elastic", csv;
   std::size_t matrices = 8192;
   int rounds = 21;
   double sample_ms = 20;
   bool list = false;
-  app.add_option("--kernels", kernels_arg, "comma-separated kernel names, or 'all' (see --list)");
+  app.add_option("--kernels", kernel_names, "comma-separated kernel names, or 'all' (see --list)")->delimiter(',');
   app.add_option("--input", input, "the matrices: elastic (singular values in [0.7, 1.4]), deformed ([0.3, 3]), "
                                    "random (entries in [-1, 1], half inverted)")
       ->check(CLI::IsMember({"elastic", "deformed", "random"}));
@@ -152,12 +147,10 @@ int main(int argc, char** argv) {
     return 0;
   }
   std::vector<Row> rows;
-  if (kernels_arg == "all") {
+  if (kernel_names == std::vector<std::string>{"all"}) {
     for (const auto& k : all) rows.push_back(Row{&k, {}});
   } else {
-    std::string rest = kernels_arg + ",";
-    for (std::size_t p; (p = rest.find(',')) != std::string::npos; rest.erase(0, p + 1)) {
-      const std::string name = rest.substr(0, p);
+    for (const std::string& name : kernel_names) {
       const auto it = std::find_if(all.begin(), all.end(), [&](const MatrixKernel& k) { return k.name == name; });
       if (it == all.end()) {
         std::string names;
@@ -221,7 +214,7 @@ int main(int argc, char** argv) {
     if (!peaks.count(r.k->isa)) peaks[r.k->isa] = mpm::measure_peak(r.k->isa, 1);
   double eigen_ns = 0;
   for (const Row& r : rows)
-    if (r.k->type == "eigen-f32") eigen_ns = median_of(r.ns);
+    if (r.k->type == "eigen-f32") eigen_ns = mpm::median(r.ns);
 
   fmt::print("\n{:<26} {:>9} {:>19} {:>8} {:>8} {:>8} {:>9} {:>9}\n", "kernel", "ns/matrix", "95 % interval",
              "FLOPs", "GFLOP/s", "of peak", "vs Eigen", "max error");
@@ -230,7 +223,7 @@ int main(int argc, char** argv) {
       "kernel,op,type,isa,lanes,input,matrices,samples,ns_per_matrix,ci_low,ci_high,flops_per_matrix,gflops,"
       "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,judged,git_revision,cpu,date\n";
   for (const Row& r : rows) {
-    const double med = median_of(r.ns);
+    const double med = mpm::median(r.ns);
     const mpm::MedianInterval ci = mpm::median_interval(r.ns);
     const mpm::Peak& pk = peaks[r.k->isa];
     const double gflops = r.flops / med;

@@ -55,12 +55,7 @@ Mat3<double> rotation(Rng& g) {
     }
   } while (n < 1e-2 || n > 1);
   n = 1 / std::sqrt(n);
-  const double w = q[0] * n, x = q[1] * n, y = q[2] * n, z = q[3] * n;
-  Mat3<double> R;
-  R(0, 0) = 1 - 2 * (y * y + z * z), R(0, 1) = 2 * (x * y - w * z), R(0, 2) = 2 * (x * z + w * y);
-  R(1, 0) = 2 * (x * y + w * z), R(1, 1) = 1 - 2 * (x * x + z * z), R(1, 2) = 2 * (y * z - w * x);
-  R(2, 0) = 2 * (x * z - w * y), R(2, 1) = 2 * (y * z + w * x), R(2, 2) = 1 - 2 * (x * x + y * y);
-  return R;
+  return mpm::rotation_of_quaternion(q[0] * n, q[1] * n, q[2] * n, q[3] * n);
 }
 
 Mat3<float> with_values(Rng& g, double s0, double s1, double s2) {

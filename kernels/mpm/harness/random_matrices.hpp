@@ -19,12 +19,7 @@ Mat3<double> random_rotation(Rng& rng) {
     s += x * x;
   }
   s = 1.0 / std::sqrt(s);
-  const double w = q[0] * s, x = q[1] * s, y = q[2] * s, z = q[3] * s;
-  Mat3<double> R;
-  R(0, 0) = 1 - 2 * (y * y + z * z), R(0, 1) = 2 * (x * y - w * z), R(0, 2) = 2 * (x * z + w * y);
-  R(1, 0) = 2 * (x * y + w * z), R(1, 1) = 1 - 2 * (x * x + z * z), R(1, 2) = 2 * (y * z - w * x);
-  R(2, 0) = 2 * (x * z - w * y), R(2, 1) = 2 * (y * z + w * x), R(2, 2) = 1 - 2 * (x * x + y * y);
-  return R;
+  return rotation_of_quaternion(q[0] * s, q[1] * s, q[2] * s, q[3] * s);
 }
 
 // R1 diag(s0, s1, s2) R2^T with R1, R2 random rotations.

@@ -18,6 +18,9 @@ struct MedianInterval {
   std::size_t samples = 0;
 };
 
+// The median of x (NaN for none).
+double median(std::vector<double> x);
+
 MedianInterval median_interval(std::vector<double> x, double confidence = 0.95);
 
 // The interval's larger half-width relative to the median: max(median - low, high - median) / median.

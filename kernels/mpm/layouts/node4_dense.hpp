@@ -32,17 +32,16 @@ class Node4Dense final : public SoaDenseBase<float> {
     const std::ptrdiff_t sx = std::ptrdiff_t(grid_.n()[1]) * grid_.n()[2] * 4, sy = std::ptrdiff_t(grid_.n()[2]) * 4;
     const std::size_t n = particles_.size();
     MaterialBatch8<Md> batch(params_);
-    const auto one = [&](std::size_t i, const P2GTerms<float>& t, const ParticleState<float>& p) {
+    const auto one = [&](const P2GTerms<float>& t, const ParticleState<float>& p) {
       const Stencil<float, Order> s = stencil_at<Order>(p.x, k.inv_dx);
       const AxisTables<Order> tab(s, k.dx, k.inv_dx);
       p2g_node4<S, Unroll>(ScalarFactors<Order>{s, tab, &t, p.mass},
                            DenseNodes{grid_.node(grid_.id(s.base[0], s.base[1], s.base[2])), sx, sy});
-      (void)i;
     };
     if constexpr (!MaterialBatch8<Md>::batched) {
       for (std::size_t i = 0; i < n; ++i) {
         const ParticleState<float> p = load_particle<k.plastic>(particles_, i);
-        one(i, p2g_terms<S>(p, k), p);
+        one(p2g_terms<S>(p, k), p);
       }
     } else {
       // The stresses of eight particles at once (material_batch.hpp), then their node loops.
@@ -51,7 +50,7 @@ class Node4Dense final : public SoaDenseBase<float> {
         batch.stresses(particles_, i0, m);
         for (int l = 0; l < m; ++l) {
           const ParticleState<float> p = load_particle<k.plastic>(particles_, i0 + l);
-          one(i0 + l, p2g_terms_from<S>(p, k, batch.tau_of(l)), p);
+          one(p2g_terms_from<S>(p, k, batch.tau_of(l)), p);
         }
       }
     }

@@ -9,8 +9,8 @@
 //            and the Newton step makes that 0 * inf = NaN (number_ops.hpp's contract).
 //   log, exp, cbrt: SLEEF's vectorized functions of 1-ulp accuracy (Sleef_logf8_u10avx2 and
 //            friends, Debian's libsleef, simd/vector_math.hpp), not per-lane loops over
-//            std::log: their error over the models' ranges is measured in
-//            tests/test_vector_math.cpp (results/MATERIALS.md, "Vectorized log, exp, cbrt").
+//            std::log: their error over the models' ranges is measured by the lane tests
+//            (tests/material_lanes.hpp, check_transcendental_ranges; results/MATERIALS.md, section 8).
 //   any_lane: _mm256_movemask_ps (a lane's sign bit is its compare result).
 #pragma once
 

@@ -44,3 +44,14 @@ double relative_half_width(const MedianInterval& ci, double median) {
 }
 
 }  // namespace mpm
+
+namespace mpm {
+
+double median(std::vector<double> x) {
+  if (x.empty()) return NAN;
+  std::sort(x.begin(), x.end());
+  const std::size_t n = x.size();
+  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
+}  // namespace mpm

@@ -222,15 +222,13 @@ struct SnowMaterial {
   }
   // > 0 where the singular values of F_E are inside the margin (see project), per lane.
   T clearly_inside(const Mat3<T>& Fe) const {
-    Mat3<T> A;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) A(r, c) = Fe(0, r) * Fe(0, c) + Fe(1, r) * Fe(1, c) + Fe(2, r) * Fe(2, c);
+    const Mat3<T> A = matmul(transpose(Fe), Fe);
     const T lo = (T(1) - theta_c) * T(1 + 1e-4), hi = (T(1) + theta_s) * T(1 - 1e-4);
     const auto least_minor = [](const Mat3<T>& M) {
       const T m2 = M(0, 0) * M(1, 1) - M(0, 1) * M(1, 0);
       return min_of(min_of(M(0, 0), m2), det(M));
     };
-    Mat3<T> below = A, above;
+    Mat3<T> below = A, above;  // A - lo^2 I, hi^2 I - A
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) above(r, c) = -A(r, c);
     for (int i = 0; i < 3; ++i) {

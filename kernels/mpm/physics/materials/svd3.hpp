@@ -134,6 +134,22 @@ T det_minus_one(const Mat3<T>& F) {
   return det_minus_one_of_strain(strain_of(F));
 }
 
+// The rotation of the unit quaternion (w, x, y, z).
+template <class T>
+Mat3<T> rotation_of_quaternion(T w, T x, T y, T z) {
+  Mat3<T> R;
+  R(0, 0) = T(1) - T(2) * (y * y + z * z);
+  R(0, 1) = T(2) * (x * y - w * z);
+  R(0, 2) = T(2) * (x * z + w * y);
+  R(1, 0) = T(2) * (x * y + w * z);
+  R(1, 1) = T(1) - T(2) * (x * x + z * z);
+  R(1, 2) = T(2) * (y * z - w * x);
+  R(2, 0) = T(2) * (x * z - w * y);
+  R(2, 1) = T(2) * (y * z + w * x);
+  R(2, 2) = T(1) - T(2) * (x * x + y * y);
+  return R;
+}
+
 namespace svd_detail {
 
 // F / max|F_ij| (step 0), with scale = max|F_ij| floored at the smallest normal number.
@@ -284,15 +300,7 @@ Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
   const T w = qw * qn, x = qv[0] * qn, y = qv[1] * qn, z = qv[2] * qn;
   Svd3<T> out;
   Mat3<T>& V = out.V;
-  V(0, 0) = T(1) - T(2) * (y * y + z * z);
-  V(0, 1) = T(2) * (x * y - w * z);
-  V(0, 2) = T(2) * (x * z + w * y);
-  V(1, 0) = T(2) * (x * y + w * z);
-  V(1, 1) = T(1) - T(2) * (x * x + z * z);
-  V(1, 2) = T(2) * (y * z - w * x);
-  V(2, 0) = T(2) * (x * z - w * y);
-  V(2, 1) = T(2) * (y * z + w * x);
-  V(2, 2) = T(1) - T(2) * (x * x + y * y);
+  V = rotation_of_quaternion(w, x, y, z);
 
   // 2. B = Fs V, columns sorted by decreasing norm.
   Mat3<T> B = matmul(Fs, V);
@@ -409,9 +417,10 @@ Mat3<T> rotation_of(const Mat3<T>& F, int* iterations = nullptr) {
     for (int c = 0; c < 3; ++c) bad = select(abs_of(X(r, c)) <= T(1.5), bad, T(1));
   const auto newton_failed = select(det0 > det_floor, bad, T(1)) > T(0);
   if (any_lane(newton_failed)) {
-    const Polar3<T> p = polar(F);
+    const Svd3<T> d = svd3(F);
+    const Mat3<T> R = mul_abt(d.U, d.V);  // polar()'s R, without its S
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) X(r, c) = select(newton_failed, p.R(r, c), X(r, c));
+      for (int c = 0; c < 3; ++c) X(r, c) = select(newton_failed, R(r, c), X(r, c));
   }
   return X;
 }
