@@ -119,8 +119,17 @@ def main():
             sys.exit(f"materials.py: unknown model '{m}' in --models (valid: {', '.join(MODELS)})")
     global SIZE
     SIZE = round((a.cells + 30) * DX, 6)
-    work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="mpm-materials-"))
-    work.mkdir(parents=True, exist_ok=True)
+    if a.keep:
+        work = Path(a.keep)
+        work.mkdir(parents=True, exist_ok=True)
+        measure(a, models, work)
+    else:
+        # the scenes and states are about 1.8 GB at the default size: removed on every exit
+        with tempfile.TemporaryDirectory(prefix="mpm-materials-") as tmp:
+            measure(a, models, Path(tmp))
+
+
+def measure(a, models, work):
     scenes = {}
     for m in models:
         start = work / f"{m}_start.csv"
