@@ -7,7 +7,7 @@ when the material is deformed (snow and sand past yield, the jelly squashed), no
                          [--threads 1] [--repetitions 7] [--rounds 2] [--cells 40]
                          [--out results/materials.csv] [--doc results/materials.md]
                          [--bench PATH] [--simulate PATH] [--keep DIR [--reuse]]
-                         [--baseline-bench PATH]
+                         [--baseline-bench PATH] [--peer]
 
 Per model: a cube of --cells^3 cells at 8 particles per cell (dx = 0.008 m; 40 cells:
 512,000 particles, a 0.32 m cube) moving down at 2 m/s, 2 cells above the floor of a slip
@@ -19,6 +19,12 @@ process per model (all --variants interleaved inside it), the models in an order
 from round to round. A row's value is the median of its rounds' medians, its interval the
 union of their 95 % intervals (ci_low, ci_high). Ratios to linear are of values from the
 same rounds.
+
+With --peer, the Taichi peer (scripts/peer_taichi.sh --scene, variant taichi-mls) runs
+each model's scene in every round too, right after bench's run of that model, at the same
+thread count: checked against ref-mls on a small problem of the model first, then timed on
+the same state. Its rows join the table, and a last table gives each model's peer step
+over the best variant's.
 
 Models (E Pa, nu, density kg/m^3, keys):
   linear, corotated, neohookean   E 1e5, nu 0.3, 1000
@@ -109,6 +115,8 @@ def main():
     ap.add_argument("--simulate", default=str(ROOT / "build/release/bench/simulate"))
     ap.add_argument("--keep", help="keep the scenes and states in this folder")
     ap.add_argument("--reuse", action="store_true", help="with --keep: use the states already there (same --cells)")
+    ap.add_argument("--peer", action="store_true",
+                    help="run the Taichi peer on every model too (scripts/peer_taichi.sh: Taichi from PyPI into .venv-peer/)")
     ap.add_argument("--bench-args", default="", help="more arguments for bench (space-separated)")
     ap.add_argument("--baseline-bench", help="also time every scene with this (older) bench binary, interleaved "
                     "with --bench in every round, and give the ratios (a before/after of the same states)")
@@ -155,6 +163,12 @@ def measure(a, models, work):
                      *a.bench_args.split()], stdout=subprocess.DEVNULL)
                 for row in csv.DictReader(open(out)):
                     into.setdefault((m, row["variant"], row["phase"]), []).append(row)
+            if a.peer:
+                out = work / f"{m}_r{r}_peer.csv"
+                run([ROOT / "scripts/peer_taichi.sh", f"--scene={scenes[m][0]}", f"--threads={a.threads}",
+                     f"--repetitions={a.repetitions}", f"--csv={out}"], stdout=subprocess.DEVNULL)
+                for row in csv.DictReader(open(out)):
+                    rows.setdefault((m, row["variant"], row["phase"]), []).append(row)
     write_outputs(a, models, rows, scenes, base_rows)
 
 
@@ -169,7 +183,8 @@ def pooled(rows):
 
 
 def write_outputs(a, models, rows, scenes, base_rows):
-    variants = a.variants.split(",")
+    ours = a.variants.split(",")
+    variants = ours + (["taichi-mls"] if a.peer else [])
     table, intervals = {}, {}
     out_rows = []
     meta = None
@@ -187,7 +202,7 @@ def write_outputs(a, models, rows, scenes, base_rows):
         meta = rs[0]
         out_rows.append(dict(model=m, variant=v, phase=ph, threads=a.threads, particles=scenes[m][1],
                              ns_per_particle=f"{ns:.3f}", ci_low=f"{lo:.3f}", ci_high=f"{hi:.3f}",
-                             rounds=len(rs), samples=sum(int(r["samples"]) for r in rs),
+                             rounds=len(rs), samples=sum(int(r.get("samples") or r["repetitions"]) for r in rs),
                              git_revision=rs[0]["git_revision"], cpu=rs[0].get("cpu", ""),
                              date=rs[0].get("date", "")))
     out_rows.sort(key=lambda r: (models.index(r["model"]), variants.index(r["variant"]) if r["variant"] in variants else 99,
@@ -215,6 +230,18 @@ def write_outputs(a, models, rows, scenes, base_rows):
             lo, hi = intervals[(m, v, "step")]
             ci = f"[{lo:.1f}, {hi:.1f}]" if lo == lo and hi == hi else "-"
             lines.append(f"| {m} | " + " | ".join("-" if x is None else f"{x:.1f}" for x in t) + f" | {ci} | {ratio} | {pr} |")
+        lines.append("")
+    if a.peer:
+        lines += ["The peer against our best variant per model, whole step (same rounds, same states, "
+                  f"{a.threads} thread(s)):", "", "| model | taichi-mls step | best variant | its step | peer / best |",
+                  "|---|---|---|---|---|"]
+        for m in models:
+            peer = table.get((m, "taichi-mls", "step"))
+            cands = [(table[(m, v, "step")], v) for v in ours if (m, v, "step") in table]
+            if peer is None or not cands:
+                continue
+            best, who = min(cands)
+            lines.append(f"| {m} | {peer:.1f} | `{who}` | {best:.1f} | {peer / best:.1f}x |")
         lines.append("")
     if base_rows:
         base = pooled(base_rows)

@@ -4,6 +4,7 @@ program, run on Taichi's CPU backend (LLVM JIT), timed like bench and written as
 bench's CSV, marked as a peer (impl "peer", variant "taichi-mls", threading "taichi").
 
     scripts/peer_taichi.py [--threads=1,all] [--cells=100] [--csv=results/peer-taichi.csv]
+    scripts/peer_taichi.py --scene=FILE.toml [--threads=1] [--repetitions=7] [--csv=FILE]
 
 Normally run through scripts/peer_taichi.sh, which makes a virtual environment with Taichi
 from PyPI; nothing in the build or the tests needs Taichi.
@@ -38,6 +39,17 @@ binary, with tests/mpm_reference.py, the independent numpy reference); the error
 bench's (per group x, v, C, F: max |a - ref| / max |ref|) and its maximum goes to
 verify_max_rel_error. Above 1e-4 (the float variants' tolerance) nothing is timed (exit 1).
 
+With --scene=FILE (scripts/materials.py's scenes: a particle file, one of the six material
+models, gravity, a slip, sticky or no boundary) the peer runs that scene instead: the same
+program with per-particle mass and volume, the model's Kirchhoff stress (ti.polar_decompose
+for corotated and snow, ti.svd for sand, as Taichi's own examples write them), the fluid's
+and the plastic models' projection after the F update (jp for snow and sand) and the
+boundary in the grid update (docs/design.md §2 and §9). It is first checked for one step
+against ref-mls (simulate) on the 6^3-cell problem above, at the scene's dx, dt, model and
+boundary, in a domain just around the particles so that the boundary acts, with random jp
+for the plastic models; then each sample is a 10-step reset cycle from the file's state, as
+`bench --scene` times it. Any key the peer does not run is an error naming the valid ones.
+
 Each thread count runs in a fresh process (`--worker`), since ti.init's cpu_max_num_threads
 holds for the whole process; the rows of all thread counts go to one CSV, written
 atomically (a temporary file, then a rename).
@@ -63,7 +75,8 @@ HEADER = ("variant,scheme,order,impl,layout,precision,isa,threading,phase,arrang
           "repetitions,ns_per_particle_median,ns_per_particle_min,ns_per_particle_max,particles_per_second_median,"
           "verify_max_rel_error,useful_flops_per_particle,gflops_median,peak_gflops,peak_source,fpu_utilization,bandwidth_gbs,"
           "hw_flops_per_particle,hw_flops_note,state_bytes,peak_rss_bytes,cpu,compiler,flags,git_revision,date,"
-          "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step").split(",")
+          "scene,model,effects,dispatch,grid_plain_tile_fraction,grid_edge_tile_fraction,newton_per_step,cg_per_step,"
+          "samples,ci_low,ci_high,ci_coverage").split(",")
 PHASES = ("p2g", "grid", "g2p", "step")
 TOLERANCE = 1e-4  # tolerance_for(Precision::f32), kernels/src/harness/verify.cpp
 RESET_STEPS = 10   # bench --setup=falling resets every 10 steps
@@ -271,10 +284,10 @@ def reference_python(x, v, C, F, np):
             np.array([p.F for p in ps]))
 
 
-def deviation(mine, ref, np):
+def deviation(mine, ref, np, names=("x", "v", "C", "F")):
     """bench's measure (kernels/src/harness/compare.cpp): per group, max |a - r| / max |r|."""
     out = {}
-    for name, a, r in zip(("x", "v", "C", "F"), mine, ref):
+    for name, a, r in zip(names, mine, ref):
         d = np.abs(np.asarray(a, np.float64).reshape(r.shape) - r)
         out[name] = math.inf if np.isnan(d).any() else float(d.max() / max(1e-12, float(np.abs(r).max())))
     return out
@@ -298,6 +311,426 @@ def verify(ti, np, reference):
         ref = reference_python(x, v, C, F, np)
         name = "tests/mpm_reference.py"
     return deviation(mine, ref, np), name, len(x)
+
+
+# ---- a scene file: the material models (scripts/materials.py's scenes) ------------------
+
+# The scene keys the peer runs (docs/design.md §11's format); any other key is refused.
+SCENE_KEYS = {"grid": {"dx", "origin", "size"}, "time": {"dt", "steps"},
+              "material": {"model", "E", "nu", "density", "theta_c", "theta_s", "hardening", "friction_angle"},
+              "effects": {"gravity", "boundary"}, "particles": {"file"}}
+MODEL_KEYS = {"snow": {"theta_c", "theta_s", "hardening"}, "sand": {"friction_angle"}}
+MODELS = ("linear", "corotated", "neohookean", "fluid", "snow", "sand")
+BOUNDARY_CELLS = 3      # kBoundaryCells: the band of nodes a boundary acts on
+STRAIN_FLOOR = 1e-6     # kStrainFloor: J and sigma below it count as it (materials.hpp)
+EXP_CAP = 80.0          # kExpCap
+FLT_MIN = 1.17549435e-38
+
+
+class Scene:
+    """What the peer needs of a scene file, checked: the grid, dt, the model and its keys,
+    gravity, the boundary and the particle file."""
+
+    def __init__(self, path):
+        import tomllib
+        self.path = os.path.abspath(path)
+        try:
+            with open(path, "rb") as f:
+                doc = tomllib.load(f)
+        except OSError as e:
+            raise PeerError(f"--scene: cannot read {path}: {e.strerror}")
+        except tomllib.TOMLDecodeError as e:
+            raise PeerError(f"--scene: {path}: {e}")
+        for table, keys in doc.items():
+            if table not in SCENE_KEYS:
+                raise PeerError(f"{path}: table [{table}] is not run by the peer (it runs: "
+                                f"{', '.join('[' + t + ']' for t in SCENE_KEYS)})")
+            for k in keys:
+                if k not in SCENE_KEYS[table]:
+                    raise PeerError(f"{path}: key '{k}' in [{table}] is not run by the peer (valid there: "
+                                    f"{', '.join(sorted(SCENE_KEYS[table]))})")
+        g, t, m = doc.get("grid", {}), doc.get("time", {}), doc.get("material", {})
+        e, parts = doc.get("effects", {}), doc.get("particles", {})
+        try:
+            self.dx = float(g["dx"])
+            self.size = [float(a) for a in g["size"]]
+            self.dt = float(t["dt"])
+            self.E, self.nu = float(m["E"]), float(m["nu"])
+            pfile = parts["file"]
+        except KeyError as k:
+            raise PeerError(f"{path}: the peer needs key {k} (grid.dx, grid.size, time.dt, material.E, "
+                            "material.nu, particles.file)")
+        self.origin = [float(a) for a in g.get("origin", [0.0, 0.0, 0.0])]
+        self.model = m.get("model", "linear")
+        if self.model not in MODELS:
+            raise PeerError(f"{path}: material.model '{self.model}' is not one the peer runs (valid: {', '.join(MODELS)})")
+        for k in set(m) & set().union(*MODEL_KEYS.values()):
+            if k not in MODEL_KEYS.get(self.model, ()):
+                raise PeerError(f"{path}: material.{k} is used by model "
+                                f"'{next(n for n, ks in MODEL_KEYS.items() if k in ks)}' only")
+        self.density = float(m.get("density", 400.0))
+        self.theta_c = float(m.get("theta_c", 2.5e-2))
+        self.theta_s = float(m.get("theta_s", 7.5e-3))
+        self.hardening = float(m.get("hardening", 10.0))
+        self.friction_angle = float(m.get("friction_angle", 30.0))
+        self.gravity = [float(a) for a in e.get("gravity", [0.0, 0.0, 0.0])]
+        self.boundary = e.get("boundary", "none")
+        if self.boundary not in ("none", "slip", "sticky"):
+            raise PeerError(f"{path}: effects.boundary '{self.boundary}' (valid: slip, sticky, none)")
+        self.particles = os.path.join(os.path.dirname(self.path), pfile)
+        # docs/design.md §2, "Boundary": the domain's node range, and the grid with kGridPadding
+        self.node_lo = [math.floor(o / self.dx) for o in self.origin]
+        self.node_hi = [math.ceil((o + s) / self.dx) for o, s in zip(self.origin, self.size)]
+
+    @property
+    def plastic(self):
+        return self.model in ("snow", "sand")
+
+    def effects(self):
+        parts = (["gravity"] if any(self.gravity) else []) + \
+            ([f"boundary:{self.boundary}"] if self.boundary != "none" else [])
+        return "+".join(parts) or "none"
+
+    def toml(self, particles, origin=None, size=None, steps=1):
+        """This scene as a file for simulate, with another particle file (and domain)."""
+        o, s = origin or self.origin, size or self.size
+        keys = {"E": self.E, "nu": self.nu, "density": self.density}
+        if self.model == "snow":
+            keys.update(theta_c=self.theta_c, theta_s=self.theta_s, hardening=self.hardening)
+        if self.model == "sand":
+            keys["friction_angle"] = self.friction_angle
+        vec = lambda a: "[" + ", ".join(repr(float(x)) for x in a) + "]"
+        return (f"[grid]\ndx = {self.dx!r}\norigin = {vec(o)}\nsize = {vec(s)}\n[time]\ndt = {self.dt!r}\nsteps = {steps}\n"
+                f"[material]\nmodel = \"{self.model}\"\n" + "".join(f"{k} = {v!r}\n" for k, v in keys.items()) +
+                f"[effects]\ngravity = {vec(self.gravity)}\nboundary = \"{self.boundary}\"\n"
+                f"[particles]\nfile = \"{particles}\"\n")
+
+
+def read_particles(path, np):
+    """A particle file (docs/design.md §11: x..f22, mass, volume, optional jp) as float32
+    arrays x, v, C, F, mass, volume, jp."""
+    try:
+        with open(path, newline="") as f:
+            header = next(csv.reader(f))
+    except (OSError, StopIteration) as e:
+        raise PeerError(f"cannot read the particle file {path}: {e}")
+    names = [h.strip() for h in header]
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        raise PeerError(f"{path}, line 1: missing column(s) {', '.join(missing)} (needed: {', '.join(COLUMNS)}[, jp])")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, dtype=np.float64, ndmin=2)
+    col = lambda c: data[:, names.index(c)]
+    stack = lambda cs: np.stack([col(c) for c in cs], axis=1).astype(np.float32)
+    n = len(data)
+    jp = col("jp").astype(np.float32) if "jp" in names else np.ones(n, np.float32)
+    return (stack(COLUMNS[0:3]), stack(COLUMNS[3:6]), stack(COLUMNS[6:15]).reshape(n, 3, 3),
+            stack(COLUMNS[15:24]).reshape(n, 3, 3), col("mass").astype(np.float32),
+            col("volume").astype(np.float32), jp)
+
+
+def make_scene_program(ti, sc, n_particles):
+    """The MLS-MPM step of a scene, as a Taichi user writes it: per-particle mass and
+    volume, the scene's material model (ti.polar_decompose and ti.svd where the model needs
+    a rotation or singular values, as in Taichi's own mpm99/mpm3d examples), the plastic
+    models' projection after the F update, gravity and the domain boundary."""
+    dx, inv_dx, dt = sc.dx, 1.0 / sc.dx, sc.dt
+    mu = sc.E / (2 * (1 + sc.nu))
+    lam = sc.E * sc.nu / ((1 + sc.nu) * (1 - 2 * sc.nu))
+    bulk = sc.E / (3 * (1 - 2 * sc.nu))
+    m_inv = 4 * inv_dx * inv_dx
+    gravity = ti.Vector(sc.gravity)
+    model, boundary, plastic = sc.model, sc.boundary, sc.plastic
+    lo, hi = tuple(sc.node_lo), tuple(sc.node_hi)
+    lo_c, hi_c = 1.0 - sc.theta_c, 1.0 + sc.theta_s
+    xi = sc.hardening
+    sin_phi = math.sin(math.radians(sc.friction_angle))
+    alpha = math.sqrt(2.0 / 3.0) * 2.0 * sin_phi / (3.0 - sin_phi)
+    dp_factor = (1 + sc.nu) / (1 - 2 * sc.nu)
+    shape = tuple(h - l + 1 + 2 * PADDING for l, h in zip(lo, hi))
+    offset = tuple(l - PADDING for l in lo)
+
+    @ti.data_oriented
+    class SceneMPM:
+        def __init__(self):
+            soa = ti.Layout.SOA
+            self.x = ti.Vector.field(3, ti.f32, shape=n_particles, layout=soa)
+            self.v = ti.Vector.field(3, ti.f32, shape=n_particles, layout=soa)
+            self.C = ti.Matrix.field(3, 3, ti.f32, shape=n_particles, layout=soa)
+            self.F = ti.Matrix.field(3, 3, ti.f32, shape=n_particles, layout=soa)
+            self.mass = ti.field(ti.f32, shape=n_particles)
+            self.vol = ti.field(ti.f32, shape=n_particles)
+            self.jp = ti.field(ti.f32, shape=n_particles if plastic else 1)
+            self.grid_v = ti.Vector.field(3, ti.f32, shape=shape, offset=offset)
+            self.grid_m = ti.field(ti.f32, shape=shape, offset=offset)
+
+        def state_bytes(self):
+            return 4 * ((26 + plastic) * n_particles + 4 * shape[0] * shape[1] * shape[2])
+
+        @ti.func
+        def kirchhoff(self, F, jp):
+            I3 = ti.Matrix.identity(ti.f32, 3)
+            J = F.determinant()
+            tau = ti.Matrix.zero(ti.f32, 3, 3)
+            if ti.static(model == "linear"):
+                P = mu * (F + F.transpose() - 2.0 * I3) + lam * (F.trace() - 3.0) * I3
+                tau = P @ F.transpose()
+            elif ti.static(model == "corotated"):
+                R, S = ti.polar_decompose(F)
+                tau = 2.0 * mu * (F - R) @ F.transpose() + lam * (J - 1.0) * J * I3
+            elif ti.static(model == "neohookean"):
+                tau = mu * (F @ F.transpose() - I3) + lam * ti.log(ti.max(J, STRAIN_FLOOR)) * I3
+            elif ti.static(model == "fluid"):
+                tau = bulk * J * (J - 1.0) * I3
+            elif ti.static(model == "snow"):
+                h = ti.exp(ti.min(xi * (1.0 - jp), EXP_CAP))
+                R, S = ti.polar_decompose(F)
+                tau = 2.0 * mu * h * (F - R) @ F.transpose() + lam * h * (J - 1.0) * J * I3
+            else:  # sand: StVK on the Hencky strain
+                U, sig, V = ti.svd(F)
+                eps = ti.Vector([ti.log(ti.max(sig[i, i], STRAIN_FLOOR)) for i in ti.static(range(3))])
+                d = 2.0 * mu * eps + lam * eps.sum()
+                tau = U @ ti.Matrix([[d[0], 0.0, 0.0], [0.0, d[1], 0.0], [0.0, 0.0, d[2]]]) @ U.transpose()
+            return tau
+
+        @ti.kernel
+        def clear_grid(self):
+            for I in ti.grouped(self.grid_m):
+                self.grid_v[I] = ti.Vector.zero(ti.f32, 3)
+                self.grid_m[I] = 0.0
+
+        @ti.kernel
+        def p2g(self):
+            for p in self.x:
+                Xp = self.x[p] * inv_dx
+                base = ti.floor(Xp - 0.5).cast(ti.i32)
+                fx = Xp - base
+                w = [0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2]
+                jp = 1.0
+                if ti.static(plastic):
+                    jp = self.jp[p]
+                m = self.mass[p]
+                affine = -dt * self.vol[p] * m_inv * self.kirchhoff(self.F[p], jp) + m * self.C[p]
+                mv = m * self.v[p]
+                for o in ti.static(ti.grouped(ti.ndrange(3, 3, 3))):
+                    dpos = (o - fx) * dx
+                    weight = w[o[0]][0] * w[o[1]][1] * w[o[2]][2]
+                    self.grid_v[base + o] += weight * (mv + affine @ dpos)
+                    self.grid_m[base + o] += weight * m
+
+        @ti.kernel
+        def grid_update(self):
+            for I in ti.grouped(self.grid_m):
+                m = self.grid_m[I]
+                v = ti.Vector.zero(ti.f32, 3)
+                if m > 0:
+                    v = self.grid_v[I] / m + dt * gravity
+                    if ti.static(boundary == "slip"):
+                        for a in ti.static(range(3)):
+                            if I[a] - lo[a] < BOUNDARY_CELLS and v[a] < 0:
+                                v[a] = 0.0
+                            if hi[a] - I[a] < BOUNDARY_CELLS and v[a] > 0:
+                                v[a] = 0.0
+                    elif ti.static(boundary == "sticky"):
+                        near = False
+                        for a in ti.static(range(3)):
+                            if I[a] - lo[a] < BOUNDARY_CELLS or hi[a] - I[a] < BOUNDARY_CELLS:
+                                near = True
+                        if near:
+                            v = ti.Vector.zero(ti.f32, 3)
+                self.grid_v[I] = v
+
+        @ti.kernel
+        def g2p(self):
+            for p in self.x:
+                Xp = self.x[p] * inv_dx
+                base = ti.floor(Xp - 0.5).cast(ti.i32)
+                fx = Xp - base
+                w = [0.5 * (1.5 - fx) ** 2, 0.75 - (fx - 1.0) ** 2, 0.5 * (fx - 0.5) ** 2]
+                new_v = ti.Vector.zero(ti.f32, 3)
+                new_C = ti.Matrix.zero(ti.f32, 3, 3)
+                for o in ti.static(ti.grouped(ti.ndrange(3, 3, 3))):
+                    dpos = (o - fx) * dx
+                    weight = w[o[0]][0] * w[o[1]][1] * w[o[2]][2]
+                    g_v = self.grid_v[base + o]
+                    new_v += weight * g_v
+                    new_C += m_inv * weight * g_v.outer_product(dpos)
+                self.v[p] = new_v
+                self.C[p] = new_C
+                F = (ti.Matrix.identity(ti.f32, 3) + dt * new_C) @ self.F[p]
+                if ti.static(model == "fluid"):  # no shear memory: F = J^(1/3) I
+                    J = F.determinant()
+                    s = ti.pow(ti.abs(J), 1.0 / 3.0)
+                    if J < 0:
+                        s = -s
+                    F = s * ti.Matrix.identity(ti.f32, 3)
+                elif ti.static(model == "snow"):  # singular values clamped, jp takes the removed volume
+                    U, sig, V = ti.svd(F)
+                    ratio = 1.0
+                    for i in ti.static(range(3)):
+                        clamped = ti.min(ti.max(sig[i, i], lo_c), hi_c)
+                        ratio *= ti.max(sig[i, i], STRAIN_FLOOR) / clamped
+                        sig[i, i] = clamped
+                    self.jp[p] = ti.max(self.jp[p] * ratio, FLT_MIN)
+                    F = U @ sig @ V.transpose()
+                elif ti.static(model == "sand"):  # Drucker-Prager return mapping in Hencky strain
+                    U, sig, V = ti.svd(F)
+                    eps = ti.Vector([ti.log(ti.max(sig[i, i], STRAIN_FLOOR)) for i in ti.static(range(3))])
+                    tr = eps.sum()
+                    dev = eps - tr / 3.0
+                    dev_norm = dev.norm()
+                    dgamma = dev_norm + dp_factor * tr * alpha
+                    if dgamma > 0:  # outside the cone
+                        if tr > 0:  # expanding: to the tip
+                            eps = ti.Vector.zero(ti.f32, 3)
+                            self.jp[p] = ti.max(self.jp[p] * ti.exp(ti.min(tr, EXP_CAP)), FLT_MIN)
+                        else:  # to the cone's surface
+                            eps -= dgamma / ti.max(dev_norm, FLT_MIN) * dev
+                        F = U @ ti.Matrix([[ti.exp(eps[0]), 0.0, 0.0], [0.0, ti.exp(eps[1]), 0.0],
+                                           [0.0, 0.0, ti.exp(eps[2])]]) @ V.transpose()
+                self.F[p] = F
+                self.x[p] += dt * new_v
+
+        def load(self, x, v, C, F, mass, vol, jp):
+            self.x.from_numpy(x)
+            self.v.from_numpy(v)
+            self.C.from_numpy(C)
+            self.F.from_numpy(F)
+            self.mass.from_numpy(mass)
+            self.vol.from_numpy(vol)
+            if plastic:
+                self.jp.from_numpy(jp)
+
+        def state(self):
+            out = (self.x.to_numpy(), self.v.to_numpy(), self.C.to_numpy(), self.F.to_numpy())
+            return out + ((self.jp.to_numpy(),) if plastic else ())
+
+        def timed_step(self):
+            ti.sync()
+            t0 = time.perf_counter()
+            self.clear_grid()
+            self.p2g()
+            ti.sync()
+            t1 = time.perf_counter()
+            self.grid_update()
+            ti.sync()
+            t2 = time.perf_counter()
+            self.g2p()
+            ti.sync()
+            t3 = time.perf_counter()
+            return t1 - t0, t2 - t1, t3 - t2
+
+    return SceneMPM()
+
+
+def scene_verification_state(sc, np, seed=1):
+    """verification_state's 6^3-cell lattice at the scene's dx, with random jp in [0.95,
+    1.05] for the plastic models, the scene's density, and a domain just around it (nodes
+    10 .. 22, as bench's verification problem), so that the boundary acts."""
+    rng = np.random.default_rng(seed)
+    x, v, C, F = verification_state(np, seed)
+    x = (x.astype(np.float64) * (sc.dx / DX)).astype(np.float32)
+    n = len(x)
+    vol = np.full(n, (sc.dx / PER_AXIS) ** 3, np.float32)
+    mass = (sc.density * vol).astype(np.float32)
+    jp = rng.uniform(0.95, 1.05, n).astype(np.float32) if sc.plastic else np.ones(n, np.float32)
+    return (x, v, C, F, mass, vol, jp), [10 * sc.dx] * 3, [12 * sc.dx] * 3
+
+
+def verify_scene(ti, np, sc, simulate):
+    """One step of the peer's scene program against ref-mls (simulate) on the small problem."""
+    state, origin, size = scene_verification_state(sc, np)
+    x, v, C, F, mass, vol, jp = state
+    small = Scene.__new__(Scene)
+    small.__dict__.update(sc.__dict__)
+    small.origin, small.size = origin, size
+    small.node_lo = [math.floor(o / sc.dx) for o in origin]
+    small.node_hi = [math.ceil((o + s) / sc.dx) for o, s in zip(origin, size)]
+    sim = make_scene_program(ti, small, len(x))
+    sim.load(*state)
+    sim.timed_step()
+    mine = sim.state()
+    if not os.access(simulate, os.X_OK):
+        raise PeerError(f"--scene needs {simulate} for its check against ref-mls (build it: cmake --build --preset release)")
+    with tempfile.TemporaryDirectory() as d:
+        pin, pout, scene = (os.path.join(d, f) for f in ("in.csv", "out.csv", "scene.toml"))
+        with open(pin, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(COLUMNS + ["jp"])
+            for p in range(len(x)):
+                w.writerow([repr(float(a)) for a in (*x[p], *v[p], *C[p].ravel(), *F[p].ravel(), mass[p], vol[p], jp[p])])
+        with open(scene, "w") as f:
+            f.write(sc.toml("in.csv", origin, size))
+        r = subprocess.run([simulate, scene, "--variant=ref-mls", f"--out={pout}", "--quiet"], capture_output=True, text=True)
+        if r.returncode != 0:
+            raise PeerError(f"{simulate} failed (exit {r.returncode}): {r.stderr.strip()}")
+        with open(pout, newline="") as f:
+            rows = list(csv.DictReader(f))
+    get = lambda cols: np.array([[float(row[c]) for c in cols] for row in rows])
+    ref = (get(COLUMNS[0:3]), get(COLUMNS[3:6]), get(COLUMNS[6:15]).reshape(-1, 3, 3), get(COLUMNS[15:24]).reshape(-1, 3, 3))
+    dev = deviation(mine[:4], ref, np)
+    if sc.plastic:
+        dev.update(deviation((mine[4],), (get(["jp"])[:, 0],), np, names=("jp",)))
+    return dev, len(x)
+
+
+def median_interval(xs, confidence=0.95):
+    """bench's 95 % interval of the median from order statistics (kernels/mpm/harness/stats.hpp):
+    [x_(k), x_(n+1-k)] for the largest k with 1 - 2 P(Binomial(n, 1/2) < k) >= confidence;
+    None below 6 samples."""
+    xs = sorted(xs)
+    n = len(xs)
+    best = None
+    cdf = 0.0
+    for k in range(1, n // 2 + 1):
+        cdf += math.comb(n, k - 1) / 2 ** n  # P(B < k)
+        if 1 - 2 * cdf >= confidence:
+            best = k
+    return (xs[best - 1], xs[n - best]) if best else None
+
+
+def scene_worker(args):
+    import numpy as np
+    import taichi as ti
+    ti.init(arch=ti.cpu, cpu_max_num_threads=args.threads, default_fp=ti.f32, default_ip=ti.i32,
+            offline_cache=False)
+    log = lambda msg: print(f"peer_taichi [{args.threads} thread(s)]: {msg}", file=sys.stderr, flush=True)
+    sc = Scene(args.scene)
+    simulate = os.path.join(ROOT, "build", "release", "bench", "simulate")
+    dev, n_small = verify_scene(ti, np, sc, simulate)
+    worst = max(dev.values())
+    log(f"verify taichi-mls ({sc.model}) vs ref-mls, {n_small} particles, 1 step: max rel. error {worst:.2e} ("
+        + ", ".join(f"{k} {v:.1e}" for k, v in dev.items()) + f"; tolerance {TOLERANCE:.0e})")
+    if not worst <= TOLERANCE:
+        raise PeerError(f"taichi-mls ({sc.model}) FAILED verification against ref-mls (max rel. error {worst:.2e} > "
+                        f"{TOLERANCE:.0e}); not timed")
+    state = read_particles(sc.particles, np)
+    n = len(state[0])
+    log(f"{os.path.basename(sc.path)}: {n} particles of {sc.model}, {sc.effects()}")
+    sim = make_scene_program(ti, sc, n)
+    sim.load(*state)
+    t = time.perf_counter()
+    sim.timed_step()  # compiles the kernels, not timed
+    log(f"warm-up step (with compilation) {time.perf_counter() - t:.2f} s; {args.repetitions} samples of a "
+        f"{RESET_STEPS}-step reset cycle from the scene's state")
+    samples = {p: [] for p in PHASES}
+    for rep in range(args.repetitions):
+        sim.load(*state)  # untimed, as bench --scene resets to the file's state
+        acc = [0.0, 0.0, 0.0]
+        for _ in range(RESET_STEPS):
+            acc = [a + b for a, b in zip(acc, sim.timed_step())]
+        ns = [a * 1e9 / (RESET_STEPS * n) for a in acc]
+        for p, value in zip(PHASES, ns + [sum(ns)]):
+            samples[p].append(value)
+        log(f"sample {rep + 1}: p2g {ns[0]:.1f}, grid {ns[1]:.2f}, g2p {ns[2]:.1f}, step {sum(ns):.1f} ns/particle")
+    if not all(np.isfinite(a).all() for a in sim.state()):
+        raise PeerError("the timed state holds NaN or inf: its times would be those of NaNs")
+    json.dump({"threads": args.threads, "cells": "", "particles": n, "grid_nodes": int(np.prod(sim.grid_m.shape)),
+               "verify_max_rel_error": worst, "verify_reference": "ref-mls (build/release/bench/simulate)",
+               "samples": samples, "state_bytes": sim.state_bytes(),
+               "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+               "scene": os.path.basename(sc.path), "model": sc.model, "effects": sc.effects(),
+               "taichi": ti.__version__ if isinstance(ti.__version__, str) else ".".join(str(k) for k in ti.__version__)}, sys.stdout)
+    return 0
 
 
 # ---- one thread count (a worker process) -------------------------------------------------
@@ -397,6 +830,7 @@ def rows_for(res, llvm, date, flops, threads_note):
         vals = res["samples"][phase]
         med = statistics.median(vals)
         fl = flops.get((str(res["cells"]), phase))
+        ci = median_interval(vals)
         yield {
             "variant": "taichi-mls", "scheme": "mls", "order": 2, "impl": "peer", "layout": "dense", "precision": "f32",
             "isa": "taichi-llvm-cpu", "threading": "taichi", "phase": phase, "arrangement": "lattice",
@@ -413,9 +847,11 @@ def rows_for(res, llvm, date, flops, threads_note):
             "flags": f"ti.init(arch=ti.cpu, cpu_max_num_threads={res['threads']}{threads_note}, default_fp=ti.f32) "
                      "LLVM JIT for the host CPU, fast_math default; SoA particle fields, dense grid, atomic-add P2G; "
                      f"verified against {res['verify_reference']}",
-            "git_revision": git_revision(), "date": date, "scene": "falling", "model": "linear", "effects": "gravity",
+            "git_revision": git_revision(), "date": date, "scene": res.get("scene", "falling"),
+            "model": res.get("model", "linear"), "effects": res.get("effects", "gravity"),
             "dispatch": "compiled", "grid_plain_tile_fraction": "", "grid_edge_tile_fraction": "",
-            "newton_per_step": "", "cg_per_step": "",
+            "newton_per_step": "", "cg_per_step": "", "samples": len(vals),
+            "ci_low": f"{ci[0]:.6g}" if ci else "", "ci_high": f"{ci[1]:.6g}" if ci else "", "ci_coverage": "",
         }
 
 
@@ -451,6 +887,8 @@ def parse_threads(text):
 
 def driver(args):
     threads = parse_threads(args.threads)
+    if args.scene:
+        Scene(args.scene)  # its errors before any process starts
     if not 1 <= args.cells <= 100:
         raise PeerError(f"--cells must be in 1..100 (the paper's setup is 100), got {args.cells}")
     parent = os.path.dirname(os.path.abspath(args.csv))
@@ -463,6 +901,8 @@ def driver(args):
         print(f"peer_taichi: {t} thread(s): a fresh process (ti.init(cpu_max_num_threads={t}))", file=sys.stderr, flush=True)
         cmd = [sys.executable, os.path.abspath(__file__), "--worker", f"--threads={t}", f"--cells={args.cells}",
                f"--repetitions={args.repetitions}", f"--min-time={args.min_time}", f"--reference={args.reference}"]
+        if args.scene:
+            cmd.append(f"--scene={args.scene}")
         r = subprocess.run(cmd, stdout=subprocess.PIPE, text=True)
         if r.returncode != 0:
             raise PeerError(f"the {t}-thread run failed (exit {r.returncode}); see its messages above")
@@ -494,6 +934,9 @@ def main():
                     help="what the one-step check compares with: ref-mls via build/release/bench/simulate, "
                          "tests/mpm_reference.py, or auto (ref-mls where built)")
     ap.add_argument("--flops-from", help="a bench CSV of the same scene to take MLS-MPM's useful FLOPs from")
+    ap.add_argument("--scene", help="a scene file (scripts/materials.py's: a particle file, a material model, gravity, a "
+                    "boundary) instead of the falling setup: verified against ref-mls on a small problem of its "
+                    "model, then timed in samples of a 10-step reset cycle from the file's state")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.repetitions < 1:
@@ -502,7 +945,7 @@ def main():
     try:
         if args.worker:
             args.threads = int(args.threads)
-            return worker(args)
+            return scene_worker(args) if args.scene else worker(args)
         return driver(args)
     except PeerError as e:
         print(f"peer_taichi.py: error: {e}", file=sys.stderr)

@@ -23,13 +23,18 @@
 #                         Taichi from PyPI into .venv-peer/
 # then the tables, the claims, the plots and results/NOTES.md from whatever parts exist.
 #
-# Resumable: each part writes its CSV as it finishes, and a part whose CSV exists, comes
-# from a clean tree, and names a revision whose code (everything but results/, tests/,
-# docs/, .ci/ and Markdown files: what builds and runs the parts) is the code of this one
-# is skipped. So a run that does not fit one session
-# goes on where it stopped, and committing finished parts does not invalidate them.
-# results/parts.csv records how long each part took (part,seconds,revision,finished).
-# --only=a,b runs just those parts (and the tables); --redo re-runs parts that exist.
+# Resumable: each part writes its CSV as it finishes. A part is kept (not re-run) when
+#   - its CSV exists and comes from a clean tree (its git_revision has no -dirty), and
+#   - nothing the part depends on changed between that revision and HEAD: the build (the
+#     C++ sources, the CMake files and install-deps.sh: $build_deps below) and the scripts
+#     and scenes the part runs (its own list), and
+#   - its command is the one that made it (results/parts.csv keeps a hash of each part's
+#     command; rows from before that column are taken as matching).
+# So a run that does not fit one session goes on where it stopped; committing finished
+# parts, tests, docs or a script another part runs does not invalidate a part.
+# results/parts.csv records each part's run (part,seconds,revision,finished,command_sha).
+# --only=a,b runs just those parts (and the tables); --redo re-runs parts that exist;
+# --status lists every part as kept, stale (and why) or missing, and exits, building nothing.
 #
 # Committed results must come from a quiet machine and a clean tree: every bench run is
 # given --require-quiet (it fails, writing nothing, when other processes took more than a
@@ -44,24 +49,31 @@ noisy=()
 dirty=0
 redo=0
 only=""
+status=0
 for arg in "$@"; do
   case $arg in
     --peer) peer=1 ;;
     --allow-noisy) noisy=(--allow-noisy) ;;
     --allow-dirty) dirty=1 ;;
     --redo) redo=1 ;;
+    --status) status=1 ;;
     --only=*) only=,${arg#--only=}, ;;
-    *) echo "reproduce-results.sh: unknown argument '$arg' (valid: --peer, --allow-noisy, --allow-dirty, --redo, --only=PART,...; or MPM_PEER=1 in the environment)" >&2; exit 2 ;;
+    *) echo "reproduce-results.sh: unknown argument '$arg' (valid: --peer, --allow-noisy, --allow-dirty, --redo, --status, --only=PART,...; or MPM_PEER=1 in the environment)" >&2; exit 2 ;;
   esac
 done
-if [ "$dirty" = 0 ] && [ -n "$(git status --porcelain --untracked-files=no 2>/dev/null)" ]; then
+if [ "$status" = 0 ] && [ "$dirty" = 0 ] && [ -n "$(git status --porcelain --untracked-files=no 2>/dev/null)" ]; then
   echo "reproduce-results.sh: the tree has uncommitted changes (git status); commit them first, so that the results name the code they came from, or pass --allow-dirty" >&2
   exit 2
 fi
-scripts/install-deps.sh >&2
-cmake --preset release >/dev/null
-cmake --build --preset release >&2
 bench=build/release/bench/bench
+if [ "$status" = 0 ]; then
+  scripts/install-deps.sh >&2
+  cmake --preset release >/dev/null
+  cmake --build --preset release >&2
+elif [ ! -x $bench ]; then
+  echo "reproduce-results.sh: --status needs $bench for the variant lists; build it first (cmake --preset release && cmake --build --preset release)" >&2
+  exit 2
+fi
 threaded=$($bench --list | awk 'NR > 1 && $8 == "tbb" && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
 # The blocked and dense float SIMD variants of quadratic B-splines, for the arrangements
 # (the scalar, auto-vectorized and baseline rungs are left out for time: their lattice rows
@@ -71,71 +83,101 @@ ladder=$($bench --list | awk 'NR > 1 && $4 != "ref" && $2 != "polypic" && $9 == 
 slow=$($bench --list | awk 'NR > 1 && ($4 == "ref" || $2 == "polypic") && $9 == "yes" {printf "%s%s", sep, $1; sep = ","}')
 common=(--benchmark_color=false --require-quiet "${noisy[@]}")
 
-# fresh CSV: the CSV exists, its git_revision is clean, and that revision's code is this one's.
-fresh() {
-  [ -f "$1" ] || return 1
+# What every part depends on: the binaries it runs, so everything that builds them.
+build_deps=(CMakeLists.txt CMakePresets.json kernels variants bench scripts/cmake scripts/install-deps.sh)
+
+# why_stale CSV NAME SHA DEPS...: prints why the part is not fresh (nothing when it is).
+why_stale() {
+  local csv=$1 name=$2 sha=$3
+  shift 3
+  [ -f "$csv" ] || { echo "no $csv"; return; }
   local rev
-  rev=$(python3 -c 'import csv,sys; r=next(csv.DictReader(open(sys.argv[1])), {}); print(r.get("git_revision", ""))' "$1" 2>/dev/null) || return 1
-  [ -n "$rev" ] && [ "${rev%-dirty}" = "$rev" ] || return 1
-  git cat-file -e "$rev^{commit}" 2>/dev/null || return 1
-  git diff --quiet "$rev" HEAD -- . ':(exclude)results' ':(exclude)tests' ':(exclude)docs' ':(exclude)*.md' ':(exclude).ci'
+  rev=$(python3 -c 'import csv,sys; r=next(csv.DictReader(open(sys.argv[1])), {}); print(r.get("git_revision", ""))' "$csv" 2>/dev/null) || rev=""
+  [ -n "$rev" ] || { echo "$csv names no git_revision"; return; }
+  [ "${rev%-dirty}" = "$rev" ] || { echo "$csv comes from a dirty tree ($rev)"; return; }
+  git cat-file -e "$rev^{commit}" 2>/dev/null || { echo "$csv names revision $rev, which this clone does not have"; return; }
+  local changed
+  changed=$(git diff --name-only "$rev" HEAD -- "${build_deps[@]}" "$@" | head -3 | tr '\n' ' ')
+  [ -z "$changed" ] || { echo "changed since $rev: ${changed% }"; return; }
+  local was
+  was=$(awk -F, -v p="$name" '$1 == p {s = $5} END {print s}' results/parts.csv 2>/dev/null)
+  [ -z "$was" ] || [ "$was" = "$sha" ] || echo "its command changed (parts.csv: $was, now $sha)"
 }
 
-# part NAME CSV COMMAND...: runs COMMAND (its output to results/NAME.log) unless CSV is fresh.
+# part NAME CSV "DEPS" COMMAND...: runs COMMAND (its output to results/NAME.log) unless CSV
+# is fresh: DEPS are the scripts and scenes, beyond the build, that the part runs.
 part() {
-  local name=$1 out=$2
-  shift 2
+  local name=$1 out=$2 deps=$3
+  shift 3
   if [ -n "$only" ] && [[ $only != *,$name,* ]]; then return 0; fi
-  if [ "$redo" = 0 ] && fresh "$out"; then
+  local sha why
+  sha=$(printf '%s\n' "$*" | sha1sum | cut -c1-12)
+  # shellcheck disable=SC2086  # deps is a list of paths without spaces
+  why=$(why_stale "$out" "$name" "$sha" $deps)
+  if [ "$status" = 1 ]; then
+    printf '%-24s %s\n' "$name" "${why:-kept (from this code already)}"
+    return 0
+  fi
+  if [ "$redo" = 0 ] && [ -z "$why" ]; then
     echo "reproduce-results.sh: part $name: $out is from this code already; kept" >&2
     return 0
   fi
-  echo "reproduce-results.sh: part $name ..." >&2
+  echo "reproduce-results.sh: part $name (${why:-redo}) ..." >&2
   local t0=$SECONDS
   "$@" 2>&1 | tee "results/$name.log"
   local took=$((SECONDS - t0))
-  [ -f results/parts.csv ] || echo "part,seconds,revision,finished" > results/parts.csv
-  echo "$name,$took,$(git rev-parse --short=12 HEAD),$(date -u +%Y-%m-%dT%H:%M:%SZ)" >> results/parts.csv
+  [ -f results/parts.csv ] || echo "part,seconds,revision,finished,command_sha" > results/parts.csv
+  echo "$name,$took,$(git rev-parse --short=12 HEAD),$(date -u +%Y-%m-%dT%H:%M:%SZ),$sha" >> results/parts.csv
   echo "reproduce-results.sh: part $name took $took s" >&2
 }
 
-part bench-1thread results/bench-1thread.csv \
+part bench-1thread results/bench-1thread.csv "" \
   $bench "${common[@]}" --variant="$ladder" --threads=1 --csv=results/bench-1thread.csv --steps-csv=results/bench-1thread-steps.csv
-part bench-slow-1thread results/bench-slow-1thread.csv \
+part bench-slow-1thread results/bench-slow-1thread.csv "" \
   $bench "${common[@]}" --variant="$slow" --threads=1 --csv=results/bench-slow-1thread.csv
-part bench-2threads results/bench-2threads.csv \
+part bench-2threads results/bench-2threads.csv "" \
   $bench "${common[@]}" --variant="$threaded" --threads=2 --csv=results/bench-2threads.csv
 for a in jittered shuffled; do
-  part bench-$a-1thread results/bench-$a-1thread.csv \
+  part bench-$a-1thread results/bench-$a-1thread.csv "" \
     $bench "${common[@]}" --variant="$arranged" --arrangement=$a --threads=1 --csv=results/bench-$a-1thread.csv
 done
 # The paper's claims: its falling setup, the four variants of the claims in one interleaved
 # run per thread count (the single-threaded baseline measured once in each).
 claimed=baseline-apic,avx2-apic,avx2-mls,avx2-mls-node4
-part claims-1thread results/claims-1thread.csv \
+part claims-1thread results/claims-1thread.csv "" \
   $bench "${common[@]}" --setup=falling --variant=$claimed --threads=1 --csv=results/claims-1thread.csv \
   --steps-csv=results/claims-1thread-steps.csv
-part claims-2threads results/claims-2threads.csv \
+part claims-2threads results/claims-2threads.csv "" \
   $bench "${common[@]}" --setup=falling --variant=$claimed --threads=2 --csv=results/claims-2threads.csv
 # The peer runs the falling setup too, right after the claims' runs it is compared with.
 if [ "$peer" = 1 ]; then
-  part peer-taichi results/peer-taichi.csv scripts/peer_taichi.sh --threads=1,all --csv=results/peer-taichi.csv
+  part peer-taichi results/peer-taichi.csv "scripts/peer_taichi.sh scripts/peer_taichi.py" \
+    scripts/peer_taichi.sh --threads=1,all --csv=results/peer-taichi.csv
 fi
 # Implicit MLS-MPM (results/IMPLICIT.md): the Hessian action and the backward-Euler step of
 # the variants with implicit ops at 1 thread, the threaded one at 2.
-part implicit-bench-1thread results/implicit-bench-1thread.csv \
+part implicit-bench-1thread results/implicit-bench-1thread.csv "" \
   $bench "${common[@]}" --variant=avx2-mls,ref-mls --hvp --implicit-steps=3 --threads=1 --csv=results/implicit-bench-1thread.csv
-part implicit-bench-2threads results/implicit-bench-2threads.csv \
+part implicit-bench-2threads results/implicit-bench-2threads.csv "" \
   $bench "${common[@]}" --variant=avx2-mls --hvp --implicit-steps=3 --threads=2 --csv=results/implicit-bench-2threads.csv
-part implicit-study results/implicit.csv scripts/implicit.py --doc results/IMPLICIT.md
-part accuracy results/accuracy.csv scripts/accuracy.py --out=results/accuracy.csv
-part effects results/effects.csv scripts/effects.py --readme=README.md
+part implicit-study results/implicit.csv "scripts/implicit.py scripts/bench_csv.py scenes" \
+  scripts/implicit.py --doc results/IMPLICIT.md
+part accuracy results/accuracy.csv "scripts/accuracy.py scenes" \
+  scripts/accuracy.py --out=results/accuracy.csv
+part effects results/effects.csv "scripts/effects.py scripts/bench_csv.py scenes" \
+  scripts/effects.py --readme=README.md
 # The materials' 3x3 kernels alone, and what each model costs after impact (results/MATERIALS.md).
-part svd results/svd.csv build/release/bench/svd_bench --csv=results/svd.csv
-part materials-1thread results/materials-1thread.csv scripts/materials.py --variants=avx2-mls,avx2-mls-dense \
+part svd results/svd.csv "" build/release/bench/svd_bench --csv=results/svd.csv
+# With --peer the Taichi peer runs every model too, in the same rounds.
+materials_peer=()
+[ "$peer" = 1 ] && materials_peer=(--peer)
+part materials-1thread results/materials-1thread.csv "scripts/materials.py scripts/peer_taichi.sh scripts/peer_taichi.py" \
+  scripts/materials.py --variants=avx2-mls,avx2-mls-dense "${materials_peer[@]}" \
   --threads=1 --out=results/materials-1thread.csv --doc=results/materials-1thread.md --bench-args="${common[*]}"
-part materials-2threads results/materials-2threads.csv scripts/materials.py --variants=avx2-mls \
+part materials-2threads results/materials-2threads.csv "scripts/materials.py scripts/peer_taichi.sh scripts/peer_taichi.py" \
+  scripts/materials.py --variants=avx2-mls "${materials_peer[@]}" \
   --threads=2 --out=results/materials-2threads.csv --doc=results/materials-2threads.md --bench-args="${common[*]}"
+[ "$status" = 0 ] || exit 0
 
 # Tables, claims, plots and notes from the parts that exist.
 [ -f results/implicit-bench-1thread.csv ] && [ -f results/implicit-bench-2threads.csv ] &&

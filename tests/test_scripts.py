@@ -123,6 +123,25 @@ class Scripts(unittest.TestCase):
             self.assertEqual(r.returncode, 1, arg)
             self.assertIn(msg, r.stderr)
 
+    def test_peer_scene_keys(self):
+        # a scene the peer cannot run is refused before Taichi is imported, naming the key
+        good = ('[grid]\ndx = 0.01\nsize = [1.0, 1.0, 1.0]\n[time]\ndt = 1e-4\n[material]\nmodel = "snow"\n'
+                'E = 1e5\nnu = 0.3\n[particles]\nfile = "p.csv"\n')
+        cases = ((good.replace('[particles]', '[colliders]\nkind = "plane"\n[particles]'), "table [colliders] is not run"),
+                 (good.replace('nu = 0.3', 'nu = 0.3\ndamping = 1.0'), "key 'damping' in [material]"),
+                 (good.replace('"snow"', '"jelly"'), "material.model 'jelly' is not one the peer runs (valid: linear"),
+                 (good + "[effects]\nboundary = \"wall\"\n", "effects.boundary 'wall' (valid: slip, sticky, none)"),
+                 (good.replace('nu = 0.3', 'nu = 0.3\nfriction_angle = 30.0'), "material.friction_angle is used by model 'sand' only"),
+                 (good.replace('dx = 0.01\n', ''), "the peer needs key 'dx'"))
+        for i, (text, msg) in enumerate(cases):
+            scene = os.path.join(self.dir, f"peer_scene_{i}.toml")
+            with open(scene, "w") as f:
+                f.write(text)
+            r = run(PY, os.path.join(SCRIPTS, "peer_taichi.py"), f"--scene={scene}")
+            self.assertEqual(r.returncode, 1, msg)
+            self.assertIn(msg, r.stderr)
+            self.assertIn(scene, r.stderr)
+
     def test_compare_runs(self):
         out = os.path.join(self.dir, "compare.md")
         r = run(PY, os.path.join(SCRIPTS, "compare_runs.py"), "--a", self.one, self.one, "--b", self.one,
@@ -289,6 +308,85 @@ class EffectSweep(unittest.TestCase):
         for a, b in zip(rows["default"], rows["scene"]):
             self.assertEqual({k: a[k] for k in same}, {k: b[k] for k in same})
         self.assertEqual((rows["default"][0]["scene"], rows["scene"][0]["scene"]), ("falling", "bare.toml"))
+
+
+class ReproduceStatus(unittest.TestCase):
+    """reproduce-results.sh --status in a clone: a part is kept while neither the build nor its
+    own scripts change, and goes stale, naming the changed file, when one of them does."""
+
+    def setUp(self):
+        root = os.path.abspath(os.path.join(HERE, ".."))
+        if run("git", "-C", root, "rev-parse", "--git-dir").returncode != 0:
+            self.skipTest(f"{root} is not a git clone")
+        self.tmp = tempfile.TemporaryDirectory()
+        self.repo = os.path.join(self.tmp.name, "clone")
+        r = run("git", "clone", "-q", "--shared", root, self.repo)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        # the script under test is this tree's, committed in the clone
+        with open(os.path.join(SCRIPTS, "reproduce-results.sh")) as f:
+            text = f.read()
+        self.write("scripts/reproduce-results.sh", text)
+        os.makedirs(os.path.join(self.repo, "build/release/bench"), exist_ok=True)
+        os.symlink(os.path.abspath(BENCH), os.path.join(self.repo, "build/release/bench/bench"))
+        self.commit("the script under test")
+        head = self.git("rev-parse", "--short=12", "HEAD").strip()
+        self.write("results/svd.csv", f"kernel,git_revision\nsvd3,{head}\n")
+        self.write("results/materials-1thread.csv", f"model,git_revision\nlinear,{head}\n")
+        self.write("results/bench-2threads.csv", f"variant,git_revision\navx2-mls,{head}-dirty\n")
+        self.commit("results")
+
+    def tearDown(self):
+        self.tmp.cleanup()
+
+    def git(self, *args):
+        r = run("git", "-C", self.repo, "-c", "user.name=t", "-c", "user.email=t@t", *args)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        return r.stdout
+
+    def write(self, rel, text, append=False):
+        with open(os.path.join(self.repo, rel), "a" if append else "w") as f:
+            f.write(text)
+
+    def commit(self, message):
+        self.git("add", "-A", "-f", "--", ".", ":!build")
+        self.git("commit", "-q", "-m", message)
+
+    def status(self):
+        r = run(os.path.join(self.repo, "scripts/reproduce-results.sh"), "--status")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        return {line.split()[0]: line.split(None, 1)[1] for line in r.stdout.splitlines()}
+
+    def test_kept_until_its_own_inputs_change(self):
+        s = self.status()
+        self.assertIn("bench-1thread", s)
+        self.assertTrue(s["svd"].startswith("kept"), s["svd"])
+        self.assertTrue(s["materials-1thread"].startswith("kept"), s["materials-1thread"])
+        self.assertIn("dirty tree", s["bench-2threads"])
+        self.assertIn("no results/bench-slow-1thread.csv", s["bench-slow-1thread"])
+        # a script only the materials parts run: svd stays, materials goes stale
+        self.write("scripts/materials.py", "\n# touched\n", append=True)
+        self.commit("touch materials.py")
+        s = self.status()
+        self.assertTrue(s["svd"].startswith("kept"), s["svd"])
+        self.assertIn("scripts/materials.py", s["materials-1thread"])
+        # the build: every part goes stale
+        self.write("kernels/CMakeLists.txt", "\n# touched\n", append=True)
+        self.commit("touch the build")
+        s = self.status()
+        self.assertIn("changed since", s["svd"])
+        self.assertIn("kernels/CMakeLists.txt", s["svd"])
+        # a part whose recorded command differs is stale
+        self.git("reset", "-q", "--hard", "HEAD~2")
+        self.write("results/parts.csv", "part,seconds,revision,finished,command_sha\nsvd,1,x,y,0123456789ab\n")
+        self.commit("parts")
+        s = self.status()
+        self.assertIn("its command changed", s["svd"])
+
+    def test_bad_argument_names_the_valid_ones(self):
+        r = run(os.path.join(self.repo, "scripts/reproduce-results.sh"), "--stauts")
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("unknown argument '--stauts'", r.stderr)
+        self.assertIn("--status", r.stderr)
 
 
 def main():
