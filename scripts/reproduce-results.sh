@@ -142,13 +142,17 @@ for a in jittered shuffled; do
     $bench "${common[@]}" --variant="$arranged" --arrangement=$a --threads=1 --csv=results/bench-$a-1thread.csv
 done
 # The paper's claims: its falling setup, the four variants of the claims in one interleaved
-# run per thread count (the single-threaded baseline measured once in each).
+# run per thread count (the single-threaded baseline measured once in each). A falling
+# sample is a whole 10-step cycle (25 s for baseline-apic at 8M particles), so each variant
+# gets 400 s of samples instead of bench's default 120 (which stops the baseline at 6
+# samples, an interval of +-6-7 %).
 claimed=baseline-apic,avx2-apic,avx2-mls,avx2-mls-node4
 part claims-1thread results/claims-1thread.csv "" \
-  $bench "${common[@]}" --setup=falling --variant=$claimed --threads=1 --csv=results/claims-1thread.csv \
-  --steps-csv=results/claims-1thread-steps.csv
+  $bench "${common[@]}" --setup=falling --variant=$claimed --threads=1 --max-seconds=400 \
+  --csv=results/claims-1thread.csv --steps-csv=results/claims-1thread-steps.csv
 part claims-2threads results/claims-2threads.csv "" \
-  $bench "${common[@]}" --setup=falling --variant=$claimed --threads=2 --csv=results/claims-2threads.csv
+  $bench "${common[@]}" --setup=falling --variant=$claimed --threads=2 --max-seconds=400 \
+  --csv=results/claims-2threads.csv
 # The peer runs the falling setup too, right after the claims' runs it is compared with.
 if [ "$peer" = 1 ]; then
   part peer-taichi results/peer-taichi.csv "scripts/peer_taichi.sh scripts/peer_taichi.py" \
