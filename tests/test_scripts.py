@@ -333,6 +333,8 @@ class ReproduceStatus(unittest.TestCase):
         self.write("results/svd.csv", f"kernel,git_revision\nsvd3,{head}\n")
         self.write("results/materials-1thread.csv", f"model,git_revision\nlinear,{head}\n")
         self.write("results/bench-2threads.csv", f"variant,git_revision\navx2-mls,{head}-dirty\n")
+        # no recorded commands: the committed parts.csv's hashes are of the real runs' commands
+        self.write("results/parts.csv", "part,seconds,revision,finished,command_sha\n")
         self.commit("results")
 
     def tearDown(self):
@@ -349,7 +351,7 @@ class ReproduceStatus(unittest.TestCase):
 
     def commit(self, message):
         self.git("add", "-A", "-f", "--", ".", ":!build")
-        self.git("commit", "-q", "-m", message)
+        self.git("commit", "-q", "--allow-empty", "-m", message)
 
     def status(self):
         r = run(os.path.join(self.repo, "scripts/reproduce-results.sh"), "--status")
