@@ -2,6 +2,7 @@
 plot_results.py): every required column present, every row complete, the named columns
 numbers; errors name the file and line."""
 import csv
+import math
 import os
 import tempfile
 
@@ -64,3 +65,16 @@ def replace_between(path, begin, end, text):
         raise BadInput(f"{path}: markers {begin} and {end} not found")
     a, b = s.index(begin) + len(begin), s.index(end)
     write_atomic(path, s[:a] + "\n" + text + s[b:])
+
+
+def order_statistic_interval(x, confidence=0.95):
+    """The 95 % interval of the median of x from order statistics, as bench computes it
+    (kernels/mpm/harness/stats.hpp): [x_(k), x_(n+1-k)] with the largest k whose coverage 1 - 2 P(Bin(n, 1/2) < k) >= confidence."""
+    x, n = sorted(x), len(x)
+    best, cdf = None, 0.0
+    for k in range(1, (n + 1) // 2 + 1):
+        cdf += math.comb(n, k - 1) / 2 ** n
+        if 1 - 2 * cdf < confidence:
+            break
+        best = k
+    return (x[best - 1], x[n - best]) if best else None

@@ -45,18 +45,6 @@ def load(paths):
     return runs, revisions
 
 
-def order_statistic_interval(x, confidence=0.95):
-    """[x_(k), x_(n+1-k)] with the largest k whose coverage 1 - 2 P(Bin(n, 1/2) < k) >= confidence."""
-    x, n = sorted(x), len(x)
-    best, cdf = None, 0.0
-    for k in range(1, (n + 1) // 2 + 1):
-        cdf += math.comb(n, k - 1) / 2 ** n
-        if 1 - 2 * cdf < confidence:
-            break
-        best = k
-    return (x[best - 1], x[n - best]) if best else None
-
-
 def bootstrap_interval(a, b=None, confidence=0.95, resamples=10000):
     """Percentile interval of median(b*) / median(a*), or of median(a*) alone when b is None."""
     rng = random.Random(1)
@@ -125,7 +113,7 @@ def paired_table(paths, first, second):
     for key in sorted(ratios, key=lambda k: (k[1], order[k[0]])):
         r = ratios[key]
         if len(r) >= 6:
-            ci, how = order_statistic_interval(r), "order statistics"
+            ci, how = bench_csv.order_statistic_interval(r), "order statistics"
         elif len(r) >= MIN_RUNS:
             ci, how = bootstrap_interval(r), "bootstrap"
         else:

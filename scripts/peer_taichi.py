@@ -55,6 +55,7 @@ holds for the whole process; the rows of all thread counts go to one CSV, writte
 atomically (a temporary file, then a rename).
 """
 import argparse
+import copy
 import csv
 import json
 import math
@@ -69,6 +70,8 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+import bench_csv  # noqa: E402  (the median's interval, as bench computes it)
 
 # bench's CSV header (bench/bench.cpp, write_csv), in its order.
 HEADER = ("variant,scheme,order,impl,layout,precision,isa,threading,phase,arrangement,cells,particles,grid_nodes,threads,"
@@ -119,6 +122,24 @@ def grid_nodes_per_axis(cells):
 
 
 # ---- the Taichi program ------------------------------------------------------------------
+
+def timed_phases(ti, sim):
+    """One step of either program, each phase timed between ti.sync()s: seconds for p2g
+    (clearing the grid and the scatter), grid and g2p."""
+    ti.sync()
+    t0 = time.perf_counter()
+    sim.clear_grid()
+    sim.p2g()
+    ti.sync()
+    t1 = time.perf_counter()
+    sim.grid_update()
+    ti.sync()
+    t2 = time.perf_counter()
+    sim.g2p()
+    ti.sync()
+    t3 = time.perf_counter()
+    return t1 - t0, t2 - t1, t3 - t2
+
 
 def make_program(ti, n_particles, n_grid):
     """The MLS-MPM step as a Taichi user writes it (after Taichi's mpm3d example)."""
@@ -205,20 +226,7 @@ def make_program(ti, n_particles, n_grid):
             self.F.from_numpy(F)
 
         def timed_step(self):
-            """One step, each phase timed between ti.sync()s: seconds for p2g, grid, g2p."""
-            ti.sync()
-            t0 = time.perf_counter()
-            self.clear_grid()
-            self.p2g()
-            ti.sync()
-            t1 = time.perf_counter()
-            self.grid_update()
-            ti.sync()
-            t2 = time.perf_counter()
-            self.g2p()
-            ti.sync()
-            t3 = time.perf_counter()
-            return t1 - t0, t2 - t1, t3 - t2
+            return timed_phases(ti, self)
 
     return MLSMPM()
 
@@ -241,24 +249,19 @@ def verification_state(np, seed=1):
     return x, v, C, F
 
 
-def reference_simulate(simulate, x, v, C, F, np):
-    """One ref-mls step with bench's simulate, from the same start (float32 values, in
-    double)."""
-    mass, volume = particle_mass_volume()
+def ref_mls_step(simulate, scene_text, np, x, v, C, F, mass, volume, jp=None):
+    """One ref-mls step with bench's simulate of scene_text (whose particle file is
+    "in.csv"), from the given start (float32 values, in double): x, v, C, F (and jp) after it."""
     with tempfile.TemporaryDirectory() as d:
         pin, pout, scene = (os.path.join(d, f) for f in ("in.csv", "out.csv", "scene.toml"))
         with open(pin, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(COLUMNS)
+            w.writerow(COLUMNS + (["jp"] if jp is not None else []))
             for p in range(len(x)):
-                w.writerow([repr(float(a)) for a in (*x[p], *v[p], *C[p].ravel(), *F[p].ravel())]
-                           + [repr(mass), repr(volume)])
+                w.writerow([repr(float(a)) for a in (*x[p], *v[p], *C[p].ravel(), *F[p].ravel(), mass[p], volume[p])]
+                           + ([repr(float(jp[p]))] if jp is not None else []))
         with open(scene, "w") as f:
-            f.write(f"[grid]\ndx = {DX!r}\norigin = [0.0, 0.0, 0.0]\nsize = [1.0, 1.0, 1.0]\n"
-                    f"[time]\ndt = {DT!r}\nsteps = 1\n"
-                    f"[material]\nmodel = \"linear\"\nE = {E!r}\nnu = {NU!r}\ndensity = {DENSITY!r}\n"
-                    f"[effects]\ngravity = [{', '.join(repr(g) for g in GRAVITY)}]\nboundary = \"none\"\n"
-                    f"[particles]\nfile = \"in.csv\"\n")
+            f.write(scene_text)
         r = subprocess.run([simulate, scene, "--variant=ref-mls", f"--out={pout}", "--quiet"],
                            capture_output=True, text=True)
         if r.returncode != 0:
@@ -266,8 +269,20 @@ def reference_simulate(simulate, x, v, C, F, np):
         with open(pout, newline="") as f:
             rows = list(csv.DictReader(f))
     get = lambda cols: np.array([[float(row[c]) for c in cols] for row in rows])
-    return (get(COLUMNS[0:3]), get(COLUMNS[3:6]), get(COLUMNS[6:15]).reshape(-1, 3, 3),
-            get(COLUMNS[15:24]).reshape(-1, 3, 3))
+    out = (get(COLUMNS[0:3]), get(COLUMNS[3:6]), get(COLUMNS[6:15]).reshape(-1, 3, 3), get(COLUMNS[15:24]).reshape(-1, 3, 3))
+    return out + ((get(["jp"])[:, 0],) if jp is not None else ())
+
+
+def reference_simulate(simulate, x, v, C, F, np):
+    """One ref-mls step of the benchmark scene from the same start."""
+    mass, volume = particle_mass_volume()
+    scene = (f"[grid]\ndx = {DX!r}\norigin = [0.0, 0.0, 0.0]\nsize = [1.0, 1.0, 1.0]\n"
+             f"[time]\ndt = {DT!r}\nsteps = 1\n"
+             f"[material]\nmodel = \"linear\"\nE = {E!r}\nnu = {NU!r}\ndensity = {DENSITY!r}\n"
+             f"[effects]\ngravity = [{', '.join(repr(g) for g in GRAVITY)}]\nboundary = \"none\"\n"
+             f"[particles]\nfile = \"in.csv\"\n")
+    n = len(x)
+    return ref_mls_step(simulate, scene, np, x, v, C, F, [mass] * n, [volume] * n)
 
 
 def reference_python(x, v, C, F, np):
@@ -378,9 +393,21 @@ class Scene:
         if self.boundary not in ("none", "slip", "sticky"):
             raise PeerError(f"{path}: effects.boundary '{self.boundary}' (valid: slip, sticky, none)")
         self.particles = os.path.join(os.path.dirname(self.path), pfile)
-        # docs/design.md §2, "Boundary": the domain's node range, and the grid with kGridPadding
-        self.node_lo = [math.floor(o / self.dx) for o in self.origin]
-        self.node_hi = [math.ceil((o + s) / self.dx) for o, s in zip(self.origin, self.size)]
+
+    # docs/design.md §2, "Boundary": the domain's node range (the grid adds kGridPadding)
+    @property
+    def node_lo(self):
+        return [math.floor(o / self.dx) for o in self.origin]
+
+    @property
+    def node_hi(self):
+        return [math.ceil((o + s) / self.dx) for o, s in zip(self.origin, self.size)]
+
+    def with_domain(self, origin, size):
+        """This scene in another domain (the verification problem's)."""
+        other = copy.copy(self)
+        other.origin, other.size = list(origin), list(size)
+        return other
 
     @property
     def plastic(self):
@@ -391,9 +418,9 @@ class Scene:
             ([f"boundary:{self.boundary}"] if self.boundary != "none" else [])
         return "+".join(parts) or "none"
 
-    def toml(self, particles, origin=None, size=None, steps=1):
-        """This scene as a file for simulate, with another particle file (and domain)."""
-        o, s = origin or self.origin, size or self.size
+    def toml(self, particles, steps=1):
+        """This scene as a file for simulate, with another particle file."""
+        o, s = self.origin, self.size
         keys = {"E": self.E, "nu": self.nu, "density": self.density}
         if self.model == "snow":
             keys.update(theta_c=self.theta_c, theta_s=self.theta_s, hardening=self.hardening)
@@ -605,19 +632,7 @@ def make_scene_program(ti, sc, n_particles):
             return out + ((self.jp.to_numpy(),) if plastic else ())
 
         def timed_step(self):
-            ti.sync()
-            t0 = time.perf_counter()
-            self.clear_grid()
-            self.p2g()
-            ti.sync()
-            t1 = time.perf_counter()
-            self.grid_update()
-            ti.sync()
-            t2 = time.perf_counter()
-            self.g2p()
-            ti.sync()
-            t3 = time.perf_counter()
-            return t1 - t0, t2 - t1, t3 - t2
+            return timed_phases(ti, self)
 
     return SceneMPM()
 
@@ -639,53 +654,17 @@ def scene_verification_state(sc, np, seed=1):
 def verify_scene(ti, np, sc, simulate):
     """One step of the peer's scene program against ref-mls (simulate) on the small problem."""
     state, origin, size = scene_verification_state(sc, np)
-    x, v, C, F, mass, vol, jp = state
-    small = Scene.__new__(Scene)
-    small.__dict__.update(sc.__dict__)
-    small.origin, small.size = origin, size
-    small.node_lo = [math.floor(o / sc.dx) for o in origin]
-    small.node_hi = [math.ceil((o + s) / sc.dx) for o, s in zip(origin, size)]
-    sim = make_scene_program(ti, small, len(x))
+    small = sc.with_domain(origin, size)
+    sim = make_scene_program(ti, small, len(state[0]))
     sim.load(*state)
     sim.timed_step()
     mine = sim.state()
     if not os.access(simulate, os.X_OK):
         raise PeerError(f"--scene needs {simulate} for its check against ref-mls (build it: cmake --build --preset release)")
-    with tempfile.TemporaryDirectory() as d:
-        pin, pout, scene = (os.path.join(d, f) for f in ("in.csv", "out.csv", "scene.toml"))
-        with open(pin, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(COLUMNS + ["jp"])
-            for p in range(len(x)):
-                w.writerow([repr(float(a)) for a in (*x[p], *v[p], *C[p].ravel(), *F[p].ravel(), mass[p], vol[p], jp[p])])
-        with open(scene, "w") as f:
-            f.write(sc.toml("in.csv", origin, size))
-        r = subprocess.run([simulate, scene, "--variant=ref-mls", f"--out={pout}", "--quiet"], capture_output=True, text=True)
-        if r.returncode != 0:
-            raise PeerError(f"{simulate} failed (exit {r.returncode}): {r.stderr.strip()}")
-        with open(pout, newline="") as f:
-            rows = list(csv.DictReader(f))
-    get = lambda cols: np.array([[float(row[c]) for c in cols] for row in rows])
-    ref = (get(COLUMNS[0:3]), get(COLUMNS[3:6]), get(COLUMNS[6:15]).reshape(-1, 3, 3), get(COLUMNS[15:24]).reshape(-1, 3, 3))
-    dev = deviation(mine[:4], ref, np)
-    if sc.plastic:
-        dev.update(deviation((mine[4],), (get(["jp"])[:, 0],), np, names=("jp",)))
-    return dev, len(x)
-
-
-def median_interval(xs, confidence=0.95):
-    """bench's 95 % interval of the median from order statistics (kernels/mpm/harness/stats.hpp):
-    [x_(k), x_(n+1-k)] for the largest k with 1 - 2 P(Binomial(n, 1/2) < k) >= confidence;
-    None below 6 samples."""
-    xs = sorted(xs)
-    n = len(xs)
-    best = None
-    cdf = 0.0
-    for k in range(1, n // 2 + 1):
-        cdf += math.comb(n, k - 1) / 2 ** n  # P(B < k)
-        if 1 - 2 * cdf >= confidence:
-            best = k
-    return (xs[best - 1], xs[n - best]) if best else None
+    x, v, C, F, mass, vol, jp = state
+    ref = ref_mls_step(simulate, small.toml("in.csv"), np, x, v, C, F, mass, vol, jp if sc.plastic else None)
+    names = ("x", "v", "C", "F") + (("jp",) if sc.plastic else ())
+    return deviation(mine, ref, np, names), len(x)
 
 
 def scene_worker(args):
@@ -830,7 +809,7 @@ def rows_for(res, llvm, date, flops, threads_note):
         vals = res["samples"][phase]
         med = statistics.median(vals)
         fl = flops.get((str(res["cells"]), phase))
-        ci = median_interval(vals)
+        ci = bench_csv.order_statistic_interval(vals)
         yield {
             "variant": "taichi-mls", "scheme": "mls", "order": 2, "impl": "peer", "layout": "dense", "precision": "f32",
             "isa": "taichi-llvm-cpu", "threading": "taichi", "phase": phase, "arrangement": "lattice",
