@@ -13,54 +13,10 @@ namespace {
 
 using mpm_test::small_params;
 
-// A body of 8^3 cells moving at `speed` cells per step along (1, -1, 0.5) with a shear
-// flow on top, toward the domain's low y face (slip boundary, gravity on): its particles
-// cross block faces every step, and pile up against the boundary band.
-struct Problem {
-  mpm::SimParams params;
-  mpm::Particles<double> particles;
-};
-
-Problem moving_body(double speed_cells) {
-  Problem p;
-  p.params = small_params();
-  p.params.domain.size = {2.0, 2.0, 2.0};  // 32 cells
-  p.params.effects = {.gravity = true, .boundary = mpm::Boundary::slip};
-  p.params.gravity = {0, -9.8, 0};
-  mpm::LatticeSpec s = mpm_test::small_lattice(mpm::Arrangement::shuffled);
-  s.cell_lo = {6, 5, 6};  // 2 cells above the band of 3 at the low y face
-  s.cell_hi = {14, 13, 14};
-  p.particles = mpm::make_lattice(s, p.params.dx);
-  const double v = speed_cells * p.params.dx / p.params.dt;
-  for (std::size_t i = 0; i < p.particles.size(); ++i) {
-    p.particles.v(0)[i] = v;
-    p.particles.v(1)[i] = -v;
-    p.particles.v(2)[i] = 0.5 * v;
-    p.particles.C(0, 1)[i] = 2.0;
-    p.particles.C(1, 0)[i] = -2.0;
-  }
-  return p;
-}
-
-struct Result {
-  mpm::Particles<double> particles;
-  mpm::DenseGrid<double> grid;  // after the last step's g2p and then a p2g
-  mpm::RebinStats stats;
-};
-
-Result run(const char* name, const Problem& p, int steps) {
-  Result r;
-  auto t = mpm::make_variant(*mpm::find_variant(name));
-  t->set_up(p.params, p.particles);
-  for (int s = 0; s < steps; ++s) t->step();
-  t->read_particles(r.particles);
-  t->sort();
-  t->p2g();
-  t->read_grid(r.grid);
-  if (t->rebin_stats()) r.stats = *t->rebin_stats();
-  return r;
-}
-
+using mpm_test::MovingBody;
+using mpm_test::moving_body;
+using mpm_test::Result;
+using mpm_test::run;
 using mpm_test::grid_difference;
 
 class Fused : public testing::TestWithParam<double> {};
@@ -73,7 +29,7 @@ TEST_P(Fused, SameStepAsUnfused) {
   ASSERT_NE(fused, nullptr);
   if (!mpm::available(*fused)) GTEST_SKIP() << "processor lacks AVX2";
   const double speed = GetParam();
-  const Problem p = moving_body(speed);
+  const MovingBody p = moving_body(speed);
   // The same kernels on the same values, the P2G sums grouped by another block (and, past
   // the halo, a particle's sums taken one at a time): float rounding, a few ulps after one
   // step; after 12 steps, of which the fast runs spend most crushing the body against the
@@ -92,14 +48,20 @@ TEST_P(Fused, SameStepAsUnfused) {
   // Against the reference where the body moves as a simulation would (the fast runs hit
   // the walls faster than the material's sound speed: there float and double part ways for
   // avx2-mls too, and the comparison with avx2-mls is the one that tests the fusion).
-  if (speed < 0.5) EXPECT_LE(mpm::compare_particles(f.particles, ref.particles).max(), 50 * mpm::tolerance_for(*fused));
+  if (speed < 0.5) {
+    EXPECT_LE(mpm::compare_particles(f.particles, ref.particles).max(), 50 * mpm::tolerance_for(*fused));
+  }
   // The body reached the boundary band: its lowest particle is within 4 cells of the face.
   double lowest = 1e30;
   for (std::size_t i = 0; i < f.particles.size(); ++i) lowest = std::min(lowest, f.particles.x(1)[i]);
   EXPECT_LT(lowest, 4 * p.params.dx) << speed;
   // Past the halo only at the fast speed; the bins move what avx2-mls's move.
-  if (speed > 1.0) EXPECT_GT(f.stats.halo_escapes, 0u);
-  if (speed < 0.5) EXPECT_EQ(f.stats.halo_escapes, 0u);
+  if (speed > 1.0) {
+    EXPECT_GT(f.stats.halo_escapes, 0u);
+  }
+  if (speed < 0.5) {
+    EXPECT_EQ(f.stats.halo_escapes, 0u);
+  }
   // (a particle on a block face may fall either way by a rounding difference)
   EXPECT_NEAR(double(f.stats.moved), double(u.stats.moved), 0.01 * double(u.stats.moved) + 2) << speed;
 }

@@ -51,7 +51,9 @@ TEST_P(Traffic, FollowsPrecisionLayoutAndModel) {
   EXPECT_EQ(scatter.per_grid_node, 2 * node) << v.name;
   EXPECT_EQ(scatter.per_mass_node, (t->fused_p2g() ? 3 : 2) * node) << v.name;
   EXPECT_EQ(lin.grid.per_grid_node, node) << v.name;
-  if (!t->fused_p2g()) EXPECT_EQ(lin.g2p.per_mass_node, node) << v.name;
+  if (!t->fused_p2g()) {
+    EXPECT_EQ(lin.g2p.per_mass_node, node) << v.name;
+  }
   // The sort moves bytes only where there is one.
   EXPECT_EQ(lin.sort.per_particle > 0, t->has_sort()) << v.name;
   EXPECT_EQ(lin.per_moved > 0, t->has_sort()) << v.name;
@@ -60,9 +62,23 @@ TEST_P(Traffic, FollowsPrecisionLayoutAndModel) {
   auto fresh = mpm::make_variant(v);
   const mpm::Traffic sand = traffic_of(*fresh, mpm::Model::sand);
   const double jp = std::string(v.impl) == "baseline" ? 0 : value;
-  EXPECT_EQ(sand.p2g.per_particle - lin.p2g.per_particle, t->fused_p2g() ? 0 : jp) << v.name;
-  EXPECT_EQ(sand.g2p.per_particle - lin.g2p.per_particle, 2 * jp) << v.name;
-  if (t->has_sort()) EXPECT_EQ(sand.per_moved - lin.per_moved, 6 * value) << v.name;
+  EXPECT_EQ(lin.carried, 0) << v.name;
+  // The batched blocked variants carry sand's stress from G2P to P2G (6 values): P2G then
+  // reads it instead of F and jp, G2P writes it, and the sort moves it.
+  const std::string name = v.name;
+  const bool carries = v.layout == mpm::Layout::blocked && name.find("nobatch") == std::string::npos &&
+                       !t->fused_p2g() && name != "avx512-mls";
+  EXPECT_EQ(sand.carried, carries ? 6 : 0) << v.name;
+  const double carried = sand.carried * value;
+  if (sand.carried > 0) {
+    EXPECT_EQ(sand.p2g.per_particle - lin.p2g.per_particle, carried - 9 * value) << v.name;
+  } else {
+    EXPECT_EQ(sand.p2g.per_particle - lin.p2g.per_particle, t->fused_p2g() ? 0 : jp) << v.name;
+  }
+  EXPECT_EQ(sand.g2p.per_particle - lin.g2p.per_particle, 2 * jp + carried) << v.name;
+  if (t->has_sort()) {
+    EXPECT_EQ(sand.per_moved - lin.per_moved, 6 * value + 6 * carried) << v.name;
+  }
   // Bytes per particle: the per-particle part plus the grid's share.
   const double n = 512, mass = 1000;
   EXPECT_DOUBLE_EQ(lin.bytes_per_particle(lin.grid, 512, mass),

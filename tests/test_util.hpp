@@ -11,6 +11,7 @@
 
 #include "mpm/grid.hpp"
 #include "mpm/harness/scene.hpp"
+#include "mpm/particles.hpp"
 #include "mpm/transfer.hpp"
 
 namespace mpm_test {
@@ -68,6 +69,55 @@ inline mpm::LatticeSpec small_lattice(mpm::Arrangement a, std::uint64_t seed = 3
   s.arrangement = a;
   s.seed = seed;
   return s;
+}
+
+// A body of 8^3 cells moving at `speed` cells per step along (1, -1, 0.5) with a shear
+// flow on top, toward the domain's low y face (slip boundary, gravity on): its particles
+// cross block faces every step, and pile up against the boundary band.
+struct MovingBody {
+  mpm::SimParams params;
+  mpm::Particles<double> particles;
+};
+
+inline MovingBody moving_body(double speed_cells) {
+  MovingBody p;
+  p.params = small_params();
+  p.params.domain.size = {2.0, 2.0, 2.0};  // 32 cells
+  p.params.effects = {.gravity = true, .boundary = mpm::Boundary::slip};
+  p.params.gravity = {0, -9.8, 0};
+  mpm::LatticeSpec s = mpm_test::small_lattice(mpm::Arrangement::shuffled);
+  s.cell_lo = {6, 5, 6};  // 2 cells above the band of 3 at the low y face
+  s.cell_hi = {14, 13, 14};
+  p.particles = mpm::make_lattice(s, p.params.dx);
+  const double v = speed_cells * p.params.dx / p.params.dt;
+  for (std::size_t i = 0; i < p.particles.size(); ++i) {
+    p.particles.v(0)[i] = v;
+    p.particles.v(1)[i] = -v;
+    p.particles.v(2)[i] = 0.5 * v;
+    p.particles.C(0, 1)[i] = 2.0;
+    p.particles.C(1, 0)[i] = -2.0;
+  }
+  return p;
+}
+
+struct Result {
+  mpm::Particles<double> particles;
+  mpm::DenseGrid<double> grid;  // after the last step's g2p and then a p2g
+  mpm::RebinStats stats;
+};
+
+// `steps` steps of the variant; then the particles, and the grid of one more sort and P2G.
+inline Result run(const char* name, const MovingBody& p, int steps) {
+  Result r;
+  auto t = mpm::make_variant(*mpm::find_variant(name));
+  t->set_up(p.params, p.particles);
+  for (int s = 0; s < steps; ++s) t->step();
+  t->read_particles(r.particles);
+  t->sort();
+  t->p2g();
+  t->read_grid(r.grid);
+  if (t->rebin_stats()) r.stats = *t->rebin_stats();
+  return r;
 }
 
 }  // namespace mpm_test

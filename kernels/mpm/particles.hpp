@@ -6,7 +6,8 @@
 //
 // All 27 arrays live in one 64-byte aligned allocation, and array k starts k * 128 bytes
 // past a 4 KiB boundary: same-sized arrays that all start on a page boundary alias in the
-// L1 cache's 4 KiB set index, which was seen to make a G2P loop three times slower.
+// L1 cache's 4 KiB set index, which was seen to make a G2P loop three times slower. The
+// carried fields (kTau..) start at odd multiples of 64 bytes, between the others' staggers.
 #pragma once
 
 #include <array>
@@ -25,8 +26,20 @@ enum Field : int {
   kCsvFields = 26,  // the required CSV columns (docs/design.md §6) are the fields before this one
   kJp = 26,         // plastic volume ratio (docs/design.md §9): optional column, default 1, only the
                     // plastic models (snow, sand) read or write it
-  kNumFields = 27
+  kNumFields = 27,  // the particle state: what read_particles, the CSV and the references hold
+  // Carried beside the state by a layout that asks for it (resize's `fields`), never part of
+  // a particle's CSV: the Kirchhoff stress of the current F, symmetric, t00 t01 t02 t11 t12 t22.
+  // Sand's return mapping in G2P computes it from the SVD it takes anyway, so that the next
+  // P2G needs no second SVD (BlockedTransfer, results/MATERIALS.md).
+  kTau = 27,
+  kMaxFields = 33
 };
+
+// The carried stress's field of entry (r, c), r, c in 0..2 (symmetric: (r, c) and (c, r) share one).
+constexpr int tau_field(int r, int c) {
+  const int a = r < c ? r : c, b = r < c ? c : r;
+  return kTau + (a == 0 ? b : a == 1 ? 2 + b : 5);
+}
 
 // CSV column names, in field order (docs/design.md §6; jp last, optional).
 extern const std::array<std::string_view, kNumFields> kFieldNames;
@@ -42,8 +55,11 @@ class Particles {
   Particles(Particles&&) noexcept;
   Particles& operator=(Particles&&) noexcept;
 
-  void resize(std::size_t n);  // contents are zeroed, jp is 1
+  // Contents are zeroed, jp is 1. `fields`: kNumFields (the state), or kMaxFields (the state
+  // and the carried stress, kTau..).
+  void resize(std::size_t n, int fields = kNumFields);
   std::size_t size() const { return n_; }
+  int fields() const { return nf_; }
   std::size_t bytes() const { return bytes_; }
 
   T* field(int f) { return fields_[f]; }
@@ -71,8 +87,9 @@ class Particles {
   void release();
   std::size_t n_ = 0;
   std::size_t bytes_ = 0;
+  int nf_ = kNumFields;
   void* block_ = nullptr;
-  T* fields_[kNumFields] = {};
+  T* fields_[kMaxFields] = {};
 };
 
 extern template class Particles<float>;

@@ -59,7 +59,11 @@ template <class T>
 class BlockedStateT {
  public:
   explicit BlockedStateT(Rebin policy = Rebin::incremental) : policy_(policy) {}
-  void set_up(const SimParams& params, const Particles<double>& initial);
+  // carry_stress: the slots get the carried stress fields (kTau.., zeroed) when the model
+  // carries_stress; the owner fills them before the first P2G, and the bins move them with
+  // the rest (carrying() says whether they exist).
+  void set_up(const SimParams& params, const Particles<double>& initial, bool carry_stress = false);
+  bool carrying() const { return parts_.fields() > kNumFields; }
 
   // Makes the bins valid for the particles' current positions (a no-op when they are).
   // Within a block, particles are ordered by their base node after a rebuild, so that the
@@ -111,7 +115,7 @@ class BlockedStateT {
   };
   Key key_of(std::size_t slot) const;
   void block_keys(std::uint32_t s0, std::uint32_t s1, std::uint32_t* out) const;  // blocks of slots s0 .. s1-1
-  int moved_fields() const;  // the fields the bins move: jp only for the plastic models
+  int moved_fields() const;  // the fields the bins move: jp only for the plastic models, and the carried stress
   void rebuild();
   bool move_incrementally();  // false: nothing moved, a rebuild is needed
   void update_lists();

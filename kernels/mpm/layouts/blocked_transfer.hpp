@@ -83,10 +83,12 @@ struct BatchOf<float> {
   using Batch = Batch8;
   using Lane = BatchLane;
   [[gnu::always_inline]] static __m256i mask(int m) { return lane_mask(m); }
-  template <bool Plastic>
+  template <bool Plastic, bool WithF = true>
   [[gnu::always_inline]] static ParticleState<F8> load(const Particles<float>& ps, std::size_t i, __m256i mask) {
-    return load_particles8<Plastic>(ps, i, mask);
+    return load_particles8<Plastic, WithF>(ps, i, mask);
   }
+  [[gnu::always_inline]] static F8 load1(const float* p, __m256i mask) { return load8(p, mask); }
+  [[gnu::always_inline]] static void store1(float* p, __m256i mask, F8 x) { store8(p, mask, x); }
   template <bool Plastic>
   [[gnu::always_inline]] static void store(Particles<float>& ps, std::size_t i, __m256i mask, const ParticleState<F8>& p) {
     store_particles8<Plastic>(ps, i, mask, p);
@@ -101,10 +103,12 @@ struct BatchOf<double> {
   using Batch = Batch4;
   using Lane = BatchLane4;
   [[gnu::always_inline]] static __m256i mask(int m) { return lane_mask4(m); }
-  template <bool Plastic>
+  template <bool Plastic, bool WithF = true>
   [[gnu::always_inline]] static ParticleState<D4> load(const Particles<double>& ps, std::size_t i, __m256i mask) {
-    return load_particles4<Plastic>(ps, i, mask);
+    return load_particles4<Plastic, WithF>(ps, i, mask);
   }
+  [[gnu::always_inline]] static D4 load1(const double* p, __m256i mask) { return load4(p, mask); }
+  [[gnu::always_inline]] static void store1(double* p, __m256i mask, D4 x) { store4(p, mask, x); }
   template <bool Plastic>
   [[gnu::always_inline]] static void store(Particles<double>& ps, std::size_t i, __m256i mask, const ParticleState<D4>& p) {
     store_particles4<Plastic>(ps, i, mask, p);
@@ -120,11 +124,32 @@ class BlockedTransfer final : public Transfer {
   static constexpr int kWidth = BT::width;
   static constexpr bool kRuns = RunKernel<Kernel>;
   static_assert(!kRuns || (Batched && std::is_same_v<T, float>), "run batches are F8 batches");
+  // The batched paths carry the stress of a model that carries_stress (sand) from G2P to the
+  // next P2G (kTau, particles.hpp): G2P's return mapping has the SVD the stress needs, so P2G
+  // reads 6 values instead of taking a second SVD (and 3 logs) of F.
+  static constexpr bool kCarry = Batched;
+  template <Model Md>
+  static constexpr bool carried = kCarry && carries_stress(Md);
 
  public:
   void set_up(const SimParams& params, const Particles<double>& initial) override {
-    st_.set_up(params, initial);
+    st_.set_up(params, initial, kCarry);
     time_ = 0.0;
+    if (st_.carrying()) {
+      // The first P2G's stress, of the initial F, as a P2G without the carried stress computes it.
+      with_model(params.material.model, [&]<Model Md>() {
+        if constexpr (carried<Md>)
+          BlockedStateT<T>::for_each_block(st_.active_blocks(), [&](std::uint32_t b) {
+            Particles<T>& ps = st_.particles();
+            const StepConstants<V, 2, Md> k(st_.params());
+            for (std::uint32_t i = st_.first_particle(b), end = st_.end_particle(b); i < end; i += kWidth) {
+              const __m256i mask = BT::mask(int(std::min<std::uint32_t>(kWidth, end - i)));
+              const ParticleState<V> p = BT::template load<k.plastic>(ps, i, mask);
+              store_carried_tau(ps, kirchhoff<Md>(k.mat, p.F, p.jp), [&](T* f, V x) { BT::store1(f + i, mask, x); });
+            }
+          });
+      });
+    }
   }
   void sort() override { st_.sort(); }
   bool has_sort() const override { return true; }
@@ -181,12 +206,22 @@ class BlockedTransfer final : public Transfer {
       const StepConstants<V, 2, Md> k(st_.params());
       for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
         const int m = int(std::min<std::uint32_t>(kWidth, end - i));
+        const __m256i mask = BT::mask(m);
+        ParticleState<V> p;
+        P2GTerms<V> t;
+        if constexpr (carried<Md>) {  // the stress G2P left, and no F or jp
+          p = BT::template load<false, false>(ps, i, mask);
+          t = p2g_terms_from<S>(p, k, load_carried_tau<V>(ps, [&](const T* f) { return BT::load1(f + i, mask); }));
+        } else {
+          p = BT::template load<k.plastic>(ps, i, mask);
+          t = p2g_terms<S>(p, k);
+        }
         typename BT::Batch bt;
         if constexpr (kRuns) {
-          p2g_runs(BT::template load<k.plastic>(ps, i, BT::mask(m)), k, bt, m, arena, o);
+          p2g_runs(p, t, k, bt, m, arena, o);
           continue;
         }
-        bt.template fill_p2g<S>(BT::template load<k.plastic>(ps, i, BT::mask(m)), k);
+        bt.template fill_p2g<S>(p, k, t);
         for (int l = 0; l < m; ++l)
           Kernel::template p2g<S>(typename BT::Lane{bt, l}, arena + arena_offset(bt.base[0][l], bt.base[1][l], bt.base[2][l], o));
       }
@@ -219,7 +254,7 @@ class BlockedTransfer final : public Transfer {
           F8 vs[3];
           Mat3<F8> Bs;
           g2p_runs(bt, m, arena, o, vs, Bs);
-          g2p_finish<S>(p, k, vs, Bs, Mat3<F8>::zero());
+          finish<Md>(p, k, vs, Bs, Mat3<F8>::zero(), ps, i, mask);
         } else if constexpr (std::is_same_v<T, double>) {
           // One G2PSumsD per lane, transposed in registers (simd_d4.hpp).
           G2PSumsD lanes[4];
@@ -230,7 +265,7 @@ class BlockedTransfer final : public Transfer {
           D4 vs[3];
           Mat3<D4> Bs, Gs;
           gather_sums4(lanes, vs, Bs, Gs);
-          g2p_finish<S>(p, k, vs, Bs, Gs);
+          finish<Md>(p, k, vs, Bs, Gs, ps, i, mask);
         } else {
           alignas(32) T sums[21][kWidth];  // v (3), B (9), G (9), row-major, per lane
           for (int l = 0; l < m; ++l) {
@@ -258,7 +293,7 @@ class BlockedTransfer final : public Transfer {
               Gs(r, c) = BT::load_aligned(sums[12 + 3 * r + c]);
             }
           }
-          g2p_finish<S>(p, k, vs, Bs, Gs);
+          finish<Md>(p, k, vs, Bs, Gs, ps, i, mask);
         }
         BT::template store<k.plastic>(ps, i, mask, p);
       }
@@ -276,13 +311,26 @@ class BlockedTransfer final : public Transfer {
       }
     }
   }
+  // The end of a batch's G2P (g2p_finish), and for a carried stress, the projection that
+  // gives it and its store.
+  template <Model Md, class K>
+  [[gnu::always_inline]] static void finish(ParticleState<V>& p, const K& k, const V vs[3], const Mat3<V>& Bs, const Mat3<V>& Gs,
+                                            Particles<T>& ps, std::size_t i, __m256i mask) {
+    if constexpr (carried<Md>) {
+      g2p_finish<S, false>(p, k, vs, Bs, Gs);
+      const Mat3<V> tau = project_with_stress<Md>(k.mat, p.F, p.jp);
+      store_carried_tau(ps, tau, [&](T* f, V x) { BT::store1(f + i, mask, x); });
+    } else {
+      g2p_finish<S>(p, k, vs, Bs, Gs);
+    }
+  }
+
   // P2G of one F8 batch by runs: each group of lanes with one base node goes through the
   // SoA loops if it has at least Kernel::min_run lanes, else lane by lane through node4.
   template <class K>
-  [[gnu::always_inline]] static void p2g_runs(const ParticleState<F8>& p, const K& k, Batch8& bt, int m, float* arena,
-                                              const std::array<int, 3>& o) {
+  [[gnu::always_inline]] static void p2g_runs(const ParticleState<F8>& p, const P2GTerms<F8>& t, const K& k, Batch8& bt, int m,
+                                              float* arena, const std::array<int, 3>& o) {
     bt.template fill<S>(p, k);
-    const P2GTerms<F8> t = p2g_terms<S>(p, k);
     bool lanes = false;  // bt's per-lane registers filled (only the node4 fallback reads them)
     for (unsigned todo = (1u << m) - 1; todo != 0;) {
       const int l = std::countr_zero(todo);

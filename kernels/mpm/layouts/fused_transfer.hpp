@@ -167,7 +167,7 @@ class FusedTransfer final : public Transfer {
       ParticleState<F8> p = load_particles8<k.plastic>(ps, i, mask);
       Batch8 bt;
       [[maybe_unused]] Mat3<F8> tau;  // sand: the stress of the projected F, from the projection's SVD
-      constexpr bool kReuse = Gather && Md == Model::sand;
+      constexpr bool kReuse = Gather && carries_stress(Md);
       if constexpr (Gather) {
         bt.fill<S>(p, k);
         F8 vs[3];
@@ -177,10 +177,7 @@ class FusedTransfer final : public Transfer {
           // Drucker-Prager's return mapping takes the SVD of F; the next P2G's stress needs
           // the SVD of the projected F, which that one gives (SandMaterial::tau_after).
           g2p_finish<S, false>(p, k, vs, Bs, Mat3<F8>::zero());
-          const auto r = k.mat.return_map(p.F, p.jp);
-          p.F = r.state.F;
-          p.jp = r.state.jp;
-          tau = k.mat.tau_after(r);
+          tau = project_with_stress<Md>(k.mat, p.F, p.jp);
         } else {
           g2p_finish<S>(p, k, vs, Bs, Mat3<F8>::zero());
         }

@@ -61,8 +61,9 @@ struct ParticleState {
 
 // One particle's state, or a batch of particles as SIMD lanes, read from SoA storage field
 // by field: load(const T* field) returns the value (or lanes) of the particle(s) wanted.
-// Plastic: also jp.
-template <class V, bool Plastic = false, class T, class Load>
+// Plastic: also jp. WithF = false leaves F (and jp) out, as identity (and 1): for a P2G that
+// takes a carried stress instead (kTau, particles.hpp), which needs neither.
+template <class V, bool Plastic = false, bool WithF = true, class T, class Load>
 [[gnu::always_inline]] inline ParticleState<V> load_state(const Particles<T>& ps, Load&& load) {
   ParticleState<V> p;
   for (int d = 0; d < 3; ++d) {
@@ -72,12 +73,30 @@ template <class V, bool Plastic = false, class T, class Load>
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) {
       p.C(r, c) = load(ps.C(r, c));
-      p.F(r, c) = load(ps.F(r, c));
+      if constexpr (WithF)
+        p.F(r, c) = load(ps.F(r, c));
+      else
+        p.F(r, c) = r == c ? V(1.0f) : V(0.0f);
     }
   p.mass = load(ps.mass());
   p.volume = load(ps.volume());
-  if constexpr (Plastic) p.jp = load(ps.jp());
+  if constexpr (Plastic && WithF) p.jp = load(ps.jp());
   return p;
+}
+
+// The carried stress (kTau, particles.hpp) of the particle(s) that load(const T* field) reads,
+// and its store after G2P: six fields, the upper triangle.
+template <class V, class T, class Load>
+[[gnu::always_inline]] inline Mat3<V> load_carried_tau(const Particles<T>& ps, Load&& load) {
+  Mat3<V> tau;
+  for (int r = 0; r < 3; ++r)
+    for (int c = r; c < 3; ++c) tau(r, c) = tau(c, r) = load(ps.field(tau_field(r, c)));
+  return tau;
+}
+template <class V, class T, class Store>
+[[gnu::always_inline]] inline void store_carried_tau(Particles<T>& ps, const Mat3<V>& tau, Store&& store) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = r; c < 3; ++c) store(ps.field(tau_field(r, c)), tau(r, c));
 }
 
 // Writes back what G2P changes: x, v, C, F (and, Plastic, jp); store(T* field, value)

@@ -60,9 +60,9 @@ struct I4 {
 }
 
 // Particles i .. i+3 (the first m of them) as one ParticleState<D4>.
-template <bool Plastic = false>
+template <bool Plastic = false, bool WithF = true>
 inline ParticleState<D4> load_particles4(const Particles<double>& ps, std::size_t i, __m256i mask) {
-  return load_state<D4, Plastic>(ps, [&](const double* f) { return load4(f + i, mask); });
+  return load_state<D4, Plastic, WithF>(ps, [&](const double* f) { return load4(f + i, mask); });
 }
 
 // Writes back what G2P changes: x, v, C, F.
@@ -96,8 +96,12 @@ struct Batch4 {
   // The P2G factors (p2g_terms), transposed to one column register per lane.
   template <Scheme S, class K>
   void fill_p2g(const ParticleState<D4>& p, const K& k) {
+    fill_p2g<S>(p, k, p2g_terms<S>(p, k));
+  }
+  // The same from P2G terms computed already (a carried stress's: p2g_terms_from).
+  template <Scheme S, class K>
+  void fill_p2g(const ParticleState<D4>& p, const K& k, const P2GTerms<D4>& t) {
     fill<S>(p, k);
-    const P2GTerms<D4> t = p2g_terms<S>(p, k);
     const __m256d zero = _mm256_setzero_pd();
     __m256d out[4];
     for (int c = 0; c < 3; ++c) {

@@ -45,9 +45,9 @@ struct I8 {
 [[gnu::always_inline]] inline void store8(float* p, __m256i mask, F8 x) { _mm256_maskstore_ps(p, mask, x.v); }
 
 // Particles i .. i+7 (the first m of them) as one ParticleState<F8>.
-template <bool Plastic = false>
+template <bool Plastic = false, bool WithF = true>
 inline ParticleState<F8> load_particles8(const Particles<float>& ps, std::size_t i, __m256i mask) {
-  return load_state<F8, Plastic>(ps, [&](const float* f) { return load8(f + i, mask); });
+  return load_state<F8, Plastic, WithF>(ps, [&](const float* f) { return load8(f + i, mask); });
 }
 
 // Writes back what G2P changes: x, v, C, F.
@@ -81,8 +81,13 @@ struct Batch8 {
   // The P2G factors (p2g_terms), transposed to one column register per lane.
   template <Scheme S, class K>
   void fill_p2g(const ParticleState<F8>& p, const K& k) {
+    fill_p2g<S>(p, k, p2g_terms<S>(p, k));
+  }
+  // The same from P2G terms computed already (a carried stress's: p2g_terms_from).
+  template <Scheme S, class K>
+  void fill_p2g(const ParticleState<F8>& p, const K& k, const P2GTerms<F8>& t) {
     fill<S>(p, k);
-    fill_lanes<S>(p2g_terms<S>(p, k), p.mass);
+    fill_lanes<S>(t, p.mass);
   }
 
   // The per-lane registers (A, Sf, mv) of the P2G factors t of the batch.

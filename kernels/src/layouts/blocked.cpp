@@ -28,7 +28,7 @@ std::size_t chunks_for(std::size_t n) { return std::max<std::size_t>(1, std::min
 }  // namespace
 
 template <class T>
-void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& initial) {
+void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& initial, bool carry_stress) {
   params_ = params;
   // Blocks cover the padded node box of the domain; the array gets 2 more nodes per axis
   // for the arenas of the last blocks.
@@ -48,7 +48,7 @@ void BlockedStateT<T>::set_up(const SimParams& params, const Particles<double>& 
   // Occupied blocks are at most n and at most nb.
   const std::size_t reserve = std::max<std::size_t>(n_ / 8, 4 * grown_slots_for(std::min<std::size_t>(n_, 8 * kBlockVolume)));
   const std::size_t slots = round_slots(n_ + n_ / 8 + 2 * kSlotAlign * std::min(nb, n_) + reserve);
-  parts_.resize(slots);  // zeros, jp = 1
+  parts_.resize(slots, carry_stress && carries_stress(params.material.model) ? kMaxFields : kNumFields);  // zeros, jp = 1
   for (int f = 0; f < kNumFields; ++f) std::copy_n(initial.field(f), n_, parts_.field(f));
   // The sort moves jp only for the plastic models (moved_fields); for the others jp is 1 in
   // every slot, as read_particles reports it.
@@ -79,7 +79,7 @@ std::array<int, 3> BlockedStateT<T>::block_origin(std::uint32_t b) const {
 
 template <class T>
 int BlockedStateT<T>::moved_fields() const {
-  return is_plastic(params_.material.model) ? kNumFields : kCsvFields;
+  return is_plastic(params_.material.model) ? parts_.fields() : kCsvFields;
 }
 
 // The block of the particle's base node, floor(x inv_dx - 0.5) as in the kernels, and the
@@ -476,6 +476,13 @@ Traffic BlockedStateT<T>::traffic() const {
   const bool plastic = is_plastic(params_.material.model);
   Traffic t = soa_traffic(sizeof(T), loaded_fields(plastic), stored_fields(plastic), grid_.nodes());
   const double value = sizeof(T), index = sizeof(std::uint32_t);
+  if (carrying()) {
+    // The carried stress: P2G reads it instead of F and jp (x, v, C, mass, volume and the
+    // stress's 6: 23 fields); G2P writes it too.
+    t.carried = kMaxFields - kNumFields;
+    t.p2g.per_particle = (kCsvFields - 9 + t.carried) * value;
+    t.g2p.per_particle = (loaded_fields(plastic) + stored_fields(plastic) + t.carried) * value;
+  }
   const double particle = moved_fields() * value + index;  // the fields the bins move, and order_'s entry
   // The scan of every sort: each slot's position read, its block written to slot_block_
   // (with the read-for-ownership) and read back by the count of escapees.

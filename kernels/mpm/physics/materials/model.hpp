@@ -102,6 +102,19 @@ template <Model Md, class T>
   }
 }
 
+// The projection of a model that carries_stress (types.hpp), returning the stress of the
+// projected F from the projection's own SVD (sand: SandMaterial::return_map, tau_after):
+// kirchhoff() of the new F, to the rounding of its SVD, without a second one. G2P stores it
+// for the next P2G (BlockedTransfer) or hands it to the next P2G at once (the fused pass).
+template <Model Md, class T>
+[[gnu::always_inline]] inline Mat3<T> project_with_stress(const Material<Md, T>& m, Mat3<T>& F, T& jp) {
+  static_assert(carries_stress(Md), "only a model that carries_stress has a projection that gives its stress");
+  const auto r = m.return_map(F, jp);
+  F = r.state.F;
+  jp = r.state.jp;
+  return m.tau_after(r);
+}
+
 // Flush = false keeps IEEE subnormals (PolyPIC: its Gram-Schmidt divides by axis norms
 // that DAZ would turn from tiny into 0, see fp_env.hpp).
 template <bool Flush = true, class Fn>
