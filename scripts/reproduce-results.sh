@@ -176,10 +176,10 @@ part svd results/svd.csv "" build/release/bench/svd_bench --csv=results/svd.csv
 materials_peer=()
 [ "$peer" = 1 ] && materials_peer=(--peer)
 part materials-1thread results/materials-1thread.csv "scripts/materials.py scripts/peer_taichi.sh scripts/peer_taichi.py" \
-  scripts/materials.py --variants=avx2-mls,avx2-mls-dense "${materials_peer[@]}" \
+  scripts/materials.py --variants=avx2-mls,avx2-mls-fused,avx2-mls-dense "${materials_peer[@]}" \
   --threads=1 --out=results/materials-1thread.csv --doc=results/materials-1thread.md --bench-args="${common[*]}"
 part materials-2threads results/materials-2threads.csv "scripts/materials.py scripts/peer_taichi.sh scripts/peer_taichi.py" \
-  scripts/materials.py --variants=avx2-mls "${materials_peer[@]}" \
+  scripts/materials.py --variants=avx2-mls,avx2-mls-fused "${materials_peer[@]}" \
   --threads=2 --out=results/materials-2threads.csv --doc=results/materials-2threads.md --bench-args="${common[*]}"
 [ "$status" = 0 ] || exit 0
 
