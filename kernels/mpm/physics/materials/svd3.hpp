@@ -16,10 +16,12 @@
 //      pairs (0,1), (1,2), (2,0), each a Givens rotation Q about the third axis,
 //      S <- Q^T S Q, accumulated as a quaternion V <- V Q (normalized once at the end, so V
 //      is a rotation to rounding however the rotations round).
-//      One change from the paper: the rotation's half angle is the exact Jacobi angle (two
-//      rsqrt and one sqrt), not the paper's approximate one (cos, sin of the half angle
-//      proportional to (2 (S_pp - S_qq), S_pq), the rotation by pi/4 where that half angle
-//      would exceed pi/8). Measured on 100,000 random F with entries in [-1, 1], in double:
+//      One change from the paper: the rotation is the exact Jacobi rotation (one sqrt, one
+//      division, one rsqrt: jacobi_cos_sin), not the paper's approximate one (cos, sin of the
+//      half angle proportional to (2 (S_pp - S_qq), S_pq), the rotation by pi/4 where that
+//      half angle would exceed pi/8); the quaternion's half angle follows from it, off the
+//      sweeps' chain of dependent rotations, which is what the SVD's time is (latency-bound:
+//      results/MATERIALS.md, section 10). Measured on 100,000 random F with entries in [-1, 1], in double:
 //      with approximate rotations the largest reconstruction error is 1e-2 after 4 sweeps,
 //      1e-5 after 5, 9e-15 after 6; with exact ones 1.5e-5 after 3 and 2.6e-15 after 4
 //      (and in float 1.3e-6 after 4, no better after more). Four exact sweeps cost fewer
@@ -30,19 +32,18 @@
 //      (from their own dot products, which resolve what S's rounding cannot when two
 //      singular values are small), and the conditional swap of those two again. Without
 //      it, sigma = (3, 1e-6, 0) reconstructs to only 1e-10 in double.
-//   3. QR of B by three Givens rotations (zeroing B_10, B_20, B_21), each from its exact
-//      half angle without cancellation: tan(theta/2) = a2 / (|a1| + rho), swapped for a1 < 0.
-//      U is their product, Sigma the diagonal of R. The first two diagonal entries come out
+//   3. QR of B by three Givens rotations (zeroing B_10, B_20, B_21), (c, s) = (a1, a2) / rho
+//      each. U is their product, Sigma the diagonal of R. The first two diagonal entries come out
 //      >= 0, so det F's sign lands on sigma_2.
 // Every step is branch-free: masks from comparisons go to select (number_ops.hpp), and
 // the number of sweeps is fixed, so eight lanes of F8 run the same instructions.
 //
 // Guards (results/ROBUSTNESS.md, "The hunt", SVD): every rsqrt argument is floored at the
-// smallest normal number (min_normal). A Jacobi rotation whose half-angle vector
-// (ch, sh) has ch^2 + sh^2 <= min_normal has S_pp - S_qq and S_pq below 1e-19 (F^ is
-// O(1)): the pair is diagonal far below rounding and the rotation is the identity. That is
-// also the case of repeated eigenvalues with a zero coupling (F = I, F = 0, F = diag(a, a,
-// b)): V stays exactly I there, where the tan(theta/2) formula would be 0 / 0. A QR rotation
+// smallest normal number (min_normal). A Jacobi rotation whose tan theta has a denominator
+// |h| + sqrt(h^2 + b^2) <= min_normal has S_pp - S_qq and S_pq below it (F^ is O(1)): the
+// pair is diagonal far below rounding and the rotation is the identity. That is also the
+// case of repeated eigenvalues with a zero coupling (F = I, F = 0, F = diag(a, a, b)): V
+// stays exactly I there, where tan theta would be 0 / 0. A QR rotation
 // with a1^2 + a2^2 <= min_normal has nothing to zero and is the identity. The scale's
 // reciprocal is of a number >= min_normal. No division by a difference or sum of singular
 // values occurs (the SVD's derivative, which a later issue may need, has those). Input with
@@ -166,45 +167,47 @@ inline Mat3<T> scaled_to_unit(const Mat3<T>& F, T& scale) {
   return Fs;
 }
 
-// The half angle (ch, sh) = (cos, sin)(theta / 2) of the Jacobi rotation that diagonalizes
-// [[a, b], [b, d]]: tan(2 theta) = 2 b / (a - d), |theta| <= pi/4. With h = (a - d) / 2 and
-// D = |h| + sqrt(h^2 + b^2) (the root without cancellation), tan theta = sgn(h) b / D and
-// tan(theta / 2) = sgn(h) b / (D + sqrt(D^2 + b^2)); sgn(0) = +1 (theta = pi/4 for a = d).
+// The Jacobi rotation (c, s) = (cos, sin) theta that diagonalizes [[a, b], [b, d]]:
+// tan(2 theta) = 2 b / (a - d), |theta| <= pi/4. With h = (a - d) / 2, the root without
+// cancellation gives tan theta = t = sgn(h) b / (|h| + sqrt(h^2 + b^2)), and then
+// c = 1 / sqrt(1 + t^2), s = t c (t is returned too, for the rotated pair); sgn(0) = +1
+// (theta = pi/4 for a = d). h = b = 0 (to below rounding: the denominator under
+// min_normal, so |b| is too) gives t = 0, the identity: also the case of repeated
+// eigenvalues with a zero coupling (F = I, F = 0, F = diag(a, a, b)).
+// The sweeps are a chain of dependent rotations (each needs the S the last one left), so
+// this is written for the chain's length: one sqrt, one division and one rsqrt deep.
 template <class T>
-inline void jacobi_half_angle(T a, T d, T b, T& ch, T& sh) {
+inline void jacobi_cos_sin(T a, T d, T b, T& c, T& s, T& t) {
   const T h = T(0.5) * (a - d);
-  const T D = abs_of(h) + sqrt_of(h * h + b * b);
-  const T n = D * D + b * b;
-  const T ch0 = D + n * rsqrt_of(max_of(n, min_normal(n)));  // D + sqrt(n)
-  const T sh0 = select(h < T(0), -b, b);
-  const T n2 = ch0 * ch0 + sh0 * sh0;
-  const T w = rsqrt_of(max_of(n2, min_normal(n2)));
-  const auto diagonal = n2 <= min_normal(n2);  // h = b = 0 (to below rounding): nothing to do
-  ch = select(diagonal, T(1), w * ch0);
-  sh = select(diagonal, T(0), w * sh0);
+  const T den = abs_of(h) + sqrt_of(h * h + b * b);
+  t = select(h < T(0), -b, b) / max_of(den, min_normal(den));
+  c = rsqrt_of(T(1) + t * t);
+  s = t * c;
 }
 
 // One Jacobi rotation on the pair (p, q) = (k+1, k+2) mod 3, about axis k (step 1).
-// Q e_p = c e_p + s e_q, (c, s) = (cos theta, sin theta) from the half angle (ch, sh):
-// c = ch^2 - sh^2, s = 2 ch sh. S <- Q^T S Q, quaternion qv <- qv (x) (ch, sh e_k).
+// Q e_p = c e_p + s e_q. S <- Q^T S Q, quaternion qv <- qv (x) (ch, sh e_k), with the half
+// angle from c, s: ch = sqrt((1 + c) / 2), sh = s / (2 ch) (c >= cos(pi/4): no cancellation).
+// The half angle is off the chain of the sweeps: only the quaternion, a chain of its own,
+// waits for it.
 template <class T>
 inline void jacobi_rotation(Mat3<T>& S, T& qw, T qv[3], int k) {
   const int p = (k + 1) % 3, q = (k + 2) % 3;
   const T a = S(p, p), d = S(q, q), b = S(p, q);
-  T ch, sh;
-  jacobi_half_angle(a, d, b, ch, sh);
-  const T c = ch * ch - sh * sh, s = T(2) * ch * sh;
-  const T cc = c * c, ss = s * s, cs = c * s;
+  T c, s, t;
+  jacobi_cos_sin(a, d, b, c, s, t);
+  // The rotated pair, in the form that needs only t (Rutishauser's): the Jacobi rotation
+  // makes S_pq zero, and then S_pp = a + t b, S_qq = d - t b exactly in real arithmetic.
   const T Spk = S(p, k), Sqk = S(q, k);
-  const T Spp = cc * a + T(2) * cs * b + ss * d;
-  const T Sqq = ss * a - T(2) * cs * b + cc * d;
-  const T Spq = b * (cc - ss) + cs * (d - a);
-  S(p, p) = Spp;
-  S(q, q) = Sqq;
-  S(p, q) = S(q, p) = Spq;
+  S(p, p) = a + t * b;
+  S(q, q) = d - t * b;
+  S(p, q) = S(q, p) = T(0);
   S(p, k) = S(k, p) = c * Spk + s * Sqk;
   S(q, k) = S(k, q) = c * Sqk - s * Spk;
 
+  const T half = T(0.5) * (T(1) + c);  // cos^2(theta / 2), in [0.85, 1]
+  const T u = rsqrt_of(half);
+  const T ch = half * u, sh = T(0.5) * s * u;
   // (qw, qv) (x) (ch, sh e_k) = (qw ch - sh qv_k, qw sh e_k + ch qv + sh qv x e_k),
   // (qv x e_k) = (.., qv_q at p, -qv_p at q).
   const T w0 = qw, vp = qv[p], vq = qv[q], vk = qv[k];
@@ -237,9 +240,8 @@ inline void cond_swap(M m, Mat3<T>& B, Mat3<T>& V, T n[3], int i, int j) {
 template <class T>
 inline void polish_small_pair(Mat3<T>& B, Mat3<T>& V, T n[3]) {
   const T b = B(0, 1) * B(0, 2) + B(1, 1) * B(1, 2) + B(2, 1) * B(2, 2);
-  T ch, sh;
-  jacobi_half_angle(n[1], n[2], b, ch, sh);
-  const T c = ch * ch - sh * sh, s = T(2) * ch * sh;
+  T c, s, t;
+  jacobi_cos_sin(n[1], n[2], b, c, s, t);
   for (int r = 0; r < 3; ++r) {
     const T b1 = B(r, 1), b2 = B(r, 2), v1 = V(r, 1), v2 = V(r, 2);
     B(r, 1) = c * b1 + s * b2;
@@ -250,22 +252,16 @@ inline void polish_small_pair(Mat3<T>& B, Mat3<T>& V, T n[3]) {
   for (int c2 = 1; c2 < 3; ++c2) n[c2] = B(0, c2) * B(0, c2) + B(1, c2) * B(1, c2) + B(2, c2) * B(2, c2);
 }
 
-// The Givens rotation of rows p, q of B that zeroes B(q, col); U <- U G^T (step 3).
+// The Givens rotation of rows p, q of B that zeroes B(q, col); U <- U G^T (step 3):
+// (c, s) = (a1, a2) / rho, rho = sqrt(a1^2 + a2^2), so that B(p, col) becomes rho >= 0. With
+// a1^2 + a2^2 <= min_normal there is nothing to zero, and the rotation is the identity.
 template <class T>
 inline void qr_rotation(Mat3<T>& B, Mat3<T>& U, int p, int q, int col) {
   const T a1 = B(p, col), a2 = B(q, col);
   const T r2 = a1 * a1 + a2 * a2;
   const auto something = r2 > min_normal(r2);
-  const T rho = sqrt_of(r2);
-  // tan(theta/2) = a2 / (rho + a1) = (rho - a1) / a2: the form with |a1| + rho, no cancellation.
-  const T big = select(something, abs_of(a1) + rho, T(1));
-  const T small = select(something, a2, T(0));
-  const auto neg = a1 < T(0);
-  T ch = select(neg, small, big), sh = select(neg, big, small);
-  const T w = rsqrt_of(ch * ch + sh * sh);  // >= min_normal: ch or sh is >= rho, or 1
-  ch = ch * w;
-  sh = sh * w;
-  const T c = ch * ch - sh * sh, s = T(2) * ch * sh;
+  const T w = rsqrt_of(max_of(r2, min_normal(r2)));
+  const T c = select(something, a1 * w, T(1)), s = select(something, a2 * w, T(0));
   for (int j = 0; j < 3; ++j) {
     const T bp = B(p, j), bq = B(q, j);
     B(p, j) = c * bp + s * bq;
