@@ -53,9 +53,14 @@ struct Node4ArenaKernel {
 // The run-batched kernels of simd_run8.hpp (float, MLS; avx2-mls): the lanes of an F8 batch
 // that share a base node (a run) go through the SoA node loops together; the lanes of runs
 // shorter than MinRun take Node4ArenaKernel's per-particle loops.
-template <int MinRun>
+// Prefetch: P2G asks for the particle fields' next lines kP2GPrefetch particles ahead
+// (BlockedTransfer::p2g_block). P2G visits the blocks colour by colour, and blocks of one
+// colour are not adjacent in memory, so the hardware prefetcher starts over at every block
+// (as in the fused pass, fused_transfer.hpp, where the same request paid).
+template <int MinRun, bool Prefetch = false>
 struct Run8ArenaKernel : Node4ArenaKernel<true> {
   static constexpr int min_run = MinRun;
+  static constexpr bool prefetch = Prefetch;
   template <Scheme S>
   [[gnu::always_inline]] static void p2g_run(const Batch8& bt, const P2GTerms<F8>& t, F8 mass, __m256 sel, float* base) {
     static_assert(S == Scheme::mls, "the run-batched loops are MLS only");
@@ -70,6 +75,9 @@ struct Run8ArenaKernel : Node4ArenaKernel<true> {
 
 template <class Kernel>
 concept RunKernel = requires { Kernel::min_run; };
+template <class Kernel>
+concept PrefetchingKernel = requires { Kernel::prefetch; } && Kernel::prefetch;
+inline constexpr std::uint32_t kP2GPrefetch = 64;  // particles ahead: 4 lines of each field
 
 // The batch of a storage type: its SIMD number type V (width particles per register), the
 // factors' layout for the node loops (Batch, Lane) and the masked particle loads and stores.
@@ -204,7 +212,11 @@ class BlockedTransfer final : public Transfer {
     const std::uint32_t end = st_.end_particle(b);
     if constexpr (Batched) {
       const StepConstants<V, 2, Md> k(st_.params());
-      for (std::uint32_t i = st_.first_particle(b); i < end; i += kWidth) {
+      const std::uint32_t first = st_.first_particle(b);
+      for (std::uint32_t i = first; i < end; i += kWidth) {
+        if constexpr (PrefetchingKernel<Kernel>) {
+          if (((i - first) & 15) == 0) prefetch_p2g<Md>(ps, i + kP2GPrefetch);  // once per 64-byte line
+        }
         const int m = int(std::min<std::uint32_t>(kWidth, end - i));
         const __m256i mask = BT::mask(m);
         ParticleState<V> p;
@@ -311,6 +323,22 @@ class BlockedTransfer final : public Transfer {
       }
     }
   }
+  // The lines of the fields P2G reads, at particle i (past a block's end: the next block's,
+  // or free slots; a prefetch never faults).
+  template <Model Md>
+  [[gnu::always_inline]] static void prefetch_p2g(const Particles<T>& ps, std::uint32_t i) {
+    const auto line = [&](int f) { _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0); };
+    for (int f = 0; f < kF; ++f) line(f);  // x, v, C
+    line(kMass);
+    line(kVolume);
+    if constexpr (carried<Md>) {
+      for (int f = kTau; f < kMaxFields; ++f) line(f);
+    } else {
+      for (int f = kF; f < kF + 9; ++f) line(f);
+      if constexpr (is_plastic(Md)) line(kJp);
+    }
+  }
+
   // The end of a batch's G2P (g2p_finish), and for a carried stress, the projection that
   // gives it and its store.
   template <Model Md, class K>
