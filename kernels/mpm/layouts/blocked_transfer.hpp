@@ -324,18 +324,19 @@ class BlockedTransfer final : public Transfer {
     }
   }
   // The lines of the fields P2G reads, at particle i (past a block's end: the next block's,
-  // or free slots; a prefetch never faults).
+  // or free slots; a prefetch never faults). Plain loops: written with a lambda per line,
+  // gcc 12 emitted no prefetch at all (check with objdump -d | grep prefetcht0).
   template <Model Md>
   [[gnu::always_inline]] static void prefetch_p2g(const Particles<T>& ps, std::uint32_t i) {
-    const auto line = [&](int f) { _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0); };
-    for (int f = 0; f < kF; ++f) line(f);  // x, v, C
-    line(kMass);
-    line(kVolume);
+    // x, v, C, mass, volume; then F (and jp), or the carried stress instead.
+    constexpr int kState[] = {kX, kX + 1, kX + 2, kV, kV + 1, kV + 2, kC, kC + 1, kC + 2, kC + 3, kC + 4, kC + 5, kC + 6, kC + 7,
+                              kC + 8, kMass, kVolume};
+    for (int f : kState) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
     if constexpr (carried<Md>) {
-      for (int f = kTau; f < kMaxFields; ++f) line(f);
+      for (int f = kTau; f < kMaxFields; ++f) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
     } else {
-      for (int f = kF; f < kF + 9; ++f) line(f);
-      if constexpr (is_plastic(Md)) line(kJp);
+      for (int f = kF; f < kF + 9; ++f) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
+      if constexpr (is_plastic(Md)) _mm_prefetch(reinterpret_cast<const char*>(ps.jp() + i), _MM_HINT_T0);
     }
   }
 
