@@ -11,7 +11,10 @@
 //         node (vhaddps tree) and ONE load-add-store per node and run;
 //   G2P:  v_p = sum_i N_ip v_i, B_p = sum_i N_ip v_i (x_i - x_p)^T, C_p = M_p^-1 B_p,
 //         node velocities broadcast to all lanes, sums kept per lane (no cross-lane work).
-// Lanes in runs shorter than kMinRun take avx2-mls-node4's per-particle loops.
+// Lanes in runs shorter than kMinRun take avx2-mls-node4's per-particle loops. P2G asks for
+// each particle field's lines 64 particles ahead (Run8ArenaKernel's Prefetch): it visits the
+// blocks colour by colour, so the hardware prefetcher starts over at every block
+// (results/P2G.md, attempt 4: P2G 32.9 -> 27.5 ns in one run).
 #include "mpm/layouts/blocked_transfer.hpp"
 #include "mpm/variant.hpp"
 
@@ -19,6 +22,6 @@ namespace {
 using namespace mpm;
 constexpr int kMinRun = 3;  // results/P2G.md: measured threshold
 constexpr VariantInfo kInfo{"avx2-mls", Scheme::mls, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
-                            "MLS-MPM: AVX2+FMA run-batched SoA node loops (particles sharing a base node), blocked with L1 arenas, TBB; factors 8 particles at a time", &make_instance<BlockedTransfer<Scheme::mls, Run8ArenaKernel<kMinRun>, true>>};
+                            "MLS-MPM: AVX2+FMA run-batched SoA node loops (particles sharing a base node), blocked with L1 arenas, TBB; factors 8 particles at a time; P2G prefetches the particle fields", &make_instance<BlockedTransfer<Scheme::mls, Run8ArenaKernel<kMinRun, true>, true>>};
 MPM_REGISTER_VARIANT(kInfo);
 }  // namespace

@@ -11,6 +11,6 @@ namespace {
 using namespace mpm;
 constexpr VariantInfo kInfo{"avx2-mls-resort", Scheme::mls, "avx2", Layout::blocked, Precision::f32, Isa::avx2, Threading::tbb,
                             "avx2-mls with a full re-sort of every particle after every step (the bins not kept across steps)",
-                            &make_instance<BlockedTransfer<Scheme::mls, Run8ArenaKernel<3>, true, float, Rebin::every_step>>};
+                            &make_instance<BlockedTransfer<Scheme::mls, Run8ArenaKernel<3, true>, true, float, Rebin::every_step>>};
 MPM_REGISTER_VARIANT(kInfo);
 }  // namespace
