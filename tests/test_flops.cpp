@@ -56,8 +56,9 @@ TEST(Flops, PinnedCountsOfTheAccuracyKnobs) {
 //   only), + 34 in G2P (det F and its cbrt); snow: corotated's stress with the hardening
 //   exp (+ 232), G2P + 95 (the test that every singular value is inside the elastic
 //   interval, F^T F and six minors: the counter's F is, so no SVD; a yielding particle
-//   adds + 1209: an SVD, the clamp, F_E and F_P rebuilt); sand: Hencky StVK
-//   in P2G (+ 1140: SVD and 3 logs), the return mapping in G2P (+ 1233).
+//   adds + 903: an SVD, the clamp, F_E and F_P rebuilt); sand: Hencky StVK
+//   in P2G (+ 834: SVD and 3 logs), the return mapping in G2P (+ 927). (The SVD is 823;
+//   1129 before its rotations were written for their chain, results/MATERIALS.md section 10.)
 struct ModelPin {
   mpm::Model model;
   double mls_p2g, mls_g2p, apic_p2g, apic_g2p;
@@ -65,7 +66,7 @@ struct ModelPin {
 constexpr ModelPin kModelPins[] = {
     {mpm::Model::linear, 963, 879, 1655, 1581},      {mpm::Model::corotated, 1190, 879, 1882, 1581},
     {mpm::Model::neohookean, 994, 879, 1686, 1581},  {mpm::Model::fluid, 922, 913, 1614, 1615},
-    {mpm::Model::snow, 1195, 974, 1887, 1676},      {mpm::Model::sand, 2103, 2112, 2795, 2814},
+    {mpm::Model::snow, 1195, 974, 1887, 1676},      {mpm::Model::sand, 1797, 1806, 2489, 2508},
 };
 
 TEST(Flops, PinnedCountsPerModel) {
