@@ -32,14 +32,7 @@ Fast fast_body(double speed_cells, mpm::Arrangement a = mpm::Arrangement::shuffl
   s.cell_lo = {6, 40, 6};
   s.cell_hi = {14, 48, 14};
   f.particles = mpm::make_lattice(s, f.params.dx);
-  const double v = speed_cells * f.params.dx / f.params.dt;
-  for (std::size_t i = 0; i < f.particles.size(); ++i) {
-    f.particles.v(0)[i] = v;
-    f.particles.v(1)[i] = -v;
-    f.particles.v(2)[i] = 0.5 * v;
-    f.particles.C(0, 1)[i] = 2.0;  // a shear flow on top: neighbours move apart
-    f.particles.C(1, 0)[i] = -2.0;
-  }
+  mpm_test::drift_and_shear(f.particles, speed_cells * f.params.dx / f.params.dt);
   return f;
 }
 

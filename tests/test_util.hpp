@@ -71,6 +71,18 @@ inline mpm::LatticeSpec small_lattice(mpm::Arrangement a, std::uint64_t seed = 3
   return s;
 }
 
+// Every particle moving at v along (1, -1, 0.5), with a shear flow on top (C_01 = 2,
+// C_10 = -2: neighbours move apart), so that particles cross block faces every step.
+inline void drift_and_shear(mpm::Particles<double>& ps, double v) {
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    ps.v(0)[i] = v;
+    ps.v(1)[i] = -v;
+    ps.v(2)[i] = 0.5 * v;
+    ps.C(0, 1)[i] = 2.0;
+    ps.C(1, 0)[i] = -2.0;
+  }
+}
+
 // A body of 8^3 cells moving at `speed` cells per step along (1, -1, 0.5) with a shear
 // flow on top, toward the domain's low y face (slip boundary, gravity on): its particles
 // cross block faces every step, and pile up against the boundary band.
@@ -89,14 +101,7 @@ inline MovingBody moving_body(double speed_cells) {
   s.cell_lo = {6, 5, 6};  // 2 cells above the band of 3 at the low y face
   s.cell_hi = {14, 13, 14};
   p.particles = mpm::make_lattice(s, p.params.dx);
-  const double v = speed_cells * p.params.dx / p.params.dt;
-  for (std::size_t i = 0; i < p.particles.size(); ++i) {
-    p.particles.v(0)[i] = v;
-    p.particles.v(1)[i] = -v;
-    p.particles.v(2)[i] = 0.5 * v;
-    p.particles.C(0, 1)[i] = 2.0;
-    p.particles.C(1, 0)[i] = -2.0;
-  }
+  drift_and_shear(p.particles, speed_cells * p.params.dx / p.params.dt);
   return p;
 }
 
