@@ -107,6 +107,9 @@ def ladder(rows, out, plt):
 def roofline(rows, out, plt):
     rows = [r for r in rows if not r.get("peer")]
     one = [r for r in rows if r["threads"] == min(x["threads"] for x in rows) and r["phase"] in BYTES]
+    # A phase that moves no bytes and does no FLOPs of its own has no point: the fused
+    # variant's P2G row (its P2G runs inside its G2P pass, whose row carries both).
+    one = [r for r in one if r["useful_flops_per_particle"] > 0 and traffic(r)[0] > 0]
     fig, ax = plt.subplots(figsize=(8, 5.5))
     peaks = sorted({r["peak_gflops"] for r in one})
     declared = all(number(r, "bytes_per_particle") for r in one)
