@@ -19,7 +19,12 @@ add_compile_options(-Wall -Wextra -Wno-unknown-pragmas)
 
 option(MPM_SANITIZE "Build with address and undefined-behaviour sanitizers" OFF)
 if(MPM_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  # Without use-after-scope: its poisoning of every scope's stack arrays in the SIMD loops
+  # made the sanitizer build 2-3x slower (one file alone: avx2_mls_fused.cpp 136 s -> 77 s,
+  # avx2_mls_cubic_dense.cpp 48 s -> 21 s; the whole build on CI's 2 cores about 1160 s ->
+  # 448 s). Overflows of stack arrays are still caught.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-address-use-after-scope
+                      -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -218,6 +218,7 @@ double energy(const mpm::Particles<double>& ps, const mpm::SimParams& p) {
 }
 
 TEST_P(Stability, StiffMaterialEnergyBounded) {
+  MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS();
   MPM_MAKE_OR_SKIP(t, GetParam());
   mpm::SimParams p = small_params();
   p.E = 1e6;
@@ -345,6 +346,7 @@ TEST_P(Stability, RigidRotationKeepsAngularMomentum) {
 // amplifies rounding more (a 1e-7 perturbation grows 1650x here in ref-polypic, 20x in
 // ref-mls): float PolyPIC ends 5.6e-3 from its reference; its bound is 1e-2.
 TEST_P(Stability, LongRunStaysNearReference) {
+  MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS();
   MPM_MAKE_OR_SKIP(t, GetParam());
   mpm::SimParams p = mpm::benchmark_params(4);
   p.effects.boundary = mpm::Boundary::slip;

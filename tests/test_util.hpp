@@ -36,6 +36,16 @@ inline std::string param_name(const testing::TestParamInfo<std::string>& info) {
   if (!mpm::available(*var##_info)) GTEST_SKIP() << name << ": processor lacks its ISA"; \
   auto var = mpm::make_variant(*var##_info)
 
+// Long numerical runs (hundreds of steps, checking drift or energy, not memory) run in the
+// release suite only: their code paths are the short tests' paths, which the sanitizer
+// build runs, and under the sanitizers these two alone took 340 core-seconds of CI.
+#if defined(__SANITIZE_ADDRESS__)
+#define MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS() \
+  GTEST_SKIP() << "a long numerical run: checked in the release suite (tests/test_util.hpp)"
+#else
+#define MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS() static_cast<void>(0)
+#endif
+
 // A small problem on a power-of-two grid spacing, so that lattice positions are exact in
 // binary: dx = 1/16, domain [0, 1]^3, particles in cells 4..7 (per axis).
 inline mpm::SimParams small_params() {
