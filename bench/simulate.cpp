@@ -173,6 +173,10 @@ void write_report(const std::string& file, const mpm::VariantInfo& info, const O
 
 // The largest stable time step estimate: dx / (max particle speed + elastic wave speed),
 // with the P-wave speed sqrt((lambda + 2 mu) / rho) of the densest particle.
+// The compact kernel's stable step as a fraction of cfl_dt's estimate: its M_p^-1 is 2-2.3x
+// quadratic's, and so is the stress impulse on a node (docs/design.md §8).
+constexpr double kCompactCfl = 0.6;
+
 double cfl_dt(const mpm::SimParams& p, const mpm::Particles<double>& ps, double* speed_out) {
   double vmax = 0, rho = 0;
   for (std::size_t i = 0; i < ps.size(); ++i) {
@@ -253,11 +257,17 @@ int run(const Options& o) {
     if (!o.quiet && params.dt > dt_max)
       fmt::print(stderr, "simulate: implicit: dt = {:g} is {:.3g} times the explicit CFL estimate {:g}\n", params.dt,
                  params.dt / dt_max, dt_max);
-  } else if (params.dt > dt_max)
+  } else if (params.dt > dt_max) {
     fmt::print(stderr,
                "simulate: warning: dt = {:g} exceeds the CFL estimate dx / (|v|max + c) = {:g} (speed {:g} m/s); "
                "expect a blow-up\n",
                params.dt, dt_max, speed);
+  } else if (info.order == mpm::kCompactOrder && params.dt > kCompactCfl * dt_max) {
+    fmt::print(stderr,
+               "simulate: warning: dt = {:g} is {:.2g} of the CFL estimate {:g}: the compact kernel is stable to about "
+               "{:g} of it (docs/design.md §8); expect a blow-up\n",
+               params.dt, params.dt / dt_max, dt_max, kCompactCfl);
+  }
 
   auto transfer = implicit ? nullptr : mpm::make_variant(info);
   if (!o.quiet)

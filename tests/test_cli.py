@@ -605,6 +605,18 @@ class Cli(unittest.TestCase):
         self.assertFalse(os.path.exists(report), "a failed run left --report behind")
         self.assert_fails(run(SIMULATE, scene, "--report=/no/such/dir/r.json", f"--out={self.out}"), 2, "--report", "does not exist")
 
+    def test_simulate_warns_past_the_compact_kernels_step(self):
+        # dt = 0.006 is 0.70 of the CFL estimate (0.00862 s here): fine for quadratic, past
+        # the compact kernel's ~0.6 (docs/design.md section 8).
+        scene = self.scene(particles="lattice = { lower = [0.3, 0.3, 0.3], upper = [0.7, 0.7, 0.7], per_cell = 8 }",
+                           **{"dt = 1e-4": "dt = 0.006", "steps = 2": "steps = 1"})
+        r = run(SIMULATE, scene, "--variant=ref-mls-ck", f"--out={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertIn("the compact kernel is stable to about 0.6", r.stderr)
+        r = run(SIMULATE, scene, "--variant=ref-mls", f"--out={self.out}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertNotIn("warning", r.stderr)
+
     def test_simulate_blow_up_is_caught(self):
         # dt far above the CFL limit (dx / c = 0.05 / 5.8 m/s): the elastic response explodes.
         scene = self.scene(particles="lattice = { lower = [0.3, 0.3, 0.3], upper = [0.7, 0.7, 0.7], per_cell = 8 }",

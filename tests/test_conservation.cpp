@@ -43,24 +43,24 @@ Totals grid_totals(const mpm::DenseGrid<double>& g, double dx) {
 }
 
 // Particle totals: sum m_p, sum m_p v_p, and the APIC angular momentum
-// sum x_p x m_p v_p + m_p D eps : C_p^T, with D = dx^2/4 (quadratic) or dx^2/3 (cubic)
-// (docs/design.md §2 identity). PIC carries no affine part (its P2G treats C_p as 0), so its
-// particles' angular momentum is sum x_p x m_p v_p alone.
-Totals particle_totals(const mpm::Particles<double>& ps, double dx, const mpm::VariantInfo& v) {
+// sum x_p x m_p v_p + m_p eps : B_p^T, with B_p = C_p D_p (test_util.hpp's affine_moment:
+// D = dx^2/4 quadratic, dx^2/3 cubic, the compact kernel's per-particle M_p; docs/design.md
+// §2 identity). PIC carries no affine part (its P2G treats C_p as 0), so its particles'
+// angular momentum is sum x_p x m_p v_p alone.
+Totals particle_totals(const mpm::Particles<double>& ps, double dx, const mpm::VariantInfo& info) {
   Totals t;
-  const double D = v.scheme == mpm::Scheme::pic ? 0.0 : dx * dx / (v.order == 3 ? 3 : 4);
   for (std::size_t i = 0; i < ps.size(); ++i) {
     const double m = ps.mass()[i];
     const double x[3] = {ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]};
     const double v[3] = {ps.v(0)[i], ps.v(1)[i], ps.v(2)[i]};
-    auto C = [&](int r, int c) { return ps.C(r, c)[i]; };
+    const mpm::Mat3<double> B = mpm_test::affine_moment(info, ps, i, dx);
     t.mass += m;
     for (int a = 0; a < 3; ++a) t.p[a] += m * v[a];
-    t.L[0] += m * (x[1] * v[2] - x[2] * v[1]) + m * D * (C(2, 1) - C(1, 2));
-    t.L[1] += m * (x[2] * v[0] - x[0] * v[2]) + m * D * (C(0, 2) - C(2, 0));
-    t.L[2] += m * (x[0] * v[1] - x[1] * v[0]) + m * D * (C(1, 0) - C(0, 1));
+    t.L[0] += m * (x[1] * v[2] - x[2] * v[1]) + m * (B(2, 1) - B(1, 2));
+    t.L[1] += m * (x[2] * v[0] - x[0] * v[2]) + m * (B(0, 2) - B(2, 0));
+    t.L[2] += m * (x[0] * v[1] - x[1] * v[0]) + m * (B(1, 0) - B(0, 1));
     t.scale_p += m * std::hypot(v[0], v[1], v[2]);
-    t.scale_L += m * std::hypot(x[0], x[1], x[2]) * std::hypot(v[0], v[1], v[2]) + m * D * 3 * 2.0;
+    t.scale_L += m * std::hypot(x[0], x[1], x[2]) * std::hypot(v[0], v[1], v[2]) + m * dx * dx / 4 * 3 * 2.0;
   }
   return t;
 }
@@ -88,6 +88,9 @@ TEST_P(Conservation, MassExactOnLattice) {
 // and angular momentum to the grid unchanged, the stress contributions summing to zero.
 TEST_P(Conservation, MomentumLinearAndAngular) {
   MPM_MAKE_OR_SKIP(t, GetParam());
+  if (t_info->order == mpm::kCompactOrder)
+    GTEST_SKIP() << "two grids, of which read_grid shows one: only their average carries the momenta "
+                    "(CompactKernel.P2GOnThePairConservesMassAndMomenta checks the pair)";
   const mpm::SimParams p = small_params();
   mpm::Particles<double> ps = mpm::make_lattice(small_lattice(mpm::Arrangement::shuffled), p.dx);
   mpm::randomize_state(ps, 11, 1.0, 3.0, 0.0);
@@ -114,7 +117,9 @@ TEST_P(Conservation, MomentumLinearAndAngular) {
 }
 
 // Grid velocity v_i = b + A x_i: G2P must return v_p = b + A x_p and C_p = A exactly (to
-// rounding), since quadratic and cubic B-splines reproduce linear fields and D_p is exact;
+// rounding), since quadratic and cubic B-splines reproduce linear fields and D_p is exact
+// (the compact kernel's pair of grids too: write_grid fills grid B from A, exactly for
+// this field, and its C_p at the gather is B_p M_p^-1 there, test_util.hpp);
 // and the F update must use that A: F_p <- (I + dt A) F_p in every scheme (sum v_i gradN_i^T
 // = A). PIC keeps C_p = 0. PolyPIC's higher modes of an affine field are 0, so it is MLS.
 TEST_P(Conservation, AffineFieldReproducedByG2P) {
@@ -141,13 +146,15 @@ TEST_P(Conservation, AffineFieldReproducedByG2P) {
   t->read_particles(out);
   const double tol = tolerance(*t_info) * 10;
   for (std::size_t i = 0; i < ps.size(); ++i) {
+    const double x0[3] = {ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]};
+    const mpm::Mat3<double> C = mpm_test::gradient_at_gather(*t_info, out, i, x0, p.dx);
     double vp[3];
     for (int r = 0; r < 3; ++r) {
       vp[r] = b[r] + A[r][0] * ps.x(0)[i] + A[r][1] * ps.x(1)[i] + A[r][2] * ps.x(2)[i];
       ASSERT_NEAR(out.v(r)[i], vp[r], tol) << "v_p, particle " << i;
       ASSERT_NEAR(out.x(r)[i], ps.x(r)[i] + p.dt * vp[r], tol) << "advection, particle " << i;
       for (int c = 0; c < 3; ++c) {
-        ASSERT_NEAR(out.C(r, c)[i], t_info->scheme == mpm::Scheme::pic ? 0.0 : A[r][c], tol * 10)
+        ASSERT_NEAR(C(r, c), t_info->scheme == mpm::Scheme::pic ? 0.0 : A[r][c], tol * 10)
             << "C_p(" << r << "," << c << "), particle " << i;
         double Fn = ps.F(r, c)[i];
         for (int k = 0; k < 3; ++k) Fn += p.dt * A[r][k] * ps.F(k, c)[i];

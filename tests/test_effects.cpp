@@ -629,9 +629,12 @@ TEST_P(Effects, SpinningSphereDragsABodyAlong) {
   p.gravity = {0.0, -9.8, 0.0};
   // The body: cells 6..9 in x and z, 6..7 in y (y from 0.375); its lowest nodes with mass
   // are at y = 5 dx = 0.3125. The sphere's top is at 0.25 + 0.09 = 0.34.
+  // The compact kernel reaches half a cell less far down (its lowest nodes, on grid B, are at
+  // 5.5 dx = 0.344, above the sphere): its body starts a cell lower, from y = 0.3125.
   mpm::LatticeSpec spec = mpm_test::small_lattice(mpm::Arrangement::lattice);
-  spec.cell_lo = {6, 6, 6};
-  spec.cell_hi = {10, 8, 10};
+  const int lowest = t_info->order == mpm::kCompactOrder ? 5 : 6;
+  spec.cell_lo = {6, lowest, 6};
+  spec.cell_hi = {10, lowest + 2, 10};
   const mpm::Particles<double> ps = mpm::make_lattice(spec, p.dx);
   const Vec w = {0.0, 0.0, 20.0}, top = {0.0, 1.0, 0.0};
   const Vec drag = unit(cross(w, top));  // (-1, 0, 0)

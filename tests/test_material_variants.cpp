@@ -450,6 +450,9 @@ mpm::Particles<double> one_particle(const Mat3<double>& F, double jp) {
 
 TEST_P(MaterialPlumbing, OneParticleStress) {
   MPM_MAKE_OR_SKIP(t, GetParam());
+  if (t_info->order == mpm::kCompactOrder)
+    GTEST_SKIP() << "the hand grid is a B-spline's; CompactKernel.OneParticleStressOfEveryModel "
+                    "recovers the compact kernel's stress from its pair of grids";
   Rng g{5};
   const double sv[3] = {1.06, 0.97, 0.91};
   const Mat3<double> F = mpm::mul_udvt(rotation(g), sv, rotation(g));
@@ -541,8 +544,8 @@ TEST_P(MaterialPlumbing, LinearIsThePreMaterialsCode) {
   const std::string_view impl = t_info->impl;
   // The scalar loops (no FMA, no vectorization) give the same rounding as the hand code;
   // the SIMD variants' stress is checked to tolerance by OneParticleStress.
-  if ((impl != "ref" && impl != "scalar") || t_info->scheme == mpm::Scheme::polypic)
-    GTEST_SKIP() << "bit-for-bit only for the scalar and reference MLS, APIC and PIC code";
+  if ((impl != "ref" && impl != "scalar") || t_info->scheme == mpm::Scheme::polypic || t_info->order == mpm::kCompactOrder)
+    GTEST_SKIP() << "bit-for-bit only for the scalar and reference B-spline MLS, APIC and PIC code";
   Rng g{8};
   const double sv[3] = {1.04, 0.99, 0.93};
   const mpm::Particles<double> one = one_particle(mpm::mul_udvt(rotation(g), sv, rotation(g)), 1.0);
@@ -817,7 +820,8 @@ TEST_P(MaterialPlumbing, SandInsideTheConeIsElastic) {
     for (std::size_t i = 0; i < ps.size(); ++i) {
       // g2p_finish's order of operations: dF = dt C, F + dF F.
       const Mat3<double> F0 = F_of(before, i);
-      Mat3<double> dF = C_of(after, i);
+      const double x0[3] = {before.x(0)[i], before.x(1)[i], before.x(2)[i]};
+      Mat3<double> dF = mpm_test::gradient_at_gather(*t_info, after, i, x0, p.dx);
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) dF(r, c) *= p.dt;
       const Mat3<double> dFF = mul(dF, F0);

@@ -16,9 +16,11 @@ TEST(Registry, EverySchemeAndOrderHasADoubleReference) {
     EXPECT_EQ(r.isa, mpm::Isa::x86_64) << v->name;
     EXPECT_EQ(r.scheme, v->scheme) << v->name;
     EXPECT_EQ(r.order, v->order) << v->name;
-    EXPECT_TRUE(v->order == 2 || v->order == 3) << v->name;
-    // The order is spelled in the name: -cubic for 3, nothing for the quadratic default.
+    EXPECT_TRUE(v->order == 2 || v->order == 3 || v->order == mpm::kCompactOrder) << v->name;
+    // The kernel is spelled in the name: -cubic for 3, -ck for the compact kernel, nothing
+    // for the quadratic default.
     EXPECT_EQ(std::string(v->name).find("-cubic") != std::string::npos, v->order == 3) << v->name;
+    EXPECT_EQ(std::string(v->name).find("-ck") != std::string::npos, v->order == mpm::kCompactOrder) << v->name;
   }
 }
 

@@ -255,8 +255,13 @@ TEST_P(Stability, CompressedAndInvertedF) {
     ps.F(1, 1)[i] = i % 2 ? 0.1 : 1.0;
     ps.F(2, 2)[i] = i % 2 ? 0.1 : 1.0;
   }
+  // The body (density 1) flies apart at ~50 m/s: dt = 1e-3 is already 1.4x the CFL estimate
+  // dx / (|v| + c), past the compact kernel's stable step (about 0.6 CFL, docs/design.md
+  // §8), where it leaves the domain in the third step; it runs at 0.4x that dt.
+  if (t_info->order == mpm::kCompactOrder) p.dt *= 0.4;
   const Pair r = run_both(*t_info, p, ps, 3);
-  EXPECT_FALSE(mpm::find_bad_particle(r.mine, p.domain));
+  const auto bad = mpm::find_bad_particle(r.mine, p.domain);
+  EXPECT_FALSE(bad) << (bad ? bad->what : "");
   EXPECT_LE(mpm::compare_particles(r.mine, r.ref).max(), mpm::tolerance_for(*t_info));
 }
 
@@ -300,7 +305,7 @@ TEST_P(Stability, CrowdedCellAndEmptyBlocks) {
 
 // 10. A stress-free body (E = 0) in rigid rotation: APIC, MLS and PolyPIC transfers
 // conserve angular momentum; over 100 steps the total L_z = sum m (x v_y - y v_x) +
-// m D (C10 - C01) (D = dx^2/4 quadratic, dx^2/3 cubic) must stay within 1e-4 (float) /
+// m (B10 - B01) (B = C D_p, test_util.hpp's affine_moment) must stay within 1e-4 (float) /
 // 1e-10 (double) of its start. PIC-style damping of the affine part, or an inconsistent
 // D_p, makes it decay: PIC itself (C_p = 0) must lose at least 5 % (measured: it keeps 2e-6 of
 // L_z after 100 steps, float and double alike: this small body is almost all surface).
@@ -317,12 +322,13 @@ TEST_P(Stability, RigidRotationKeepsAngularMomentum) {
     ps.C(0, 1)[i] = -w;
     ps.C(1, 0)[i] = w;
   }
-  const double D = p.dx * p.dx / (t_info->order == 3 ? 3 : 4);
   auto Lz = [&](const mpm::Particles<double>& q) {
     double L = 0;
-    for (std::size_t i = 0; i < q.size(); ++i)
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      const mpm::Mat3<double> B = mpm_test::affine_moment(*t_info, q, i, p.dx);  // PIC: 0
       L += q.mass()[i] * ((q.x(0)[i] - cx) * q.v(1)[i] - (q.x(1)[i] - cy) * q.v(0)[i]) +
-           q.mass()[i] * D * (q.C(1, 0)[i] - q.C(0, 1)[i]);
+           q.mass()[i] * (B(1, 0) - B(0, 1));
+    }
     return L;
   };
   const double L0 = Lz(ps);

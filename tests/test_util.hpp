@@ -12,6 +12,7 @@
 #include "mpm/grid.hpp"
 #include "mpm/harness/scene.hpp"
 #include "mpm/particles.hpp"
+#include "mpm/physics/compact_kernel.hpp"
 #include "mpm/transfer.hpp"
 
 namespace mpm_test {
@@ -45,6 +46,41 @@ inline std::string param_name(const testing::TestParamInfo<std::string>& info) {
 #else
 #define MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS() static_cast<void>(0)
 #endif
+
+// B_p = C_p D_p, the affine moment of particle i's velocity field, whose antisymmetric
+// part is its share of the angular momentum (m_p eps : B_p^T): D_p = dx^2/4 I (quadratic),
+// dx^2/3 I (cubic), the compact kernel's per-particle M_p at the particle's position
+// (physics/compact_kernel.hpp). PIC carries no affine part: zero.
+inline mpm::Mat3<double> affine_moment(const mpm::VariantInfo& v, const mpm::Particles<double>& ps, std::size_t i,
+                                       double dx) {
+  mpm::Mat3<double> C;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) C(r, c) = v.scheme == mpm::Scheme::pic ? 0.0 : ps.C(r, c)[i];
+  if (v.order == mpm::kCompactOrder) {
+    const double x[3] = {ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]};
+    return mpm::compact_b_from_c(C, x, dx, 1 / dx);
+  }
+  const double D = dx * dx / (v.order == 3 ? 3 : 4);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) C(r, c) *= D;
+  return C;
+}
+
+// The velocity gradient that G2P used for particle i's F update, from its state `after`
+// and its position x_before before the G2P: C_p itself for the B-splines; for the compact
+// kernel, which keeps B_p and reports C = B_p M_p^-1 at the current position, B_p
+// M_p^-1 at x_before (physics/compact_kernel.hpp).
+inline mpm::Mat3<double> gradient_at_gather(const mpm::VariantInfo& v, const mpm::Particles<double>& after, std::size_t i,
+                                            const double x_before[3], double dx) {
+  mpm::Mat3<double> C;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) C(r, c) = after.C(r, c)[i];
+  if (v.order != mpm::kCompactOrder) return C;
+  const mpm::Mat3<double> B = affine_moment(v, after, i, dx);
+  mpm::CompactStencil<double> s;
+  s.compute(x_before, dx, 1 / dx);
+  return mpm::matmul(B, s.m_inv);
+}
 
 // A small problem on a power-of-two grid spacing, so that lattice positions are exact in
 // binary: dx = 1/16, domain [0, 1]^3, particles in cells 4..7 (per axis).

@@ -15,6 +15,7 @@
 //   rsqrt_of(x)           1 / sqrt(x); callers pass x >= min_normal (a SIMD rsqrt with its
 //                         Newton step turns 0 into NaN, not inf)
 //   log_of, exp_of, cbrt_of
+//   sin_of                (the compact kernel's weights, compact_kernel.hpp)
 //   min_normal(x)         (math.hpp) the smallest positive normal number of x's type
 //   epsilon_of(x)         the machine epsilon of x's precision, as an x (FLT_EPSILON for
 //                         float lanes, DBL_EPSILON for double ones)
@@ -59,6 +60,8 @@ inline float exp_of(float x) { return std::exp(x); }
 inline double exp_of(double x) { return std::exp(x); }
 inline float cbrt_of(float x) { return std::cbrt(x); }  // defined for x < 0: cbrt(-8) = -2
 inline double cbrt_of(double x) { return std::cbrt(x); }
+inline float sin_of(float x) { return std::sin(x); }
+inline double sin_of(double x) { return std::sin(x); }
 
 MPM_TARGET_END
 }  // namespace mpm

@@ -91,7 +91,7 @@ struct VariantInfo {
   Threading threading;
   const char* summary;  // one line: what it computes and how
   std::unique_ptr<Transfer> (*make)();
-  int order = 2;  // B-spline order: 2 quadratic (27 nodes), 3 cubic (64 nodes)
+  int order = 2;  // kernel: 2 quadratic (27 nodes), 3 cubic (64 nodes), kCompactOrder (types.hpp)
 };
 
 // `flags`: the compiler flags the variant's file was built with beyond the project's own

@@ -17,7 +17,11 @@ enum class Scheme : std::uint8_t { mls, apic, pic, polypic };
 // Whether the scheme's force and F update go through gradN (APIC-style) rather than
 // through N_i and C_p (MLS-style).
 constexpr bool uses_grad_n(Scheme s) { return s == Scheme::apic || s == Scheme::pic; }
-// The B-spline orders the suite has: 2 quadratic (27 nodes), 3 cubic (64 nodes).
+// The kernels the suite has, by their `order` (VariantInfo, the CSVs' order column): the
+// B-splines 2 quadratic (27 nodes), 3 cubic (64 nodes), and 1 the compact kernel of CK-MPM
+// (physics/compact_kernel.hpp: two nodes per axis, as a first-order spline's support, on
+// each of two staggered grids, 2 x 8 nodes; it is not the linear B-spline).
+inline constexpr int kCompactOrder = 1;
 std::string_view order_name(int order);
 enum class Boundary : std::uint8_t { none, slip, sticky };
 enum class Layout : std::uint8_t { dense, blocked };

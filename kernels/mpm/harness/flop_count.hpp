@@ -1,7 +1,7 @@
 // Useful FLOPs, counted (docs/design.md §5): the generic kernels of transfer_kernels.hpp and
 // grid_update.hpp run on one particle / one node with Counted<double>, a number that counts
 // the operations done on it. Convention: + - * / each 1 (an FMA, written a * b + c, is 2),
-// sqrt, 1/sqrt, log, exp and cbrt 1 each (the materials' number_ops.hpp set: one result
+// sqrt, 1/sqrt, log, exp, cbrt and sin 1 each (the materials' number_ops.hpp set: one result
 // each, like a division, though they cost more cycles); comparisons, select, abs, min,
 // max, negation, floor and conversions 0. These are the FLOPs of the algorithm as
 // the references compute it; a variant that hoists or fuses work does fewer instructions,
@@ -21,7 +21,8 @@ struct FlopCounts {
   double grid_node = 0;  // per grid node with mass: normalization and gravity
 };
 
-// Counted for the scheme's P2G and G2P at the B-spline order (2 quadratic, 3 cubic) with
+// Counted for the scheme's P2G and G2P with the kernel `order` (2 quadratic, 3 cubic,
+// kCompactOrder the compact kernel, mls only: physics/compact_kernel.hpp) and
 // the material model's stress (P2G) and its projection after the F update (G2P: fluid,
 // snow, sand), on the model's default keys; gravity on (the benchmark). The grid update's
 // count is the normalization and gravity alone, whatever the model. Throws ModelNotBuilt

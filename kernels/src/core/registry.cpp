@@ -15,7 +15,9 @@ std::string_view to_string(Scheme s) {
   }
   return "?";
 }
-std::string_view order_name(int order) { return order == 3 ? "cubic" : order == 2 ? "quadratic" : "?"; }
+std::string_view order_name(int order) {
+  return order == 3 ? "cubic" : order == 2 ? "quadratic" : order == kCompactOrder ? "compact" : "?";
+}
 std::string_view to_string(Boundary b) {
   switch (b) {
     case Boundary::none: return "none";

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
+#include "mpm/physics/compact_kernel.hpp"
 #include "mpm/physics/grid_update.hpp"
 #include "mpm/physics/polypic.hpp"
 #include "mpm/harness/scene.hpp"
@@ -49,6 +51,7 @@ Counted rsqrt_of(Counted x) { return op(1.0 / std::sqrt(x.v)); }
 Counted log_of(Counted x) { return op(std::log(x.v)); }
 Counted exp_of(Counted x) { return op(std::exp(x.v)); }
 Counted cbrt_of(Counted x) { return op(std::cbrt(x.v)); }
+Counted sin_of(Counted x) { return op(std::sin(x.v)); }
 Counted min_normal(Counted) { return Counted(std::numeric_limits<double>::min()); }
 Counted epsilon_of(Counted) { return Counted(std::numeric_limits<double>::epsilon()); }
 Counted floor_of(Counted x) { return Counted(std::floor(x.v)); }
@@ -105,6 +108,30 @@ FlopCounts count() {
   g_flops = 0;
   normalize_node<Effects<true, Boundary::none>>(node, dt, g);
   f.grid_node = double(g_flops);
+  return f;
+}
+
+// The compact kernel's MLS P2G and G2P (physics/compact_kernel.hpp): both grids' 8 nodes,
+// the weights' sin per axis and grid, M_p and its inverse.
+template <Model Md>
+FlopCounts count_compact() {
+  SimParams params = benchmark_params();
+  params.material.model = Md;
+  const StepConstants<Counted, 2, Md> k(params);
+  FlopCounts f;
+  Counted node[4];
+  g_flops = 0;
+  p2g_compact_particle(sample_particle(), k, [&](int, int, int, int, const Counted dmv[3], Counted dm) {
+    for (int r = 0; r < 3; ++r) node[r] += dmv[r];
+    node[3] += dm;
+  });
+  f.p2g = double(g_flops);
+  for (auto& n : node) n = Counted(0.25);
+  ParticleState<Counted> p = sample_particle();
+  g_flops = 0;
+  g2p_compact_particle(p, k, [&](int, int, int, int) { return node; });
+  f.g2p = double(g_flops);
+  f.grid_node = count<Scheme::mls, 2, Md>().grid_node;
   return f;
 }
 
@@ -177,6 +204,11 @@ FlopCounts count_flops(Scheme s, int order, Model model) {
       }
       return FlopCounts{};
     };
+    if (order == kCompactOrder) {
+      if (s != Scheme::mls) throw std::invalid_argument("count_flops: the compact kernel is built for mls only");
+      f = count_compact<Md>();
+      return;
+    }
     f = order == 3 ? of_order.template operator()<3>() : of_order.template operator()<2>();
   });
   return f;
@@ -184,7 +216,7 @@ FlopCounts count_flops(Scheme s, int order, Model model) {
 
 std::string flop_convention() {
   return "useful FLOPs counted by running the reference kernels on a counting type: + - * / = 1, FMA = 2, "
-         "sqrt, 1/sqrt, log, exp, cbrt = 1 each; comparisons, select, abs, min, max = 0";
+         "sqrt, 1/sqrt, log, exp, cbrt, sin = 1 each; comparisons, select, abs, min, max = 0";
 }
 
 }  // namespace mpm

@@ -1,0 +1,155 @@
+// A complete variant body for the compact kernel (CK-MPM, physics/compact_kernel.hpp) in
+// scalar code: particles as SoA in precision T, two dense grids (A at i dx, B at
+// (i + 1/2) dx), the per-particle kernels of compact_kernel.hpp in plain loops. The
+// reference ref-mls-ck is this class with T = double.
+//
+// Grid B is held in its own frame, shifted by -1/2 dx on every axis: its node (i, j, k)
+// sits there at (i, j, k) dx, so that it is an ordinary DenseGrid and its update is the
+// ordinary update_grid with the domain's origin and every collider's centre shifted by
+// -1/2 dx (velocities and spins unchanged: the shift is a translation).
+//
+// The particles' C field holds B_p (compact_kernel.hpp says why); read_particles and
+// set_up convert to and from C_p = B_p M_p^-1 at the particle's position. read_grid gives
+// grid A, write_grid sets grid A and grid B (B by trilinear interpolation of A's node
+// velocities, exact for the affine fields the G2P tests write): the hooks of the
+// single-grid tests, which see one grid where this variant has two.
+#pragma once
+
+#include "mpm/grid.hpp"
+#include "mpm/particles.hpp"
+#include "mpm/physics/compact_kernel.hpp"
+#include "mpm/physics/grid_update.hpp"
+#include "mpm/target.hpp"
+#include "mpm/transfer.hpp"
+
+namespace mpm {
+MPM_TARGET_BEGIN
+
+// The scene of grid B, in its frame: the domain and the colliders moved by -1/2 dx.
+inline SimParams staggered_frame(const SimParams& p) {
+  SimParams b = p;
+  for (int a = 0; a < 3; ++a) b.domain.origin[a] -= 0.5 * p.dx;
+  for (Collider& c : b.effects.colliders)
+    for (int a = 0; a < 3; ++a) c.center[a] -= 0.5 * p.dx;
+  return b;
+}
+
+template <class T>
+class ScalarDenseCompact final : public Transfer {
+ public:
+  void set_up(const SimParams& params, const Particles<double>& initial) override {
+    params_ = params;
+    params_b_ = staggered_frame(params);
+    time_ = 0.0;
+    Particles<double> with_b = initial;  // C_p -> B_p at each particle's position
+    for (std::size_t i = 0; i < with_b.size(); ++i) set_c(with_b, i, compact_b_from_c(c_of(with_b, i), x_of(with_b, i).v, params.dx, 1 / params.dx));
+    particles_.assign_from(with_b);
+    grid_[0].allocate(params_.domain, params.dx);
+    grid_[1].allocate(params_b_.domain, params.dx);
+  }
+  void p2g() override {
+    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
+  }
+  void grid_update() override {
+    update_grid(grid_[0], params_, time_, &paths_);
+    GridPathCounts b{};
+    update_grid(grid_[1], params_b_, time_, &b);
+    paths_.plain += b.plain;
+    paths_.edge += b.edge;
+    time_ += params_.dt;
+  }
+  void g2p() override {
+    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
+  }
+  void read_particles(Particles<double>& out) const override {
+    out.assign_from(particles_);
+    for (std::size_t i = 0; i < out.size(); ++i) set_c(out, i, compact_c_from_b(c_of(out, i), x_of(out, i).v, params_.dx, 1 / params_.dx));
+  }
+  void read_grid(DenseGrid<double>& out) const override { out.assign_from(grid_[0]); }
+  void write_grid(const DenseGrid<double>& in) override;
+  std::size_t state_bytes() const override { return particles_.bytes() + grid_[0].bytes() + grid_[1].bytes(); }
+  Traffic traffic() const override {
+    const bool plastic = is_plastic(params_.material.model);
+    return soa_traffic(sizeof(T), loaded_fields(plastic), stored_fields(plastic), grid_[0].nodes() + grid_[1].nodes());
+  }
+
+  // Both grids, for the compact kernel's own tests (tests/test_compact.cpp): grid g's node
+  // (i, j, k) sits at (i + g / 2, j + g / 2, k + g / 2) dx.
+  const DenseGrid<T>& grid(int g) const { return grid_[g]; }
+
+ private:
+  static Mat3<double> c_of(const Particles<double>& ps, std::size_t i) {
+    Mat3<double> c;
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) c(r, k) = ps.C(r, k)[i];
+    return c;
+  }
+  static void set_c(Particles<double>& ps, std::size_t i, const Mat3<double>& c) {
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) ps.C(r, k)[i] = c(r, k);
+  }
+  static Vec3<double> x_of(const Particles<double>& ps, std::size_t i) { return {{ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]}}; }
+
+  template <Model Md>
+  void p2g_with() {
+    grid_[0].clear();
+    grid_[1].clear();
+    const StepConstants<T, 2, Md> k(params_);
+    const std::size_t n = particles_.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      const ParticleState<T> p = load_state<T, k.plastic>(particles_, [i](const T* f) { return f[i]; });
+      p2g_compact_particle(p, k, [&](int g, int gi, int gj, int gk, const T dmv[3], T dm) {
+        T* node = grid_[g].node(grid_[g].id(gi, gj, gk));
+        node[0] += dmv[0];
+        node[1] += dmv[1];
+        node[2] += dmv[2];
+        node[3] += dm;
+      });
+    }
+  }
+
+  template <Model Md>
+  void g2p_with() {
+    const StepConstants<T, 2, Md> k(params_);
+    const std::size_t n = particles_.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      ParticleState<T> p = load_state<T, k.plastic>(particles_, [i](const T* f) { return f[i]; });
+      g2p_compact_particle(p, k, [&](int g, int gi, int gj, int gk) { return grid_[g].node(grid_[g].id(gi, gj, gk)); });
+      store_state<k.plastic>(particles_, p, [i](T* f, T v) { f[i] = v; });
+    }
+  }
+
+  SimParams params_, params_b_;
+  Particles<T> particles_;
+  DenseGrid<T> grid_[2];
+};
+
+template <class T>
+void ScalarDenseCompact<T>::write_grid(const DenseGrid<double>& in) {
+  grid_[0].assign_from(in);
+  // Grid B's node (i, j, k) lies at the centre of A's cell (i, j, k): the mean of that
+  // cell's 8 corners, velocity and mass (a node whose cell leaves A's array gets zero).
+  DenseGrid<T>& b = grid_[1];
+  const auto lo = b.lo();
+  const auto nb = b.n();
+  for (int i = lo[0]; i < lo[0] + nb[0]; ++i)
+    for (int j = lo[1]; j < lo[1] + nb[1]; ++j)
+      for (int k = lo[2]; k < lo[2] + nb[2]; ++k) {
+        double sum[4] = {0, 0, 0, 0};
+        bool inside = true;
+        for (int c = 0; c < 8 && inside; ++c) {
+          const int a = i + (c >> 2), bb = j + ((c >> 1) & 1), cc = k + (c & 1);
+          if (!in.in_range(a, bb, cc)) {
+            inside = false;
+            break;
+          }
+          const double* node = in.node(in.id(a, bb, cc));
+          for (int q = 0; q < 4; ++q) sum[q] += node[q];
+        }
+        T* out = b.node(b.id(i, j, k));
+        for (int q = 0; q < 4; ++q) out[q] = inside ? T(sum[q] / 8) : T(0);
+      }
+}
+
+MPM_TARGET_END
+}  // namespace mpm
