@@ -50,9 +50,10 @@ set_tests_properties(independent_physics scenes implicit_cli PROPERTIES SKIP_RET
 # Under the sanitizers the Python tests know it (MPM_SANITIZE=1): the few that only check
 # numerical agreement over long runs, whose code paths the shorter tests already run under
 # the sanitizers, are left to the release suite there (each says so where it skips), and
-# scenes runs every scene with one variant per code family instead of all six.
+# scenes runs every scene with one variant per code family instead of all six, and
+# independent_physics compares a few variants of each layout, precision and instruction set.
 if(MPM_SANITIZE)
-  set_tests_properties(implicit_cli scenes PROPERTIES ENVIRONMENT MPM_SANITIZE=1)
+  set_tests_properties(implicit_cli scenes independent_physics PROPERTIES ENVIRONMENT MPM_SANITIZE=1)
 endif()
 
 # Instruction sets (docs/design.md §14). isa_regions: no function outside mpm::avx2 and

@@ -541,6 +541,13 @@ def main():
             untested.append((v["name"], v["isa"]))
         else:
             runnable.append(v)
+    if os.environ.get("MPM_SANITIZE") == "1":
+        # Under the sanitizers (tests/CMakeLists.txt sets it) every part runs on part 3's
+        # variants, one or more of each (layout, precision, isa): what this test adds there is
+        # simulate's code paths, which those share with the others; the release suite runs
+        # every variant. Measured on the Zen 3: 74 s under the sanitizers with all of them.
+        runnable = effect_variants(runnable)[0]
+        print("MPM_SANITIZE=1: variants " + ", ".join(v["name"] for v in runnable))
     with_jp = dict(GROUPS, jp=[ref.JP])
     failures, problems = [], []
     with tempfile.TemporaryDirectory() as tmp:
