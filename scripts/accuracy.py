@@ -46,17 +46,22 @@ Energies and angular momenta are those of the particle state as it lands on the 
 kinetic energy sum_p m_p (|v_p|^2 + D_p |C_p|_F^2) / 2 and angular momentum
 sum_p (x_p - c) x m_p v_p + m_p D_p (C_21 - C_12, C_02 - C_20, C_10 - C_01), with
 D_p = dx^2 / 4 (quadratic) or dx^2 / 3 (cubic): the affine part of APIC, MLS and PolyPIC
-(C_p = 0 in PIC). Elastic energy sum_p V_p (mu |eps|^2 + lambda tr(eps)^2 / 2),
+(C_p = 0 in PIC). For the compact kernel, whose M_p is a full 3x3 per particle, the same
+with B_p = C_p M_p: kinetic energy m_p (|v_p|^2 + C_p : B_p) / 2 and the affine angular
+momentum m_p (B_21 - B_12, B_02 - B_20, B_10 - B_01). Elastic energy sum_p V_p (mu |eps|^2 + lambda tr(eps)^2 / 2),
 eps = (F + F^T) / 2 - I, the energy whose derivative is the pinned P(F).
 
-Knobs (docs/design.md §8): scheme (pic, apic, mls, polypic), order (2 quadratic, 3 cubic),
+Knobs (docs/design.md §8): scheme (pic, apic, mls, polypic), order (2 quadratic, 3 cubic,
+1 the compact kernel of CK-MPM, for mls in f64: ref-mls-ck),
 precision (f32, f64), dt as a fraction of the CFL estimate dx / (max |v| + sqrt((lambda +
 2 mu) / rho)) (0.5, 0.25, 0.125; the step is then rounded down so that t_end is a whole
 number of steps), dx (bar_dx), particles per cell (1, 8, 27; a regular lattice in each
 cell). Not a full product: a baseline (mls, quadratic, f32, dt 0.25 CFL, the problem's base
 dx, 8 ppc) and one knob changed at a time from it on bar, spin and free_fall, the scheme x
-order x precision grid on the bar, and the convergence runs (bar_dx, bar_dt). --quick:
-the baseline bar at dx = L / 16, a thinner spin (radius 4, 2 cells long) for each scheme,
+order x precision grid on the bar, the compact kernel on bar, spin and free_fall, and the
+convergence runs (bar_dx, bar_dt; the compact kernel in bar_dx). --quick:
+the baseline bar and the compact kernel's at dx = L / 16, a thinner spin (radius 4, 2 cells long) for each scheme
+and the compact kernel,
 free fall in f32 and f64, bar_dx at L / 8, 16, 32 and bar_dt at 1/2 and 1/4 CFL (f64).
 Each (scheme, order, precision) runs on the fastest variant `bench --list --csv` offers,
 by impl: avx2 blocked, avx2 dense, scalar, ref (the shortest name among equals); a
@@ -193,19 +198,54 @@ def cfl_dt(dx, vmax, E, nu, rho):
     return dx / (vmax + math.sqrt((lam + 2 * mu) / rho))
 
 
-def d_p(order, dx):
-    return dx * dx / 4 if order == 2 else dx * dx / 3
+COMPACT = 1  # the compact kernel's order (ref-mls-ck; docs/design.md section 8)
+
+
+def compact_moment(x, dx):
+    """The compact kernel's M_p of a particle at x (docs/design.md section 8): per axis the
+    two grids' mean second moment 1/2 (g(f_A) + g(f_B)) dx^2, g(f) = w0 f^2 + w1 (1 - f)^2,
+    and off the diagonal the product of one grid's first moments, s(f_a) s(f_b) dx^2."""
+    def s_of(f):
+        return math.sin(2 * math.pi * f) / (2 * math.pi)
+
+    def g(f):
+        return (1 - f + s_of(f)) * f * f + (f - s_of(f)) * (1 - f) ** 2
+
+    fa = [x[a] / dx - math.floor(x[a] / dx) for a in range(3)]
+    fb = [(x[a] / dx - 0.5) - math.floor(x[a] / dx - 0.5) for a in range(3)]
+    return [[dx * dx * (0.5 * (g(fa[r]) + g(fb[r])) if r == c else s_of(fa[r]) * s_of(fa[c])) for c in range(3)]
+            for r in range(3)]
+
+
+def moment_of(order, dx, affine=True):
+    """M_p of particle p of a state s, as a function (s, p) -> 3x3: D_p I with D_p = dx^2 / 4
+    (quadratic) or dx^2 / 3 (cubic), the compact kernel's per-particle M_p, or zero where the
+    scheme carries no affine part (PIC)."""
+    if not affine:
+        return lambda s, p: [[0.0] * 3 for _ in range(3)]
+    if order == COMPACT:
+        return lambda s, p: compact_moment((s["x"][p], s["y"][p], s["z"][p]), dx)
+    D = dx * dx / 4 if order == 2 else dx * dx / 3
+    return lambda s, p: [[D if r == c else 0.0 for c in range(3)] for r in range(3)]
 
 
 C_COLS = [f"c{r}{c}" for r in range(3) for c in range(3)]
 
 
-def kinetic_energy(s, D):
+def affine_b(s, p, moment):
+    """B_p = C_p M_p: the affine moment, whose antisymmetric part is angular momentum."""
+    M = moment(s, p)
+    return [[sum(s[f"c{r}{k}"][p] * M[k][c] for k in range(3)) for c in range(3)] for r in range(3)]
+
+
+def kinetic_energy(s, moment):
+    """sum_p m_p (|v_p|^2 + tr(C_p M_p C_p^T)) / 2."""
     e = 0.0
     for p in range(len(s["mass"])):
         v2 = s["vx"][p] ** 2 + s["vy"][p] ** 2 + s["vz"][p] ** 2
-        c2 = sum(s[c][p] ** 2 for c in C_COLS)
-        e += 0.5 * s["mass"][p] * (v2 + D * c2)
+        B = affine_b(s, p, moment)
+        c2 = sum(s[f"c{r}{c}"][p] * B[r][c] for r in range(3) for c in range(3))
+        e += 0.5 * s["mass"][p] * (v2 + c2)
     return e
 
 
@@ -220,15 +260,16 @@ def elastic_energy(s, E, nu):
     return e
 
 
-def angular_momentum(s, D, centre):
+def angular_momentum(s, moment, centre):
     L = [0.0, 0.0, 0.0]
     for p in range(len(s["mass"])):
         m = s["mass"][p]
         r = (s["x"][p] - centre[0], s["y"][p] - centre[1], s["z"][p] - centre[2])
         v = (s["vx"][p], s["vy"][p], s["vz"][p])
-        L[0] += m * (r[1] * v[2] - r[2] * v[1]) + m * D * (s["c21"][p] - s["c12"][p])
-        L[1] += m * (r[2] * v[0] - r[0] * v[2]) + m * D * (s["c02"][p] - s["c20"][p])
-        L[2] += m * (r[0] * v[1] - r[1] * v[0]) + m * D * (s["c10"][p] - s["c01"][p])
+        B = affine_b(s, p, moment)
+        L[0] += m * (r[1] * v[2] - r[2] * v[1]) + m * (B[2][1] - B[1][2])
+        L[1] += m * (r[2] * v[0] - r[0] * v[2]) + m * (B[0][2] - B[2][0])
+        L[2] += m * (r[0] * v[1] - r[1] * v[0]) + m * (B[1][0] - B[0][1])
     return L
 
 
@@ -353,7 +394,7 @@ class Bar:
         every = max(1, round(steps / (self.periods * FRAMES_PER_PERIOD)))
         write_scene(os.path.join(folder, "scene.toml"), dx, size, dt, steps, self.E, self.nu)
         start = state_of(parts)
-        D = d_p(cfg["order"], dx)
+        moment = moment_of(cfg["order"], dx, affine)
 
         def analyse(folder):
             cos_kx = [math.cos(self.k * Xp) for Xp in X]
@@ -376,8 +417,8 @@ class Bar:
                 ex = self.V * cos_kx[p] * ct
                 sq += (end["vx"][p] - ex) ** 2 + end["vy"][p] ** 2 + end["vz"][p] ** 2
             vel = math.sqrt(sq / len(X)) / self.V
-            e0 = kinetic_energy(start, D if affine else 0.0) + elastic_energy(start, self.E, self.nu)
-            e1 = kinetic_energy(end, D if affine else 0.0) + elastic_energy(end, self.E, self.nu)
+            e0 = kinetic_energy(start, moment) + elastic_energy(start, self.E, self.nu)
+            e1 = kinetic_energy(end, moment) + elastic_energy(end, self.E, self.nu)
             loss = (e0 - e1) / e0 / (t / self.T)
             return [("velocity_error", vel, "1"), ("period_error", None if period is None else period / self.T - 1, "1"),
                     ("energy_loss_per_period", loss, "1")]
@@ -423,12 +464,12 @@ class Spin:
         steps, dt = steps_for(t_end, cfg["dt_frac"] * cfl_dt(dx, vmax, self.E, self.nu, self.rho))
         write_scene(os.path.join(folder, "scene.toml"), dx, size, dt, steps, self.E, self.nu)
         start = state_of(parts)
-        D = d_p(cfg["order"], dx) if affine else 0.0
+        moment = moment_of(cfg["order"], dx, affine)
 
         def analyse(folder):
             end = read_particles(os.path.join(folder, "out.csv"), COLUMNS)
-            L0, L1 = angular_momentum(start, D, centre), angular_momentum(end, D, centre)
-            k0, k1 = kinetic_energy(start, D), kinetic_energy(end, D)
+            L0, L1 = angular_momentum(start, moment, centre), angular_momentum(end, moment, centre)
+            k0, k1 = kinetic_energy(start, moment), kinetic_energy(end, moment)
             return [("angular_momentum_error", math.dist(L0, L1) / math.hypot(*L0), "1"),
                     ("kinetic_energy_error", k1 / k0 - 1, "1")]
 
@@ -502,7 +543,9 @@ def configurations(quick, bar, spin, fall):
         bar.base_cells = 16
         spin.radius, spin.length = 4, 2
         add(bar, "bar")
+        add(bar, "bar", order=COMPACT, precision="f64")
         one_at_a_time(spin, dts=(), ppcs=(), orders=(), precisions=())
+        add(spin, "spin", order=COMPACT, precision="f64")
         add(fall, "free_fall")
         add(fall, "free_fall", precision="f64")
         levels = (8, 16, 32)
@@ -518,18 +561,22 @@ def configurations(quick, bar, spin, fall):
         for o in ORDERS:
             for p in PRECISIONS:
                 add(bar, "bar", scheme=s, order=o, precision=p)
+    add(bar, "bar", order=COMPACT, precision="f64")  # the compact kernel: ref-mls-ck, double only
     for f in DT_FRACTIONS:
         add(bar, "bar", dt_frac=f)
     for n in PPCS:
         add(bar, "bar", ppc=n)
     one_at_a_time(spin)
     one_at_a_time(fall)
+    add(spin, "spin", order=COMPACT, precision="f64")
+    add(fall, "free_fall", order=COMPACT, precision="f64")
     # Convergence in dx: the baseline in f32 and f64, and in f64 the other schemes with a
     # variant fast enough (PolyPIC's are 30 times slower) and cubic MLS.
     levels = (8, 16, 32, 64, 128)
     fine = bar.L / levels[-1]
     for knobs in (dict(precision="f32"), dict(precision="f64"), dict(precision="f64", scheme="apic"),
-                  dict(precision="f64", scheme="pic"), dict(precision="f64", order=3)):
+                  dict(precision="f64", scheme="pic"), dict(precision="f64", order=3),
+                  dict(precision="f64", order=COMPACT)):
         for n in levels:
             add(bar, "bar_dx", dx=bar.L / n, dt_fixed=0.25 * bar.cfl(fine), **knobs)
     for p in PRECISIONS:

@@ -22,11 +22,12 @@ PROBLEMS = ["bar", "spin", "free_fall", "bar_dx", "bar_dt"]
 METRICS = {"velocity_error": "1", "period_error": "1", "energy_loss_per_period": "1",
            "angular_momentum_error": "1", "kinetic_energy_error": "1", "position_error": "m"}
 SCHEMES = ["pic", "apic", "mls", "polypic"]
-ORDERS = [2, 3]
+COMPACT = 1  # the compact kernel of CK-MPM (ref-mls-ck)
+ORDERS = [2, 3, COMPACT]
 PRECISIONS = ["f32", "f64"]
 # The sweep's baseline; its dx is the problem's own (base_dx).
 BASELINE = {"scheme": "mls", "order": 2, "precision": "f32", "dt_cfl_fraction": 0.25, "ppc": 8}
-ORDER_NAME = {2: "quadratic", 3: "cubic"}
+ORDER_NAME = {2: "quadratic", 3: "cubic", COMPACT: "compact"}
 SCHEME_NAME = {"pic": "PIC", "apic": "APIC", "mls": "MLS", "polypic": "PolyPIC"}
 
 
@@ -58,7 +59,7 @@ def _check(path, line, row):
     if row["scheme"] not in SCHEMES:
         bad(f"unknown scheme '{row['scheme']}' (valid: {', '.join(SCHEMES)})")
     if row["order"] not in ORDERS:
-        bad(f"column order: {row['order']} (valid: 2 quadratic, 3 cubic)")
+        bad(f"column order: {row['order']} (valid: 2 quadratic, 3 cubic, 1 compact)")
     if row["precision"] not in PRECISIONS:
         bad(f"unknown precision '{row['precision']}' (valid: {', '.join(PRECISIONS)})")
     for c in ("variant", "impl"):

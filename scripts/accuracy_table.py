@@ -173,15 +173,16 @@ def time_at(curve, e):
     return next((w for err, w in curve if err == e), None)
 
 
-def equal_error_step(rows, step, dx0):
-    """APIC and MLS at the same error: on bar_dx, the wall time each needs to reach the
-    error the other has at the base dx (interpolated in dx). Without that, the time ratio
-    on the same bar configuration."""
+def equal_error_step(rows, step, dx0, before=None, after=None, knob="scheme", label=("apic", "mls")):
+    """Two configurations at the same error (by default APIC -> MLS; `before` and `after`
+    override the baseline's knobs): on bar_dx, the wall time each needs to reach the error
+    the other has at the base dx (interpolated in dx). Without that, the time ratio on the
+    same bar configuration."""
+    sides = (before or {"scheme": "apic"}, after or {"scheme": "mls"})
     for prec in ("f32", "f64"):
         curves, base = {}, {}
-        for scheme in ("apic", "mls"):
-            rs = [r for r in candidates(rows, "bar_dx", None, free=("dx", "dt_cfl_fraction"), scheme=scheme,
-                                        precision=prec)
+        for side, match in enumerate(sides):
+            rs = [r for r in candidates(rows, "bar_dx", None, free=("dx", "dt_cfl_fraction"), **dict(match, precision=prec))
                   if math.isfinite(r["value"]) and r["value"] > 0 and r["wall_s"] > 0]
             by_variant = {}
             for r in rs:
@@ -190,34 +191,33 @@ def equal_error_step(rows, step, dx0):
                 # the variant with the most points, then the fastest
                 v = min(by_variant, key=lambda v: (-len(by_variant[v]), min(r["wall_s"] for r in by_variant[v])))
                 rs = sorted(by_variant[v], key=lambda r: -r["dx"])
-                curves[scheme] = rs
-                base[scheme] = next((r for r in rs if dx0 is not None and close(r["dx"], dx0)), rs[0])
+                curves[side] = rs
+                base[side] = next((r for r in rs if dx0 is not None and close(r["dx"], dx0)), rs[0])
         if len(curves) < 2:
             continue
         cv = {s: [(r["value"], r["wall_s"]) for r in curves[s]] for s in curves}
-        a, m = base["apic"], base["mls"]
-        t_apic = time_at(cv["apic"], m["value"])
-        if t_apic is not None:
-            target, ta, tm = m["value"], t_apic, m["wall_s"]
+        a, m = base[0], base[1]
+        t_a = time_at(cv[0], m["value"])
+        if t_a is not None:
+            target, ta, tm = m["value"], t_a, m["wall_s"]
         else:
-            t_mls = time_at(cv["mls"], a["value"])
-            if t_mls is None:
+            t_m = time_at(cv[1], a["value"])
+            if t_m is None:
                 continue
-            target, ta, tm = a["value"], a["wall_s"], t_mls
+            target, ta, tm = a["value"], a["wall_s"], t_m
         return [step, f"`{a['variant']}` -> `{m['variant']}` on bar_dx", f"{sig(target)} -> {sig(target)}", "1.00x",
                 f"{sig(ta)} -> {sig(tm)}", factor(ta, tm), "—", "—",
                 f"{prec}; wall time to reach the same error, log-log interpolated in dx between measured points"]
     # Fallback: the same problem, same dx and dt.
-    p = pair(candidates(rows, "bar", dx0, scheme="apic"), candidates(rows, "bar", dx0, scheme="mls"))
+    p = None
+    for extra in ({}, {"precision": "f64"}):
+        p = p or pair(candidates(rows, "bar", dx0, **dict(sides[0], **extra)),
+                      candidates(rows, "bar", dx0, **dict(sides[1], **extra)))
     if not p:
-        p = pair(candidates(rows, "bar", dx0, scheme="apic", precision="f64"),
-                 candidates(rows, "bar", dx0, scheme="mls", precision="f64"))
-    if not p:
-        return not_measured(step, "no apic and mls rows on bar_dx with overlapping errors, nor on the bar")
-    r = measured(step, p[0], p[1], "scheme",
-                 ["same bar, dx and dt (bar_dx has no apic and mls errors that overlap): the time ratio at the "
-                  "same problem"])
-    return r
+        return not_measured(step, f"no {label[0]} and {label[1]} rows on bar_dx with overlapping errors, nor on the bar")
+    return measured(step, p[0], p[1], knob,
+                    [f"same bar, dx and dt (bar_dx has no {label[0]} and {label[1]} errors that overlap): the time "
+                     "ratio at the same problem"])
 
 
 def table(rows):
@@ -234,6 +234,10 @@ def table(rows):
         knob_step(rows, "1 -> 8 particles per cell", "bar", dx0, {"ppc": 1}, {}, "ppc"),
         knob_step(rows, "8 -> 27 particles per cell", "bar", dx0, {}, {"ppc": 27}, "ppc"),
         equal_error_step(rows, "APIC -> MLS at equal error", dx0),
+        knob_step(rows, "quadratic -> compact kernel (CK-MPM)", "bar", dx0, {}, {"order": accuracy_csv.COMPACT},
+                  "order", ("f64",)),
+        equal_error_step(rows, "quadratic -> compact kernel at equal error", dx0, {"order": 2},
+                         {"order": accuracy_csv.COMPACT}, "order", ("quadratic", "compact-kernel")),
     ]
     head = ["step up in accuracy", "configurations compared", "bar velocity error before -> after",
             "error after/before", "wall s before -> after", "wall after/before", "ns/particle/step before -> after",

@@ -8,7 +8,7 @@ Reads the tidy CSV of scripts/accuracy.py (one row per configuration and metric)
 - accuracy.png: error against the wall time to reach the problem's end time, log-log, one
   point per configuration, one panel per problem (bar: velocity_error, spin:
   angular_momentum_error, free_fall: position_error unless --metric says otherwise), colour
-  = scheme, marker = kernel order (circle quadratic, square cubic), filled = f32, hollow =
+  = scheme, marker = kernel (circle quadratic, square cubic, diamond compact), filled = f32, hollow =
   f64; the Pareto front (the lowest error reached in at most that time) is a step line and
   its points carry a short configuration name ("mls q f32 dt/4": scheme, q(uadratic) or
   c(ubic), precision, then what differs from the baseline's dt, dx and particles per cell);
@@ -38,7 +38,7 @@ LABELS = {"velocity_error": "relative velocity error", "period_error": "relative
           "angular_momentum_error": "relative angular momentum error",
           "kinetic_energy_error": "relative kinetic energy error", "position_error": "position error"}
 COLOURS = {"pic": "#2ca02c", "apic": "#1f77b4", "mls": "#d62728", "polypic": "#9467bd"}
-MARKERS = {2: "o", 3: "s"}
+MARKERS = {2: "o", 3: "s", 1: "D"}  # quadratic, cubic, the compact kernel
 PROG = "plot_accuracy.py"
 
 
@@ -320,7 +320,7 @@ def convergence_panel(ax, rows, problem, metric):
             if not good:
                 continue
             xs, ys = [r[knob] for r in good], [r["value"] for r in good]
-            name = f"{accuracy_csv.SCHEMES[s]} {'q' if order == 2 else 'c'} {prec}"
+            name = f"{accuracy_csv.SCHEMES[s]} {({2: 'q', 3: 'c'}).get(order, 'ck')} {prec}"
             name += "".join(f" {o}={v}" for o, v in zip(varying, vals))
             slope = fit_slope(xs, ys) if len(xs) > 1 else float("nan")
             label = f"{name}: slope {slope:.2f}" if math.isfinite(slope) else f"{name} (one point)"

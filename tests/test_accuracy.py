@@ -96,13 +96,29 @@ class Accuracy(unittest.TestCase):
         # loses most of its angular momentum (measured 0.88; asserted > 0.2). APIC, MLS
         # and PolyPIC conserve it in both transfers, so only float rounding remains
         # (measured < 1e-6 in f32 over 100 steps; asserted < 1e-5).
-        errors = {r["scheme"]: float(r["value"]) for r in self.select("spin", "angular_momentum_error")}
+        errors = {r["scheme"]: float(r["value"]) for r in self.select("spin", "angular_momentum_error", order=2)}
         self.assertEqual(set(errors), {"pic", "apic", "mls", "polypic"})
         self.assertGreater(errors["pic"], 0.2)
         for scheme in ("apic", "mls", "polypic"):
             self.assertLess(errors[scheme], 1e-5, scheme)
-        ke = {r["scheme"]: float(r["value"]) for r in self.select("spin", "kinetic_energy_error")}
+        ke = {r["scheme"]: float(r["value"]) for r in self.select("spin", "kinetic_energy_error", order=2)}
         self.assertLess(ke["pic"], -0.5)  # and most of its kinetic energy
+
+    def test_compact_kernel_keeps_angular_momentum_and_beats_quadratic_on_the_bar(self):
+        # ref-mls-ck keeps B_p and applies its per-particle M_p^-1 where it is used
+        # (docs/design.md section 8), so the spinning cylinder keeps its angular momentum to
+        # rounding in double (measured 2.8e-15 over 100 steps; asserted < 1e-11: forming C_p
+        # at the gather and using it at the next P2G's position drifted by 3.5e-4).
+        (spin,) = self.select("spin", "angular_momentum_error", order=1)
+        self.assertEqual(spin["variant"], "ref-mls-ck")
+        self.assertLess(float(spin["value"]), 1e-11)
+        # On the bar at the same dx and dt fraction it is the more accurate of the two
+        # kernels (measured at dx = L/16: velocity error 0.0020 against quadratic MLS's
+        # 0.0053, period error 0.0022 against 0.0040).
+        (ck,) = self.select("bar", "velocity_error", order=1)
+        (quad,) = self.select("bar", "velocity_error", scheme="mls", order=2)
+        self.assertEqual((ck["dx"], ck["dt_cfl_fraction"]), (quad["dx"], quad["dt_cfl_fraction"]))
+        self.assertLess(float(ck["value"]), float(quad["value"]))
 
     def test_free_fall_is_exact_to_rounding(self):
         # Every scheme reproduces symplectic Euler's closed form; what remains is rounding:

@@ -37,12 +37,13 @@ VARIANT = {  # (scheme, order, precision) -> (variant, impl, ns per particle per
     ("pic", 2, "f64"): ("ref-pic", "ref", 240.0), ("apic", 2, "f64"): ("ref-apic", "ref", 280.0),
     ("mls", 2, "f64"): ("ref-mls", "ref", 160.0), ("polypic", 2, "f64"): ("ref-polypic", "ref", 1500.0),
     ("apic", 3, "f64"): ("ref-apic-cubic", "ref", 700.0), ("mls", 3, "f64"): ("ref-mls-cubic", "ref", 420.0),
+    ("mls", 1, "f64"): ("ref-mls-ck", "ref", 450.0),  # the compact kernel (order 1)
 }
 SPACE = {"pic": 40.0, "apic": 3.0, "mls": 3.4, "polypic": 1.6}   # error ~ SPACE (dx / L)^2
 
 
 def bar_error(scheme, order, prec, frac, dx, ppc):
-    space = SPACE[scheme] * (dx / L) ** 2 * (0.45 if order == 3 else 1.0) * (8 / ppc) ** 0.5
+    space = SPACE[scheme] * (dx / L) ** 2 * {2: 1.0, 3: 0.45, 1: 0.4}[order] * (8 / ppc) ** 0.5
     time = (0.4 if scheme != "pic" else 1.5) * frac * dx / L   # symplectic Euler: O(dt), dt ~ frac dx
     return space + time + (2e-6 if prec == "f32" else 1e-14)
 
@@ -112,7 +113,8 @@ def synthetic_rows(bar_dx_dt="fixed"):
                         end_time=0.5, cells=1, ppc=1))
     # convergence: dx halving, dt halving at the base dx
     levels = (1 / 16, 1 / 32, 1 / 64, 1 / 128)
-    for key in (("mls", 2, "f32"), ("mls", 2, "f64"), ("apic", 2, "f32"), ("pic", 2, "f32"), ("mls", 3, "f64")):
+    for key in (("mls", 2, "f32"), ("mls", 2, "f64"), ("apic", 2, "f32"), ("pic", 2, "f32"), ("mls", 3, "f64"),
+                ("mls", 1, "f64")):
         for dx in levels:
             frac = 0.25 * levels[-1] / dx if bar_dx_dt == "fixed" else 0.25
             rows += bar_rows("bar_dx", *key, dx=dx, frac=frac)
@@ -162,7 +164,8 @@ def parse_factor(cell):
 
 
 STEPS = ["f32 -> f64", "quadratic -> cubic", "PIC -> APIC", "APIC -> MLS", "MLS -> PolyPIC", "dt -> dt/2",
-         "dx -> dx/2", "1 -> 8 particles per cell", "8 -> 27 particles per cell", "APIC -> MLS at equal error"]
+         "dx -> dx/2", "1 -> 8 particles per cell", "8 -> 27 particles per cell", "APIC -> MLS at equal error",
+         "quadratic -> compact kernel (CK-MPM)", "quadratic -> compact kernel at equal error"]
 
 
 class AccuracyScripts(unittest.TestCase):
@@ -297,6 +300,9 @@ class AccuracyScripts(unittest.TestCase):
         self.check_step("f32 -> f64", base, find(rows, "bar", "ref-mls"), ["avx2-mls", "ref-mls"])
         self.check_step("quadratic -> cubic", base, find(rows, "bar", "avx2-mls-cubic-dense"),
                         ["avx2-mls", "avx2-mls-cubic-dense"])
+        # the compact kernel exists in f64 only: both sides in f64
+        self.check_step("quadratic -> compact kernel (CK-MPM)", find(rows, "bar", "ref-mls"),
+                        find(rows, "bar", "ref-mls-ck"), ["ref-mls", "ref-mls-ck"])
         self.check_step("PIC -> APIC", find(rows, "bar", "avx2-pic"), find(rows, "bar", "avx2-apic"),
                         ["avx2-pic", "avx2-apic"])
         self.check_step("APIC -> MLS", find(rows, "bar", "avx2-apic"), base, ["avx2-apic", "avx2-mls"])
