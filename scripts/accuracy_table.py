@@ -205,9 +205,12 @@ def equal_error_step(rows, step, dx0, before=None, after=None, knob="scheme", la
             if t_m is None:
                 continue
             target, ta, tm = a["value"], a["wall_s"], t_m
+        impl = ([f"impl {a['impl']} -> {m['impl']}: the time includes the implementation's speed"]
+                if a["impl"] != m["impl"] else [])
         return [step, f"`{a['variant']}` -> `{m['variant']}` on bar_dx", f"{sig(target)} -> {sig(target)}", "1.00x",
                 f"{sig(ta)} -> {sig(tm)}", factor(ta, tm), "—", "—",
-                f"{prec}; wall time to reach the same error, log-log interpolated in dx between measured points"]
+                "; ".join([f"{prec}; wall time to reach the same error, log-log interpolated in dx between measured "
+                           "points"] + impl)]
     # Fallback: the same problem, same dx and dt.
     p = None
     for extra in ({}, {"precision": "f64"}):

@@ -358,7 +358,7 @@ def convergence_figure(rows, out, plt):
     for ax, problem in zip(axes[0], problems):
         convergence_panel(ax, rows, problem, "velocity_error")
     fig.suptitle("Convergence of the bar's velocity error: one line per scheme, order and precision "
-                 "(filled f32, hollow f64; circle quadratic, square cubic)", fontsize=10)
+                 "(filled f32, hollow f64; circle quadratic, square cubic, diamond compact)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     save(fig, out)
     plt.close(fig)
