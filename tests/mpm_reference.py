@@ -11,7 +11,15 @@ Schemes (docs/design.md §8, "Scheme"):
   polypic  MLS-MPM whose particle velocity field has the 27 tensor-product modes of
            1, d, g(d) per axis (Fu et al. 2017); see g2p_polypic and axis_modes below.
 Kernel orders (docs/design.md §2 and 8, "Kernel order"): 2, quadratic B-splines (27 nodes,
-M_p^-1 = 4 inv_dx^2), and 3, cubic B-splines (64 nodes, M_p^-1 = 3 inv_dx^2).
+M_p^-1 = 4 inv_dx^2), 3, cubic B-splines (64 nodes, M_p^-1 = 3 inv_dx^2), and 1, the
+compact kernel of CK-MPM (docs/design.md §8, "Compact kernel"; mls only): two grids, A with
+nodes at i dx and B at (i + 1/2) dx, 8 nodes of each per particle, w(d) = 1 - |d| +
+sin(2 pi |d|) / (2 pi), G2P averaging the grids. Written here in world coordinates, both
+grids keyed by (grid, i, j, k) (the C++ holds B in a frame shifted by half a cell), with
+M_p summed numerically over the 16 nodes (the C++ uses its closed form). The particle
+holds C_p = B_p M_p^-1 at its current position, as simulate reports it: P2G's affine term
+is then Q_p = (-dt V_p tau_p + m_p C_p M_p) M_p^-1, and G2P's F update uses
+B_p M_p^-1 at the position before the advection.
 
 It shares no code with the C++ kernels: it is written from docs/design.md §2 and 8 alone,
 keeps the gradN force f_i in its own grid channel and applies v_i = ((mv)_i + dt f_i) / m_i
@@ -39,7 +47,8 @@ COLUMNS = ("x,y,z,vx,vy,vz,c00,c01,c02,c10,c11,c12,c20,c21,c22,"
 JP = "jp"  # the optional last column: the plastic volume ratio (docs/design.md §9), default 1
 
 SCHEMES = ("mls", "apic", "pic", "polypic")
-ORDERS = (2, 3)
+COMPACT = 1  # the compact kernel's order (ref-mls-ck)
+ORDERS = (2, 3, COMPACT)
 
 # PolyPIC's 3D modes s_r, r = (kx, ky, kz): on each axis k = 0 is the constant 1, k = 1 is d,
 # k = 2 is g(d). A mode's index in the lists below is 9 kx + 3 ky + kz.
@@ -612,10 +621,117 @@ def g2p(particles, vel, scheme, dx, dt, order=2, polypic_modes="all", material=N
         p.x = [p.x[r] + dt * v[r] for r in range(3)]
 
 
+# ---- the compact kernel (order 1) ---------------------------------------------------------
+
+def compact_nodes(x, dx):
+    """The 16 nodes of a particle at x: (grid, i, j, k), N_i, d = x_i - x_p, both grids."""
+    out = []
+    for g in (0, 1):
+        shift = 0.5 * g
+        base, f = [], []
+        for a in range(3):
+            X = x[a] / dx - shift
+            b = math.floor(X)
+            base.append(b)
+            f.append(X - b)
+        w = [[1 - fa + math.sin(2 * math.pi * fa) / (2 * math.pi), fa - math.sin(2 * math.pi * fa) / (2 * math.pi)]
+             for fa in f]
+        for a in range(2):
+            for b in range(2):
+                for c in range(2):
+                    node = (g, base[0] + a, base[1] + b, base[2] + c)
+                    pos = [(node[1 + k] + shift) * dx for k in range(3)]
+                    out.append((node, w[0][a] * w[1][b] * w[2][c], [pos[k] - x[k] for k in range(3)]))
+    return out
+
+
+def compact_moment(nodes_):
+    """M_p = 1/2 sum over both grids' nodes of N_i d_i d_i^T, and its inverse."""
+    M = np.zeros((3, 3))
+    for _node, N, d in nodes_:
+        M += 0.5 * N * np.outer(d, d)
+    return M, np.linalg.inv(M)
+
+
+def p2g_compact(particles, dx, dt, material):
+    mass, mom = {}, {}
+    for p in particles:
+        ns = compact_nodes(p.x, dx)
+        M, M_inv = compact_moment(ns)
+        tau = np.array(material.tau(p.F, p.jp), dtype=float)
+        B = np.array(p.C, dtype=float) @ M  # the particle's affine moment at its position
+        Q = (-dt * p.V * tau + p.m * B) @ M_inv
+        for node, N, d in ns:
+            mass[node] = mass.get(node, 0.0) + N * p.m
+            mv = mom.setdefault(node, [0.0, 0.0, 0.0])
+            for r in range(3):
+                mv[r] += N * (p.m * p.v[r] + float(Q[r] @ np.asarray(d)))
+    return mass, mom
+
+
+def grid_update_compact(mass, mom, dx, dt, gravity, boundary, origin, size, damping, colliders, t):
+    """Each grid's ordinary update (grid_update's rules) at the nodes' world positions;
+    grid B's boundary band is the nodes within 3 of its own first and last index inside
+    the domain's faces (floor and ceil of the faces' positions in B's units)."""
+    vel = {}
+    for g in (0, 1):
+        shift = 0.5 * g
+        lo = [math.floor(origin[a] / dx - shift) for a in range(3)]
+        hi = [math.ceil((origin[a] + size[a]) / dx - shift) for a in range(3)]
+        decay = math.exp(-damping * dt)
+        for node, m in mass.items():
+            if node[0] != g:
+                continue
+            i = node[1:]
+            if m <= 0:
+                vel[node] = [0.0, 0.0, 0.0]
+                continue
+            v = [mom[node][r] / m + dt * gravity[r] for r in range(3)]
+            if damping:
+                v = [vr * decay for vr in v]
+            x = [(i[a] + shift) * dx for a in range(3)]
+            for col in colliders:
+                v = col.apply(v, x, t)
+            for a in range(3):
+                near_lo, near_hi = i[a] - lo[a] < 3, hi[a] - i[a] < 3
+                if boundary == "sticky" and (near_lo or near_hi):
+                    v = [0.0, 0.0, 0.0]
+                    break
+                if boundary == "slip":
+                    if near_lo and v[a] < 0:
+                        v[a] = 0.0
+                    if near_hi and v[a] > 0:
+                        v[a] = 0.0
+            vel[node] = v
+    return vel
+
+
+def g2p_compact(particles, vel, dx, dt, material):
+    for p in particles:
+        ns = compact_nodes(p.x, dx)
+        _M, M_inv = compact_moment(ns)
+        v = np.zeros(3)
+        B = np.zeros((3, 3))
+        for node, N, d in ns:
+            vi = np.asarray(vel.get(node, [0.0, 0.0, 0.0]), dtype=float)
+            v += 0.5 * N * vi
+            B += 0.5 * N * np.outer(vi, d)
+        C = B @ M_inv  # at the gather's position
+        F = np.array(p.F, dtype=float)
+        F = F + dt * C @ F
+        p.F = [[float(a) for a in row] for row in F]
+        if material is not None:
+            p.F, p.jp = material.project(p.F, p.jp)
+        p.v = [float(a) for a in v]
+        p.x = [p.x[r] + dt * p.v[r] for r in range(3)]
+        _M, M_inv_new = compact_moment(compact_nodes(p.x, dx))
+        p.C = [[float(a) for a in row] for row in B @ M_inv_new]  # C_p reported at the new position
+
+
 def step(particles, scheme, dx, dt, E, nu, gravity, boundary, origin, size, order=2, polypic_modes="all",
          model="linear", model_keys=None, damping=0.0, colliders=(), t=0.0):
     """One explicit step (P2G, grid update, G2P) of scheme (mls, apic, pic, polypic) with
-    B-splines of the given order (2 quadratic, 3 cubic), at time t (step n of a run at
+    B-splines of the given order (2 quadratic, 3 cubic) or the compact kernel (1, mls), at time t (step n of a run at
     t = (n - 1) dt: the colliders' poses). model and model_keys (theta_c, theta_s,
     hardening, friction_angle) make the Material with E, nu; damping in 1/s; colliders a
     sequence of Collider, applied in order. polypic_modes="linear" is a test switch:
@@ -624,10 +740,18 @@ def step(particles, scheme, dx, dt, E, nu, gravity, boundary, origin, size, orde
     if scheme not in SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}: one of {', '.join(SCHEMES)}")
     if order not in ORDERS:
-        raise ValueError(f"unknown kernel order {order!r}: 2 (quadratic) or 3 (cubic)")
+        raise ValueError(f"unknown kernel order {order!r}: 2 (quadratic), 3 (cubic) or 1 (compact)")
     if polypic_modes not in ("all", "linear"):
         raise ValueError(f"polypic_modes is 'all' or 'linear', not {polypic_modes!r}")
     material = Material(model, E, nu, **(model_keys or {}))
+    if order == COMPACT:
+        if scheme != "mls":
+            raise ValueError(f"the compact kernel (order 1) is for mls only, not {scheme!r}")
+        mass, mom = p2g_compact(particles, dx, dt, material)
+        vel = grid_update_compact(mass, mom, dx, dt, gravity, boundary, origin, size, damping, colliders, t)
+        g2p_compact(particles, vel, dx, dt, material)
+        # grid A, keyed as the B-spline orders' grids are
+        return ({n[1:]: m for n, m in mass.items() if n[0] == 0}, {n[1:]: v for n, v in vel.items() if n[0] == 0})
     mass, mom, force = p2g(particles, scheme, dx, dt, E, nu, order, polypic_modes, material)
     vel = grid_update(mass, mom, force, dx, dt, gravity, boundary, origin, size, damping, colliders, t)
     g2p(particles, vel, scheme, dx, dt, order, polypic_modes, material)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """simulate's output for every variant, compared with mpm_reference.py (an independent
 implementation of docs/design.md §2, 8 and 9) of the variant's scheme (mls, apic, pic, polypic) and
-kernel order (2 quadratic, 3 cubic), as `bench --list --csv` names them (where bench has no
+kernel order (2 quadratic, 3 cubic, 1 the compact kernel), as `bench --list --csv` names them (where bench has no
 --csv, the `bench --list` table, its variants quadratic unless it has an order column); a
 scheme or order the Python model lacks is skipped with a line that says so, and so is a
 model that this build of simulate leaves out (MPM_MODELS). New variants are picked up from
@@ -34,7 +34,8 @@ the list without edits here. Each case is one simulate run that writes every ste
    boundary; 4 steps of dt 1e-3 so that the colliders move and turn. The
    reference counts the branches each collider took (check_effect_scene): a slip one must
    see nodes approaching and leaving, one with friction nodes stopped and sliding. Run on a few variants of
-   each layout: ref-mls, avx2-mls, avx2-mls-dense, avx2-apic, avx2-mls-f64 and, from the
+   each layout: ref-mls, avx2-mls, avx2-mls-dense, avx2-apic, avx2-mls-f64, ref-mls-ck (whose grid
+   B sees the colliders and the boundary at nodes half a cell off grid A's) and, from the
    list, the first variant of every (layout, precision, isa) the list has. Every node with
    mass in the reference is checked to lie at least 1e-5 dx (MARGIN) from every collider
    surface (and from the box's normal switch), so that float rounding of a node position
@@ -90,7 +91,7 @@ MATERIAL_DX, MATERIAL_DT, MATERIAL_STEPS = 1.0 / 16, 1e-4, 3
 EFFECT_DX, EFFECT_DT, EFFECT_STEPS = 1.0 / 16, 1e-3, 4
 # The plastic models' keys (docs/design.md §11) away from their defaults, run on the effect variants.
 NON_DEFAULT_KEYS = {"snow": dict(theta_c=0.04, theta_s=0.012, hardening=6.0), "sand": dict(friction_angle=40.0)}
-EFFECT_VARIANTS = ("ref-mls", "avx2-mls", "avx2-mls-dense", "avx2-apic", "avx2-mls-f64")
+EFFECT_VARIANTS = ("ref-mls", "avx2-mls", "avx2-mls-dense", "avx2-apic", "avx2-mls-f64", "ref-mls-ck")
 # In dx: the least distance of a node with mass from a collider's surface (and from a box's
 # normal switch). A float variant's node position i dx, collider pose and R^T (x - c) are
 # each off by some 1e-7 relative, 1e-6 dx at most on this domain: 1e-5 dx keeps every node

@@ -68,17 +68,22 @@ def max_rel_dev(a, b):
 
 
 def angular_momentum(ps, dx, order):
-    """L = sum_p m_p x_p x v_p + sum_p m_p D0 (C_21 - C_12, C_02 - C_20, C_10 - C_01), with
-    D_p = D0 I, D0 = dx^2/4 (quadratic) or dx^2/3 (cubic): the affine part
-    sum_i N_i m_p (x_i - x_p) x C_p (x_i - x_p)."""
-    D0 = dx * dx / (4.0 if order == 2 else 3.0)
+    """L = sum_p m_p x_p x v_p + sum_p m_p (B_21 - B_12, B_02 - B_20, B_10 - B_01), B_p =
+    C_p D_p with D_p = D0 I, D0 = dx^2/4 (quadratic) or dx^2/3 (cubic), or the compact
+    kernel's per-particle M_p (order 1): the affine part sum_i N_i m_p (x_i - x_p) x C_p (x_i - x_p)."""
     L = [0.0, 0.0, 0.0]
     for p in ps:
         x, v, C = p.x, p.v, p.C
+        if order == ref.COMPACT:
+            M, _ = ref.compact_moment(ref.compact_nodes(x, dx))
+            B = [[sum(C[r][k] * M[k][c] for k in range(3)) for c in range(3)] for r in range(3)]
+        else:
+            D0 = dx * dx / (4.0 if order == 2 else 3.0)
+            B = [[D0 * C[r][c] for c in range(3)] for r in range(3)]
         cross = [x[1] * v[2] - x[2] * v[1], x[2] * v[0] - x[0] * v[2], x[0] * v[1] - x[1] * v[0]]
-        affine = [C[2][1] - C[1][2], C[0][2] - C[2][0], C[1][0] - C[0][1]]
+        affine = [B[2][1] - B[1][2], B[0][2] - B[2][0], B[1][0] - B[0][1]]
         for k in range(3):
-            L[k] += p.m * (cross[k] + D0 * affine[k])
+            L[k] += p.m * (cross[k] + affine[k])
     return L
 
 
@@ -129,23 +134,24 @@ class AngularMomentum(unittest.TestCase):
                     row[f"c{a}{b}"] = W[a][b]  # the rigid rotation's velocity gradient
                     row[f"f{a}{b}"] = 1.0 if a == b else 0.0
             rows.append(row)
-        for order in (2, 3):
-            for scheme in ("pic", "apic", "mls", "polypic"):
-                ps = [ref.from_row(r) for r in rows]
-                if scheme == "pic":  # PIC's particles carry no affine field
-                    for p in ps:
-                        p.C = [[0.0] * 3 for _ in range(3)]
-                L0 = angular_momentum(ps, dx, order)
-                for _ in range(steps):
-                    ref.step(ps, scheme, dx, dt, 0.0, 0.3, [0.0, 0.0, 0.0], "none", [0, 0, 0], [1, 1, 1],
-                             order=order)
-                L = angular_momentum(ps, dx, order)
-                rel = math.dist(L, L0) / math.hypot(*L0)
-                MEASURED.append((f"angular momentum change, {scheme}, order {order}, {steps} steps", rel))
-                if scheme == "pic":
-                    self.assertGreater(rel, 1e-2)
-                else:
-                    self.assertLess(rel, 1e-6)
+        # the B-splines with every scheme, and the compact kernel (mls only)
+        cases = [(o, sc) for o in (2, 3) for sc in ("pic", "apic", "mls", "polypic")] + [(ref.COMPACT, "mls")]
+        for order, scheme in cases:
+            ps = [ref.from_row(r) for r in rows]
+            if scheme == "pic":  # PIC's particles carry no affine field
+                for p in ps:
+                    p.C = [[0.0] * 3 for _ in range(3)]
+            L0 = angular_momentum(ps, dx, order)
+            for _ in range(steps):
+                ref.step(ps, scheme, dx, dt, 0.0, 0.3, [0.0, 0.0, 0.0], "none", [0, 0, 0], [1, 1, 1],
+                         order=order)
+            L = angular_momentum(ps, dx, order)
+            rel = math.dist(L, L0) / math.hypot(*L0)
+            MEASURED.append((f"angular momentum change, {scheme}, order {order}, {steps} steps", rel))
+            if scheme == "pic":
+                self.assertGreater(rel, 1e-2)
+            else:
+                self.assertLess(rel, 1e-6)
 
 
 class Weights(unittest.TestCase):
