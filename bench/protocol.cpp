@@ -216,10 +216,12 @@ class Sampler {
   // warm-up step), the grid update's paths and the state's size.
   void first_round_facts(VariantRun& run, const mpm::VariantInfo& v) {
     run.grid_paths = run.transfer->grid_paths();
-    mpm::DenseGrid<double> g;
-    run.transfer->read_grid(g);
-    std::size_t with_mass = 0;
-    for (std::size_t i = 0; i < g.nodes(); ++i) with_mass += g.node(std::ptrdiff_t(i))[3] > 0;
+    std::size_t with_mass = 0;  // over every grid the variant has (the compact kernel's two)
+    for (int k = 0; k < run.transfer->grid_count(); ++k) {
+      mpm::DenseGrid<double> g;
+      run.transfer->read_grid_of(k, g);
+      for (std::size_t i = 0; i < g.nodes(); ++i) with_mass += g.node(std::ptrdiff_t(i))[3] > 0;
+    }
     const mpm::FlopCounts& c = counts_.at({v.scheme, v.order});
     run.flops[int(Phase::p2g)] = c.p2g;
     run.flops[int(Phase::g2p)] = c.g2p;

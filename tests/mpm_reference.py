@@ -551,24 +551,29 @@ def grid_update(mass, mom, force, dx, dt, gravity, boundary, origin, size, dampi
             continue
         f = force.get(i, [0.0, 0.0, 0.0])
         v = [(mom[i][r] + dt * f[r]) / m + dt * gravity[r] for r in range(3)]
-        if damping:
-            v = [vr * decay for vr in v]
-        if colliders:
-            x = [i[0] * dx, i[1] * dx, i[2] * dx]
-            for col in colliders:
-                v = col.apply(v, x, t)
-        for a in range(3):
-            near_lo, near_hi = i[a] - lo[a] < 3, hi[a] - i[a] < 3
-            if boundary == "sticky" and (near_lo or near_hi):
-                v = [0.0, 0.0, 0.0]
-                break
-            if boundary == "slip":
-                if near_lo and v[a] < 0:
-                    v[a] = 0.0
-                if near_hi and v[a] > 0:
-                    v[a] = 0.0
-        vel[i] = v
+        vel[i] = node_effects(v, i, [i[0] * dx, i[1] * dx, i[2] * dx], lo, hi, boundary, decay if damping else None,
+                              colliders, t)
     return vel
+
+
+def node_effects(v, i, x, lo, hi, boundary, decay, colliders, t):
+    """A node's velocity after the effects, in the contract's order: the damping (decay,
+    None for none), each collider at the node's position x, then the domain boundary for
+    a node within 3 of the first (lo) or last (hi) node index inside the domain."""
+    if decay is not None:
+        v = [vr * decay for vr in v]
+    for col in colliders:
+        v = col.apply(v, x, t)
+    for a in range(3):
+        near_lo, near_hi = i[a] - lo[a] < 3, hi[a] - i[a] < 3
+        if boundary == "sticky" and (near_lo or near_hi):
+            return [0.0, 0.0, 0.0]
+        if boundary == "slip":
+            if near_lo and v[a] < 0:
+                v[a] = 0.0
+            if near_hi and v[a] > 0:
+                v[a] = 0.0
+    return v
 
 
 def g2p(particles, vel, scheme, dx, dt, order=2, polypic_modes="all", material=None):
@@ -687,22 +692,8 @@ def grid_update_compact(mass, mom, dx, dt, gravity, boundary, origin, size, damp
                 vel[node] = [0.0, 0.0, 0.0]
                 continue
             v = [mom[node][r] / m + dt * gravity[r] for r in range(3)]
-            if damping:
-                v = [vr * decay for vr in v]
-            x = [(i[a] + shift) * dx for a in range(3)]
-            for col in colliders:
-                v = col.apply(v, x, t)
-            for a in range(3):
-                near_lo, near_hi = i[a] - lo[a] < 3, hi[a] - i[a] < 3
-                if boundary == "sticky" and (near_lo or near_hi):
-                    v = [0.0, 0.0, 0.0]
-                    break
-                if boundary == "slip":
-                    if near_lo and v[a] < 0:
-                        v[a] = 0.0
-                    if near_hi and v[a] > 0:
-                        v[a] = 0.0
-            vel[node] = v
+            vel[node] = node_effects(v, i, [(i[a] + shift) * dx for a in range(3)], lo, hi, boundary,
+                                     decay if damping else None, colliders, t)
     return vel
 
 

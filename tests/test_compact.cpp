@@ -1,8 +1,8 @@
 // The compact kernel of CK-MPM (kernels/mpm/physics/compact_kernel.hpp, docs/design.md §8):
 // the weights' properties, the pair of grids' moments (the first cancels, the second is the
 // per-particle M_p and is not diagonal), and what P2G and G2P on both grids must conserve
-// and reproduce. The parameterized tests run ref-mls-ck through the interface as well; these
-// look at both grids, which the interface's read_grid (grid A) does not show.
+// and reproduce, read through the interface's read_grid_of for every compact-kernel variant
+// (each against the closed forms, not against another variant).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,6 +11,7 @@
 
 #include "mpm/harness/scene.hpp"
 #include "mpm/layouts/scalar_dense_ck.hpp"
+#include "mpm/transfer.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -82,6 +83,21 @@ TEST(CompactKernel, PairCancelsTheFirstMomentAndMpIsFullAndInvertible) {
   EXPECT_GT(largest_off_diagonal, 0.02) << "M_p is not diagonal";
 }
 
+std::vector<std::string> compact_variant_names() {
+  std::vector<std::string> names;
+  for (const mpm::VariantInfo* v : mpm::variants())
+    if (v->order == mpm::kCompactOrder) names.push_back(v->name);
+  return names;
+}
+
+class CompactVariant : public testing::TestWithParam<std::string> {
+ protected:
+  // Relative tolerances of the checks below: double to rounding, float to its 24 bits.
+  double tol(const mpm::VariantInfo& v, double f64, double f32) const {
+    return v.precision == mpm::Precision::f64 ? f64 : f32;
+  }
+};
+
 struct Scene {
   mpm::SimParams params;
   mpm::Particles<double> particles;
@@ -107,44 +123,27 @@ Scene random_scene() {
   return s;
 }
 
-// Grid g's totals: mass, momentum and angular momentum about the origin, with node (i, j, k)
-// of grid g at (i + g / 2, j + g / 2, k + g / 2) dx.
-struct Totals {
-  double m = 0, p[3] = {0, 0, 0}, L[3] = {0, 0, 0};
-};
-Totals grid_totals(const mpm::DenseGrid<double>& grid, int g, double dx) {
-  Totals t;
-  for (int i = grid.lo()[0]; i < grid.lo()[0] + grid.n()[0]; ++i)
-    for (int j = grid.lo()[1]; j < grid.lo()[1] + grid.n()[1]; ++j)
-      for (int k = grid.lo()[2]; k < grid.lo()[2] + grid.n()[2]; ++k) {
-        const double* n = grid.node(grid.id(i, j, k));
-        const double x[3] = {(i + 0.5 * g) * dx, (j + 0.5 * g) * dx, (k + 0.5 * g) * dx};
-        t.m += n[3];
-        for (int a = 0; a < 3; ++a) t.p[a] += n[a];
-        t.L[0] += x[1] * n[2] - x[2] * n[1];
-        t.L[1] += x[2] * n[0] - x[0] * n[2];
-        t.L[2] += x[0] * n[1] - x[1] * n[0];
-      }
-  return t;
-}
-
 // P2G: each grid gets the whole mass; the average of the two grids' momenta is the
 // particles' momentum and the average of their angular momenta the particles' (x_p x m_p
 // v_p + m_p eps : B_p^T), the stress terms summing to zero. One grid's momentum alone is
 // off by the affine term times its first moment: a test that read only one grid would fail.
-TEST(CompactKernel, P2GOnThePairConservesMassAndMomenta) {
+TEST_P(CompactVariant, P2GOnThePairConservesMassAndMomenta) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
+  ASSERT_EQ(t->grid_count(), 2);
   const Scene sc = random_scene();
-  mpm::ScalarDenseCompact<double> t;
-  t.set_up(sc.params, sc.particles);
-  t.p2g();
+  t->set_up(sc.params, sc.particles);
+  t->p2g();
   const double dx = sc.params.dx;
-  const Totals a = grid_totals(t.grid(0), 0, dx), b = grid_totals(t.grid(1), 1, dx);
-  const mpm::VariantInfo& info = *mpm::find_variant("ref-mls-ck");
+  mpm::DenseGrid<double> ga, gb;
+  t->read_grid_of(0, ga);
+  t->read_grid_of(1, gb);
+  EXPECT_THROW(t->read_grid_of(2, ga), std::out_of_range);
+  const mpm_test::GridTotals a = mpm_test::grid_totals(ga, dx), b = mpm_test::grid_totals(gb, dx, 0.5);
   double m = 0, p[3] = {0, 0, 0}, L[3] = {0, 0, 0}, scale_p = 0, scale_L = 0;
   for (std::size_t i = 0; i < sc.particles.size(); ++i) {
     const auto& q = sc.particles;
     const double mi = q.mass()[i], x[3] = {q.x(0)[i], q.x(1)[i], q.x(2)[i]}, v[3] = {q.v(0)[i], q.v(1)[i], q.v(2)[i]};
-    const mpm::Mat3<double> B = mpm_test::affine_moment(info, q, i, dx);
+    const mpm::Mat3<double> B = mpm_test::affine_moment(*t_info, q, i, dx);
     m += mi;
     for (int d = 0; d < 3; ++d) p[d] += mi * v[d];
     L[0] += mi * (x[1] * v[2] - x[2] * v[1] + B(2, 1) - B(1, 2));
@@ -153,27 +152,30 @@ TEST(CompactKernel, P2GOnThePairConservesMassAndMomenta) {
     scale_p += mi * std::hypot(v[0], v[1], v[2]);
     scale_L += mi * std::hypot(x[0], x[1], x[2]) * std::hypot(v[0], v[1], v[2]);
   }
-  EXPECT_NEAR(a.m, m, 1e-12 * m);
-  EXPECT_NEAR(b.m, m, 1e-12 * m);
+  const double e = tol(*t_info, 1e-11, 2e-5);
+  EXPECT_NEAR(a.mass, m, e * m);
+  EXPECT_NEAR(b.mass, m, e * m);
   double single_grid_error = 0;
   for (int d = 0; d < 3; ++d) {
-    EXPECT_NEAR(0.5 * (a.p[d] + b.p[d]), p[d], 1e-11 * scale_p) << "axis " << d;
-    EXPECT_NEAR(0.5 * (a.L[d] + b.L[d]), L[d], 1e-11 * scale_L) << "axis " << d;
+    EXPECT_NEAR(0.5 * (a.p[d] + b.p[d]), p[d], e * scale_p) << "axis " << d;
+    EXPECT_NEAR(0.5 * (a.L[d] + b.L[d]), L[d], e * scale_L) << "axis " << d;
     single_grid_error = std::max(single_grid_error, std::fabs(a.p[d] - p[d]) / scale_p);
   }
-  EXPECT_GT(single_grid_error, 1e-4) << "grid A alone should not carry the particles' momentum";
+  EXPECT_GT(single_grid_error, 1e-3) << "grid A alone should not carry the particles' momentum";
 }
 
 // G2P of an affine field v(x) = b + A x on both grids (write_grid sets grid A's nodes and
 // grid B's as its cells' centres, exact for affine fields): v_p = b + A x_p, the F update
 // with C_p = A, x advected by v_p; the particle keeps B_p = A M_p(x_p), which read_particles
 // reports as C = B_p M_p^-1 at the new position.
-TEST(CompactKernel, G2PReproducesAnAffineField) {
+TEST_P(CompactVariant, G2PReproducesAnAffineField) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
   Scene sc = random_scene();
-  mpm::ScalarDenseCompact<double> t;
-  t.set_up(sc.params, sc.particles);
+  t->set_up(sc.params, sc.particles);
+  mpm::Particles<double> in;
+  t->read_particles(in);  // the state as the variant holds it (a float variant rounds it)
   mpm::DenseGrid<double> g;
-  t.read_grid(g);
+  t->read_grid(g);
   const double b[3] = {0.3, -0.2, 0.1};
   const double A[3][3] = {{0.5, -1.0, 0.25}, {2.0, 0.1, -0.3}, {-0.7, 0.4, 1.5}};
   const double dx = sc.params.dx, dt = sc.params.dt;
@@ -185,27 +187,27 @@ TEST(CompactKernel, G2PReproducesAnAffineField) {
         for (int r = 0; r < 3; ++r) n[r] = b[r] + A[r][0] * x[0] + A[r][1] * x[1] + A[r][2] * x[2];
         n[3] = 1.0;
       }
-  t.write_grid(g);
-  t.g2p();
+  t->write_grid(g);
+  t->g2p();
   mpm::Particles<double> out;
-  t.read_particles(out);
-  const mpm::VariantInfo& info = *mpm::find_variant("ref-mls-ck");
-  for (std::size_t i = 0; i < sc.particles.size(); ++i) {
-    const auto& in = sc.particles;
+  t->read_particles(out);
+  // Scales: |v| ~ 2 m/s, |A| ~ 2 1/s, |F| ~ 1; float keeps about 1e-7 of each.
+  const double ev = tol(*t_info, 1e-12, 2e-6), eB = tol(*t_info, 1e-12, 1e-5), eF = tol(*t_info, 1e-12, 1e-6);
+  for (std::size_t i = 0; i < in.size(); ++i) {
     const double x0[3] = {in.x(0)[i], in.x(1)[i], in.x(2)[i]};
     mpm::CompactStencil<double> s0;
     s0.compute(x0, dx, 1 / dx);
-    const mpm::Mat3<double> B = mpm_test::affine_moment(info, out, i, dx);  // C_out M_p(x_new)
+    const mpm::Mat3<double> B = mpm_test::affine_moment(*t_info, out, i, dx);  // C_out M_p(x_new)
     for (int r = 0; r < 3; ++r) {
       const double vp = b[r] + A[r][0] * x0[0] + A[r][1] * x0[1] + A[r][2] * x0[2];
-      ASSERT_NEAR(out.v(r)[i], vp, 1e-12) << "v_p, particle " << i;
-      ASSERT_NEAR(out.x(r)[i], x0[r] + dt * vp, 1e-12) << "advection, particle " << i;
+      ASSERT_NEAR(out.v(r)[i], vp, ev * 2) << "v_p, particle " << i;
+      ASSERT_NEAR(out.x(r)[i], x0[r] + dt * vp, ev) << "advection, particle " << i;
       for (int c = 0; c < 3; ++c) {
         const double AM = A[r][0] * s0.M(0, c) + A[r][1] * s0.M(1, c) + A[r][2] * s0.M(2, c);
-        ASSERT_NEAR(B(r, c), AM, 1e-12 * dx * dx) << "B_p, particle " << i;
+        ASSERT_NEAR(B(r, c), AM, eB * 2 * dx * dx) << "B_p, particle " << i;
         double F = in.F(r, c)[i];
         for (int q = 0; q < 3; ++q) F += dt * A[r][q] * in.F(q, c)[i];
-        ASSERT_NEAR(out.F(r, c)[i], F, 1e-12) << "F_p, particle " << i;
+        ASSERT_NEAR(out.F(r, c)[i], F, eF) << "F_p, particle " << i;
       }
     }
   }
@@ -214,7 +216,8 @@ TEST(CompactKernel, G2PReproducesAnAffineField) {
 // One particle with a stress and C = 0, every model: the pair's second moment of the grid
 // momentum, 1/2 sum_grids sum_i (mv)_i d_i^T, is Q_p M_p = -dt V_p tau_p (+ m_p v_p times
 // the pair's first moment, which is zero): the stress reaches the grid undistorted by M_p.
-TEST(CompactKernel, OneParticleStressOfEveryModel) {
+TEST_P(CompactVariant, OneParticleStressOfEveryModel) {
+  MPM_MAKE_OR_SKIP(t, GetParam());
   for (mpm::Model m : {mpm::Model::linear, mpm::Model::corotated, mpm::Model::neohookean, mpm::Model::fluid,
                        mpm::Model::snow, mpm::Model::sand}) {
     if (!mpm::model_built(m)) continue;
@@ -238,12 +241,12 @@ TEST(CompactKernel, OneParticleStressOfEveryModel) {
     one.volume()[0] = dx * dx * dx / 8;
     one.mass()[0] = one.volume()[0] * 400.0;
     one.jp()[0] = 1.0;
-    mpm::ScalarDenseCompact<double> t;
-    t.set_up(p, one);
-    t.p2g();
+    t->set_up(p, one);
+    t->p2g();
     double moment[3][3] = {};
     for (int g = 0; g < 2; ++g) {
-      const auto& grid = t.grid(g);
+      mpm::DenseGrid<double> grid;
+      t->read_grid_of(g, grid);
       for (int i = grid.lo()[0]; i < grid.lo()[0] + grid.n()[0]; ++i)
         for (int j = grid.lo()[1]; j < grid.lo()[1] + grid.n()[1]; ++j)
           for (int k = grid.lo()[2]; k < grid.lo()[2] + grid.n()[2]; ++k) {
@@ -265,7 +268,7 @@ TEST(CompactKernel, OneParticleStressOfEveryModel) {
       ASSERT_GT(scale, 0.0);
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c)
-          EXPECT_NEAR(moment[r][c], -p.dt * one.volume()[0] * tau(r, c), 1e-12 * scale) << r << "," << c;
+          EXPECT_NEAR(moment[r][c], -p.dt * one.volume()[0] * tau(r, c), tol(*t_info, 1e-12, 1e-4) * scale) << r << "," << c;
     });
   }
 }
@@ -286,5 +289,7 @@ TEST(CompactKernel, StaggeredFrameShiftsTheDomainAndColliders) {
     EXPECT_DOUBLE_EQ(b.effects.colliders[0].normal[a], c.normal[a]);
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Compact, CompactVariant, testing::ValuesIn(compact_variant_names()), mpm_test::param_name);
 
 }  // namespace

@@ -25,22 +25,7 @@ struct Totals {
   double mass = 0, p[3] = {0, 0, 0}, L[3] = {0, 0, 0}, scale_p = 0, scale_L = 0;
 };
 
-// Grid totals: sum m_i, sum (mv)_i, sum x_i x (mv)_i.
-Totals grid_totals(const mpm::DenseGrid<double>& g, double dx) {
-  Totals t;
-  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
-    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
-      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
-        const double* n = g.node(g.id(i, j, k));
-        const double x[3] = {i * dx, j * dx, k * dx};
-        t.mass += n[3];
-        for (int a = 0; a < 3; ++a) t.p[a] += n[a];
-        t.L[0] += x[1] * n[2] - x[2] * n[1];
-        t.L[1] += x[2] * n[0] - x[0] * n[2];
-        t.L[2] += x[0] * n[1] - x[1] * n[0];
-      }
-  return t;
-}
+using mpm_test::grid_totals;
 
 // Particle totals: sum m_p, sum m_p v_p, and the APIC angular momentum
 // sum x_p x m_p v_p + m_p eps : B_p^T, with B_p = C_p D_p (test_util.hpp's affine_moment:
@@ -85,12 +70,10 @@ TEST_P(Conservation, MassExactOnLattice) {
 
 // Random particles with random v, C and a symmetric F (so that the linear-elastic
 // Kirchhoff stress is symmetric and exerts no net torque): P2G must carry mass, linear
-// and angular momentum to the grid unchanged, the stress contributions summing to zero.
+// and angular momentum to the grid unchanged, the stress contributions summing to zero
+// (over the average of the grids, for the compact kernel's pair).
 TEST_P(Conservation, MomentumLinearAndAngular) {
   MPM_MAKE_OR_SKIP(t, GetParam());
-  if (t_info->order == mpm::kCompactOrder)
-    GTEST_SKIP() << "two grids, of which read_grid shows one: only their average carries the momenta "
-                    "(CompactKernel.P2GOnThePairConservesMassAndMomenta checks the pair)";
   const mpm::SimParams p = small_params();
   mpm::Particles<double> ps = mpm::make_lattice(small_lattice(mpm::Arrangement::shuffled), p.dx);
   mpm::randomize_state(ps, 11, 1.0, 3.0, 0.0);
@@ -105,9 +88,20 @@ TEST_P(Conservation, MomentumLinearAndAngular) {
       }
   t->set_up(p, ps);
   t->p2g();
-  mpm::DenseGrid<double> g;
-  t->read_grid(g);
-  const Totals tg = grid_totals(g, p.dx), tp = particle_totals(ps, p.dx, *t_info);
+  // The average over the variant's grids (the compact kernel's two; one grid of them alone
+  // is off by its first moment, tests/test_compact.cpp).
+  mpm_test::GridTotals tg;
+  for (int k = 0; k < t->grid_count(); ++k) {
+    mpm::DenseGrid<double> g;
+    t->read_grid_of(k, g);
+    const mpm_test::GridTotals one = grid_totals(g, p.dx, 0.5 * k, 1.0 / t->grid_count());
+    tg.mass += one.mass;
+    for (int a = 0; a < 3; ++a) {
+      tg.p[a] += one.p[a];
+      tg.L[a] += one.L[a];
+    }
+  }
+  const Totals tp = particle_totals(ps, p.dx, *t_info);
   const double tol = tolerance(*t_info);
   EXPECT_NEAR(tg.mass, tp.mass, tol * tp.mass);
   for (int a = 0; a < 3; ++a) {

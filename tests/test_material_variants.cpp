@@ -208,12 +208,6 @@ Mat3<double> F_of(const mpm::Particles<double>& ps, std::size_t i) {
     for (int c = 0; c < 3; ++c) F(r, c) = ps.F(r, c)[i];
   return F;
 }
-Mat3<double> C_of(const mpm::Particles<double>& ps, std::size_t i) {
-  Mat3<double> C;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) C(r, c) = ps.C(r, c)[i];
-  return C;
-}
 void set_F(mpm::Particles<double>& ps, std::size_t i, const Mat3<double>& F) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) ps.F(r, c)[i] = F(r, c);
@@ -451,7 +445,7 @@ mpm::Particles<double> one_particle(const Mat3<double>& F, double jp) {
 TEST_P(MaterialPlumbing, OneParticleStress) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   if (t_info->order == mpm::kCompactOrder)
-    GTEST_SKIP() << "the hand grid is a B-spline's; CompactKernel.OneParticleStressOfEveryModel "
+    GTEST_SKIP() << "the hand grid is a B-spline's; Compact/CompactVariant.OneParticleStressOfEveryModel "
                     "recovers the compact kernel's stress from its pair of grids";
   Rng g{5};
   const double sv[3] = {1.06, 0.97, 0.91};

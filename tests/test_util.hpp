@@ -82,6 +82,29 @@ inline mpm::Mat3<double> gradient_at_gather(const mpm::VariantInfo& v, const mpm
   return mpm::matmul(B, s.m_inv);
 }
 
+// A grid's totals: sum m_i, sum (mv)_i, sum x_i x (mv)_i about the origin, with node (i, j, k)
+// at (i + offset, j + offset, k + offset) dx (the compact kernel's grid g: offset g / 2),
+// each total times `share` (1 / Transfer::grid_count: the grids' average carries the momenta).
+struct GridTotals {
+  double mass = 0, p[3] = {0, 0, 0}, L[3] = {0, 0, 0};
+};
+inline GridTotals grid_totals(const mpm::DenseGrid<double>& g, double dx, double offset = 0.0, double share = 1.0) {
+  GridTotals t;
+  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
+    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
+      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
+        const double* src = g.node(g.id(i, j, k));
+        const double n[4] = {share * src[0], share * src[1], share * src[2], share * src[3]};
+        const double x[3] = {(i + offset) * dx, (j + offset) * dx, (k + offset) * dx};
+        t.mass += n[3];
+        for (int a = 0; a < 3; ++a) t.p[a] += n[a];
+        t.L[0] += x[1] * n[2] - x[2] * n[1];
+        t.L[1] += x[2] * n[0] - x[0] * n[2];
+        t.L[2] += x[0] * n[1] - x[1] * n[0];
+      }
+  return t;
+}
+
 // A small problem on a power-of-two grid spacing, so that lattice positions are exact in
 // binary: dx = 1/16, domain [0, 1]^3, particles in cells 4..7 (per axis).
 inline mpm::SimParams small_params() {

@@ -79,6 +79,7 @@ mpm_variant(avx2_mls_cubic_dense.cpp  avx2)
 mpm_variant(avx2_apic_cubic_dense.cpp avx2)
 # The compact kernel of CK-MPM (docs/design.md §8): two staggered grids, 2 x 8 nodes.
 mpm_variant(ref_mls_ck.cpp           x86-64)
+mpm_variant(avx2_mls_ck_dense.cpp    avx2)
 # Precision (docs/design.md §8): the paper configuration in double, a node of 4 doubles as one __m256d.
 mpm_variant(avx2_mls_f64.cpp          avx2)
 mpm_variant(avx2_apic_f64.cpp         avx2)

@@ -61,6 +61,12 @@ class Transfer {
   virtual void read_grid(DenseGrid<double>& out) const = 0;
   // Replaces the grid (velocity, mass) before a g2p, for tests of G2P alone.
   virtual void write_grid(const DenseGrid<double>& in) = 0;
+  // The grids a variant scatters to: 1, or the compact kernel's 2 (physics/compact_kernel.hpp),
+  // whose grid g has node (i, j, k) at (i + g / 2, j + g / 2, k + g / 2) dx and each the
+  // particles' full mass; their average carries the momenta. read_grid_of(0, ..) is
+  // read_grid; a g out of range throws std::out_of_range.
+  virtual int grid_count() const { return 1; }
+  virtual void read_grid_of(int g, DenseGrid<double>& out) const;
   // Bytes the variant holds for particles, grid and buffers.
   virtual std::size_t state_bytes() const = 0;
   // Bytes each phase must move between memory and the cores, for the state set up

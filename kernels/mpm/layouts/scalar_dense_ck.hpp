@@ -1,7 +1,8 @@
-// A complete variant body for the compact kernel (CK-MPM, physics/compact_kernel.hpp) in
-// scalar code: particles as SoA in precision T, two dense grids (A at i dx, B at
-// (i + 1/2) dx), the per-particle kernels of compact_kernel.hpp in plain loops. The
-// reference ref-mls-ck is this class with T = double.
+// The compact kernel's (CK-MPM, physics/compact_kernel.hpp) dense variants: particles as
+// SoA in precision T, two dense grids (A at i dx, B at (i + 1/2) dx). CompactDenseBase holds
+// the state and everything but P2G and G2P; ScalarDenseCompact adds the per-particle kernels
+// of compact_kernel.hpp in plain loops (the reference ref-mls-ck is it with T = double), and
+// f8_dense_ck.hpp the AVX2 ones.
 //
 // Grid B is held in its own frame, shifted by -1/2 dx on every axis: its node (i, j, k)
 // sits there at (i, j, k) dx, so that it is an ordinary DenseGrid and its update is the
@@ -10,9 +11,8 @@
 //
 // The particles' C field holds B_p (compact_kernel.hpp says why); read_particles and
 // set_up convert to and from C_p = B_p M_p^-1 at the particle's position. read_grid gives
-// grid A, write_grid sets grid A and grid B (B by trilinear interpolation of A's node
-// velocities, exact for the affine fields the G2P tests write): the hooks of the
-// single-grid tests, which see one grid where this variant has two.
+// grid A and read_grid_of(g) either grid; write_grid sets grid A and grid B (B by trilinear
+// interpolation of A's node velocities, exact for the affine fields the G2P tests write).
 #pragma once
 
 #include "mpm/grid.hpp"
@@ -35,7 +35,7 @@ inline SimParams staggered_frame(const SimParams& p) {
 }
 
 template <class T>
-class ScalarDenseCompact final : public Transfer {
+class CompactDenseBase : public Transfer {
  public:
   void set_up(const SimParams& params, const Particles<double>& initial) override {
     params_ = params;
@@ -47,9 +47,6 @@ class ScalarDenseCompact final : public Transfer {
     grid_[0].allocate(params_.domain, params.dx);
     grid_[1].allocate(params_b_.domain, params.dx);
   }
-  void p2g() override {
-    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
-  }
   void grid_update() override {
     update_grid(grid_[0], params_, time_, &paths_);
     GridPathCounts b{};
@@ -58,14 +55,16 @@ class ScalarDenseCompact final : public Transfer {
     paths_.edge += b.edge;
     time_ += params_.dt;
   }
-  void g2p() override {
-    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
-  }
   void read_particles(Particles<double>& out) const override {
     out.assign_from(particles_);
     for (std::size_t i = 0; i < out.size(); ++i) set_c(out, i, compact_c_from_b(c_of(out, i), x_of(out, i).v, params_.dx, 1 / params_.dx));
   }
   void read_grid(DenseGrid<double>& out) const override { out.assign_from(grid_[0]); }
+  int grid_count() const override { return 2; }
+  void read_grid_of(int g, DenseGrid<double>& out) const override {
+    if (g < 0 || g > 1) Transfer::read_grid_of(g, out);  // throws
+    out.assign_from(grid_[g]);
+  }
   void write_grid(const DenseGrid<double>& in) override;
   std::size_t state_bytes() const override { return particles_.bytes() + grid_[0].bytes() + grid_[1].bytes(); }
   Traffic traffic() const override {
@@ -73,9 +72,11 @@ class ScalarDenseCompact final : public Transfer {
     return soa_traffic(sizeof(T), loaded_fields(plastic), stored_fields(plastic), grid_[0].nodes() + grid_[1].nodes());
   }
 
-  // Both grids, for the compact kernel's own tests (tests/test_compact.cpp): grid g's node
-  // (i, j, k) sits at (i + g / 2, j + g / 2, k + g / 2) dx.
-  const DenseGrid<T>& grid(int g) const { return grid_[g]; }
+
+ protected:
+  SimParams params_, params_b_;
+  Particles<T> particles_;
+  DenseGrid<T> grid_[2];
 
  private:
   static Mat3<double> c_of(const Particles<double>& ps, std::size_t i) {
@@ -89,7 +90,23 @@ class ScalarDenseCompact final : public Transfer {
       for (int k = 0; k < 3; ++k) ps.C(r, k)[i] = c(r, k);
   }
   static Vec3<double> x_of(const Particles<double>& ps, std::size_t i) { return {{ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]}}; }
+};
 
+template <class T>
+class ScalarDenseCompact final : public CompactDenseBase<T> {
+  using CompactDenseBase<T>::params_;
+  using CompactDenseBase<T>::particles_;
+  using CompactDenseBase<T>::grid_;
+
+ public:
+  void p2g() override {
+    with_model(params_.material.model, [&]<Model Md>() { p2g_with<Md>(); });
+  }
+  void g2p() override {
+    with_model(params_.material.model, [&]<Model Md>() { g2p_with<Md>(); });
+  }
+
+ private:
   template <Model Md>
   void p2g_with() {
     grid_[0].clear();
@@ -118,14 +135,10 @@ class ScalarDenseCompact final : public Transfer {
       store_state<k.plastic>(particles_, p, [i](T* f, T v) { f[i] = v; });
     }
   }
-
-  SimParams params_, params_b_;
-  Particles<T> particles_;
-  DenseGrid<T> grid_[2];
 };
 
 template <class T>
-void ScalarDenseCompact<T>::write_grid(const DenseGrid<double>& in) {
+void CompactDenseBase<T>::write_grid(const DenseGrid<double>& in) {
   grid_[0].assign_from(in);
   // Grid B's node (i, j, k) lies at the centre of A's cell (i, j, k): the mean of that
   // cell's 8 corners, velocity and mass (a node whose cell leaves A's array gets zero).

@@ -39,10 +39,12 @@ MPM_TARGET_BEGIN
 
 // The kernel's stencil of one particle on both grids: grid g's cell base node (in grid g's
 // own indices), the fractions f, the two weights per axis, and M_p^-1.
+// For a SIMD type T (several particles at once), base holds the matching index vector.
 template <class T>
 struct CompactStencil {
   static constexpr int kGrids = 2;
-  int base[kGrids][3];
+  using Index = decltype(to_int(T{}));
+  Index base[kGrids][3];
   T fx[kGrids][3];
   T w[kGrids][3][2];
   Mat3<T> M;      // M_p (world units, dx^2 included)
@@ -52,6 +54,7 @@ struct CompactStencil {
   void compute(const T x[3], T dx, T inv_dx) {
     const T two_pi = T(2 * std::numbers::pi), inv_two_pi = T(1 / (2 * std::numbers::pi));
     T first[kGrids][3], second[kGrids][3];  // per grid and axis, in dx and dx^2
+    T s_a[3];  // s(f) on grid A; on grid B the particle sits at f -/+ 1/2, where s(f_B) = -s(f_A)
     for (int g = 0; g < kGrids; ++g)
       for (int d = 0; d < 3; ++d) {
         const T X = rounded(x[d] * inv_dx) - T(0.5 * g);  // grid B's frame: shifted by half a cell
@@ -59,7 +62,8 @@ struct CompactStencil {
         base[g][d] = to_int(b);
         const T f = X - b;
         fx[g][d] = f;
-        const T s = sin_of(two_pi * f) * inv_two_pi;
+        if (g == 0) s_a[d] = sin_of(two_pi * f) * inv_two_pi;
+        const T s = g == 0 ? s_a[d] : -s_a[d];  // three sines per particle, not six
         w[g][d][0] = T(1) - f + s;
         w[g][d][1] = f - s;
         const T e = T(1) - f;
@@ -127,18 +131,24 @@ inline Mat3<T> compact_b_from_c(const Mat3<T>& C, const T x[3], T dx, T inv_dx) 
   return matmul(C, s.M);
 }
 
+// P2G's affine factor of a particle whose C holds B_p: Q_p = (-dt V_p tau_p + m_p B_p) M_p^-1.
+template <class T, Model Md>
+inline Mat3<T> compact_affine(const ParticleState<T>& p, const StepConstants<T, 2, Md>& k, const CompactStencil<T>& s) {
+  const Mat3<T> tau = kirchhoff<Md>(k.mat, p.F, p.jp);
+  Mat3<T> A;
+  const T stress_scale = -k.dt * p.volume;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A(r, c) = stress_scale * tau(r, c) + p.mass * p.C(r, c);
+  return matmul(A, s.m_inv);
+}
+
 // P2G of one particle whose C holds B_p. scatter(g, i, j, k, const T dmv[3], T dm) adds to
 // node (i, j, k) of grid g.
 template <class T, Model Md, class Scatter>
 inline void p2g_compact_particle(const ParticleState<T>& p, const StepConstants<T, 2, Md>& k, Scatter&& scatter) {
   CompactStencil<T> s;
   s.compute(p.x, k.dx, k.inv_dx);
-  const Mat3<T> tau = kirchhoff<Md>(k.mat, p.F, p.jp);
-  Mat3<T> A;  // -dt V_p tau_p + m_p B_p, then times M_p^-1 on the right
-  const T stress_scale = -k.dt * p.volume;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) A(r, c) = stress_scale * tau(r, c) + p.mass * p.C(r, c);
-  const Mat3<T> Q = matmul(A, s.m_inv);
+  const Mat3<T> Q = compact_affine(p, k, s);
   T mv[3];
   for (int d = 0; d < 3; ++d) mv[d] = p.mass * p.v[d];
   for_each_compact_node(s, k.dx, [&](int g, int i, int j, int kk, T N, const T d[3]) {
@@ -146,6 +156,27 @@ inline void p2g_compact_particle(const ParticleState<T>& p, const StepConstants<
     for (int r = 0; r < 3; ++r) dmv[r] = N * (mv[r] + Q(r, 0) * d[0] + Q(r, 1) * d[1] + Q(r, 2) * d[2]);
     scatter(g, i, j, kk, dmv, N * p.mass);
   });
+}
+
+// The end of the compact kernel's G2P, given the grids' averaged v_p and B_p at the stencil s
+// of the particle's position before it moves: C_p = B_p M_p^-1 there, F_p <- (I + dt C_p) F_p,
+// the projection, the advection; p.C keeps B_p.
+template <class T, Model Md>
+inline void compact_g2p_finish(ParticleState<T>& p, const StepConstants<T, 2, Md>& k, const CompactStencil<T>& s,
+                               const T v[3], const Mat3<T>& B) {
+  const Mat3<T> C = matmul(B, s.m_inv);  // the velocity gradient at the gather's position
+  Mat3<T> dF;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * C(r, c);
+  const Mat3<T> dFF = matmul(dF, p.F);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
+  plastic_project<Md>(k.mat, p.F, p.jp);
+  for (int d = 0; d < 3; ++d) {
+    p.v[d] = v[d];
+    p.x[d] = p.x[d] + k.dt * v[d];
+  }
+  p.C = B;
 }
 
 // G2P of one particle, in place; gather(g, i, j, k) returns node (i, j, k)'s velocity on
@@ -164,19 +195,7 @@ inline void g2p_compact_particle(ParticleState<T>& p, const StepConstants<T, 2, 
       for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * d[c];
     }
   });
-  const Mat3<T> C = matmul(B, s.m_inv);  // the velocity gradient at the gather's position
-  Mat3<T> dF;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * C(r, c);
-  const Mat3<T> dFF = matmul(dF, p.F);
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
-  plastic_project<Md>(k.mat, p.F, p.jp);
-  for (int d = 0; d < 3; ++d) {
-    p.v[d] = v[d];
-    p.x[d] = p.x[d] + k.dt * v[d];
-  }
-  p.C = B;
+  compact_g2p_finish(p, k, s, v, B);
 }
 
 MPM_TARGET_END

@@ -11,6 +11,8 @@
 //            friends, Debian's libsleef, simd/vector_math.hpp), not per-lane loops over
 //            std::log: their error over the models' ranges is measured by the lane tests
 //            (tests/material_lanes.hpp, check_transcendental_ranges; results/MATERIALS.md, section 8).
+//   sin:     SLEEF's Sleef_sinf8_u10avx2 (1 ulp), for the compact kernel's weights
+//            (physics/compact_kernel.hpp), not for the materials.
 //   any_lane: _mm256_movemask_ps (a lane's sign bit is its compare result).
 #pragma once
 
@@ -54,6 +56,7 @@ struct M8 {
 inline F8 log_of(F8 x) { return Sleef_logf8_u10avx2(x.v); }
 inline F8 exp_of(F8 x) { return Sleef_expf8_u10avx2(x.v); }
 inline F8 cbrt_of(F8 x) { return Sleef_cbrtf8_u10avx2(x.v); }
+inline F8 sin_of(F8 x) { return Sleef_sinf8_u10avx2(x.v); }  // the compact kernel's weights
 
 MPM_TARGET_END
 }  // namespace mpm

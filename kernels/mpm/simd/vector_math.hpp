@@ -1,4 +1,5 @@
-// The vectorized log, exp and cbrt of the SIMD number types (simd_f8_ops.hpp,
+// The vectorized log, exp and cbrt of the SIMD number types (and, for F8, the compact
+// kernel's sin) (simd_f8_ops.hpp,
 // simd_f16_ops.hpp, simd_d4_ops.hpp): SLEEF's functions of at most 1.0 ulp error (the
 // "_u10" family; SLEEF 3.5, Debian's libsleef-dev, linked by kernels/CMakeLists.txt).
 //
@@ -26,6 +27,7 @@ extern "C" {
 __m256 Sleef_logf8_u10avx2(__m256);
 __m256 Sleef_expf8_u10avx2(__m256);
 __m256 Sleef_cbrtf8_u10avx2(__m256);
+__m256 Sleef_sinf8_u10avx2(__m256);
 __m256d Sleef_logd4_u10avx2(__m256d);
 __m256d Sleef_expd4_u10avx2(__m256d);
 __m256d Sleef_cbrtd4_u10avx2(__m256d);

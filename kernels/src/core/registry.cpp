@@ -1,4 +1,6 @@
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "mpm/harness/errors.hpp"
@@ -15,6 +17,12 @@ std::string_view to_string(Scheme s) {
   }
   return "?";
 }
+void Transfer::read_grid_of(int g, DenseGrid<double>& out) const {
+  if (g < 0 || g >= grid_count())
+    throw std::out_of_range("read_grid_of: grid " + std::to_string(g) + " of " + std::to_string(grid_count()));
+  read_grid(out);
+}
+
 std::string_view order_name(int order) {
   return order == 3 ? "cubic" : order == 2 ? "quadratic" : order == kCompactOrder ? "compact" : "?";
 }
