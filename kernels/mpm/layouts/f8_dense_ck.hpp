@@ -115,32 +115,46 @@ class F8DenseCompact final : public CompactDenseBase<float> {
       CompactStencil<F8> s;
       s.compute(p.x, k.dx, k.inv_dx);
       b.fill(s, k.dx);
-      alignas(32) float v[3][8], B[3][3][8];
+      // Each lane's four sums (v and B's three columns, as (x, y, z, -)) go to F8 lanes by an
+      // 8 x 4 transpose in registers: scalar stores into [component][lane] arrays read back
+      // as 32-byte vectors stalled on store forwarding (results/COMPACT.md).
+      __m128 acc[8][4];
       for (int l = 0; l < 8; ++l) {
-        __m128 acc[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
-        if (l < m) gather_one(b, l, acc);
-        alignas(16) float out[4][4];
-        for (int q = 0; q < 4; ++q) _mm_store_ps(out[q], acc[q]);
-        for (int r = 0; r < 3; ++r) {
-          v[r][l] = out[0][r];
-          for (int c = 0; c < 3; ++c) B[r][c][l] = out[1 + c][r];
-        }
+        for (auto& a : acc[l]) a = _mm_setzero_ps();
+        if (l < m) gather_one(b, l, acc[l]);  // lanes past m stay zero (never stored)
       }
+      F8 sums[4][3];  // [quantity][component], lanes = particles
+      for (int q = 0; q < 4; ++q) transpose8x4(acc, q, sums[q]);
       Mat3<F8> Bm;
       F8 vp[3];
       for (int r = 0; r < 3; ++r) {
-        vp[r] = _mm256_load_ps(v[r]);
-        for (int c = 0; c < 3; ++c) Bm(r, c) = _mm256_load_ps(B[r][c]);
+        vp[r] = sums[0][r];
+        for (int c = 0; c < 3; ++c) Bm(r, c) = sums[1 + c][r];
       }
       compact_g2p_finish(p, k, s, vp, Bm);
       store_particles8<k.plastic>(particles_, i0, mask, p);
     }
   }
 
+  // Quantity q of eight lanes' (x, y, z, -) sums as three F8s, component by component.
+  static void transpose8x4(const __m128 (&acc)[8][4], int q, F8 (&out)[3]) {
+    __m256 r[4];
+    for (int l = 0; l < 4; ++l) r[l] = _mm256_set_m128(acc[l + 4][q], acc[l][q]);  // lanes l | l + 4
+    const __m256 t0 = _mm256_unpacklo_ps(r[0], r[1]), t1 = _mm256_unpackhi_ps(r[0], r[1]);
+    const __m256 t2 = _mm256_unpacklo_ps(r[2], r[3]), t3 = _mm256_unpackhi_ps(r[2], r[3]);
+    out[0] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));  // x of lanes 0 1 2 3 | 4 5 6 7
+    out[1] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+    out[2] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+  }
+
   // One particle's 16 gathers, averaged over the grids: acc[0] = v, acc[1 + c] = column c
-  // of B = 1/2 sum N_i v_i d_i^T.
-  void gather_one(const CompactBatch8& b, int l, __m128 (&acc)[4]) const {
+  // of B = 1/2 sum N_i v_i d_i^T. Each grid sums into its own four accumulators (two
+  // chains of 8 dependent adds each instead of one of 16: results/COMPACT.md), added at the end.
+  void gather_one(const CompactBatch8& b, int l, __m128 (&out)[4]) const {
+    __m128 per_grid[2][4];
     for (int g = 0; g < 2; ++g) {
+      __m128 (&acc)[4] = per_grid[g];
+      for (auto& a : acc) a = _mm_setzero_ps();
       const DenseGrid<float>& grid = grid_[g];
       const std::ptrdiff_t sx = std::ptrdiff_t(grid.n()[1]) * grid.n()[2] * 4, sy = std::ptrdiff_t(grid.n()[2]) * 4;
       const float* origin = grid.node(grid.id(b.base[g][0][l], b.base[g][1][l], b.base[g][2][l]));
@@ -161,6 +175,7 @@ class F8DenseCompact final : public CompactDenseBase<float> {
         }
       }
     }
+    for (int q = 0; q < 4; ++q) out[q] = _mm_add_ps(per_grid[0][q], per_grid[1][q]);
   }
 };
 
