@@ -126,14 +126,7 @@ TEST_P(Conservation, AffineFieldReproducedByG2P) {
   t->read_grid(g);
   const double b[3] = {0.3, -0.2, 0.1};
   const double A[3][3] = {{0.5, -1.0, 0.25}, {2.0, 0.1, -0.3}, {-0.7, 0.4, 1.5}};
-  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
-    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
-      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
-        double* n = g.node(g.id(i, j, k));
-        const double x[3] = {i * p.dx, j * p.dx, k * p.dx};
-        for (int r = 0; r < 3; ++r) n[r] = b[r] + A[r][0] * x[0] + A[r][1] * x[1] + A[r][2] * x[2];
-        n[3] = 1.0;
-      }
+  mpm_test::fill_affine(g, p.dx, b, A);
   t->write_grid(g);
   t->g2p();
   mpm::Particles<double> out;

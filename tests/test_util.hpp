@@ -105,6 +105,19 @@ inline GridTotals grid_totals(const mpm::DenseGrid<double>& g, double dx, double
   return t;
 }
 
+// Sets every node of g to the affine velocity b + A x_i (x_i = (i, j, k) dx) and mass 1, for
+// the G2P tests of affine fields.
+inline void fill_affine(mpm::DenseGrid<double>& g, double dx, const double (&b)[3], const double (&A)[3][3]) {
+  for (int i = g.lo()[0]; i < g.lo()[0] + g.n()[0]; ++i)
+    for (int j = g.lo()[1]; j < g.lo()[1] + g.n()[1]; ++j)
+      for (int k = g.lo()[2]; k < g.lo()[2] + g.n()[2]; ++k) {
+        double* n = g.node(g.id(i, j, k));
+        const double x[3] = {i * dx, j * dx, k * dx};
+        for (int r = 0; r < 3; ++r) n[r] = b[r] + A[r][0] * x[0] + A[r][1] * x[1] + A[r][2] * x[2];
+        n[3] = 1.0;
+      }
+}
+
 // A small problem on a power-of-two grid spacing, so that lattice positions are exact in
 // binary: dx = 1/16, domain [0, 1]^3, particles in cells 4..7 (per axis).
 inline mpm::SimParams small_params() {
