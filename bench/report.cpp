@@ -139,11 +139,14 @@ void print_summary(const std::vector<const mpm::VariantInfo*>& timed, const Timi
       const auto base = samples.find(PhaseKey{first, p});
       const mpm::MedianInterval ci = mpm::median_interval(x);
       const double hw = mpm::relative_half_width(ci, med);
-      wide += ci.exists && hw > 0.05;
+      const bool empty = r.fused && p == Phase::p2g;  // a fused variant's P2G: its work is in G2P's row
+      wide += ci.exists && hw > 0.05 && !empty;
       const Floors fl = floors_of(r, p, f);
       fmt::print("{:<22} {:<13} {:>10.2f} {:>6.1f}% {:>8} {:>7} {:>8} {:>9}\n", v->name, phase_name(p), med,
                  x.size() > 1 ? 100 * std::sqrt(var) / mean : 0.0,
-                 ci.exists ? fmt::format("{:.1f}%{}", 100 * hw, hw > 0.05 ? "!" : " ") : std::string("- "),
+                 empty       ? std::string("in g2p")
+                 : ci.exists ? fmt::format("{:.1f}%{}", 100 * hw, hw > 0.05 ? "!" : " ")
+                             : std::string("- "),
                  flops > 0 && r.peak.gflops > 0 ? fmt::format("{:.0f}%", 100 * flops / med / r.peak.gflops)
                                                 : std::string("-"),
                  base != samples.end() ? fmt::format("{:.2f}x", med / median(base->second)) : std::string("-"),
