@@ -1,5 +1,5 @@
 // The compact kernel (CK-MPM, physics/compact_kernel.hpp) with AVX2 + FMA on two dense
-// grids: everything per particle (the stencil with its six sines, M_p and its inverse, the
+// grids: everything per particle (the stencil with its three sines, M_p and its inverse, the
 // stress, Q_p; after the gather C_p, the F update, the projection, the advection) on eight
 // particles at once (F8, the generic kernels of compact_kernel.hpp and the materials), and
 // the node loops one particle at a time with a node as one __m128 (m v_x, m v_y, m v_z, m):

@@ -42,7 +42,7 @@ class CompactDenseBase : public Transfer {
     params_b_ = staggered_frame(params);
     time_ = 0.0;
     Particles<double> with_b = initial;  // C_p -> B_p at each particle's position
-    for (std::size_t i = 0; i < with_b.size(); ++i) set_c(with_b, i, compact_b_from_c(c_of(with_b, i), x_of(with_b, i).v, params.dx, 1 / params.dx));
+    convert_c(with_b, compact_b_from_c<double>);
     particles_.assign_from(with_b);
     grid_[0].allocate(params_.domain, params.dx);
     grid_[1].allocate(params_b_.domain, params.dx);
@@ -57,7 +57,7 @@ class CompactDenseBase : public Transfer {
   }
   void read_particles(Particles<double>& out) const override {
     out.assign_from(particles_);
-    for (std::size_t i = 0; i < out.size(); ++i) set_c(out, i, compact_c_from_b(c_of(out, i), x_of(out, i).v, params_.dx, 1 / params_.dx));
+    convert_c(out, compact_c_from_b<double>);  // B_p -> C_p
   }
   void read_grid(DenseGrid<double>& out) const override { out.assign_from(grid_[0]); }
   int grid_count() const override { return 2; }
@@ -79,17 +79,16 @@ class CompactDenseBase : public Transfer {
   DenseGrid<T> grid_[2];
 
  private:
-  static Mat3<double> c_of(const Particles<double>& ps, std::size_t i) {
-    Mat3<double> c;
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) c(r, k) = ps.C(r, k)[i];
-    return c;
+  // Replaces every particle's C by convert(C, x, dx, inv_dx) (compact_kernel.hpp's conversions).
+  template <class Convert>
+  void convert_c(Particles<double>& ps, Convert&& convert) const {
+    const double dx = params_.dx;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      ParticleState<double> p = load_state<double>(ps, [i](const double* f) { return f[i]; });
+      p.C = convert(p.C, p.x, dx, 1 / dx);
+      store_state(ps, p, [i](double* f, double v) { f[i] = v; });
+    }
   }
-  static void set_c(Particles<double>& ps, std::size_t i, const Mat3<double>& c) {
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) ps.C(r, k)[i] = c(r, k);
-  }
-  static Vec3<double> x_of(const Particles<double>& ps, std::size_t i) { return {{ps.x(0)[i], ps.x(1)[i], ps.x(2)[i]}}; }
 };
 
 template <class T>

@@ -164,18 +164,7 @@ inline void p2g_compact_particle(const ParticleState<T>& p, const StepConstants<
 template <class T, Model Md>
 inline void compact_g2p_finish(ParticleState<T>& p, const StepConstants<T, 2, Md>& k, const CompactStencil<T>& s,
                                const T v[3], const Mat3<T>& B) {
-  const Mat3<T> C = matmul(B, s.m_inv);  // the velocity gradient at the gather's position
-  Mat3<T> dF;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * C(r, c);
-  const Mat3<T> dFF = matmul(dF, p.F);
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
-  plastic_project<Md>(k.mat, p.F, p.jp);
-  for (int d = 0; d < 3; ++d) {
-    p.v[d] = v[d];
-    p.x[d] = p.x[d] + k.dt * v[d];
-  }
+  update_f_and_advect<Md>(p, k.mat, k.dt, v, matmul(B, s.m_inv));  // C_p at the gather's position
   p.C = B;
 }
 

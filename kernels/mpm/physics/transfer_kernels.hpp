@@ -167,22 +167,31 @@ inline Stencil<T, Order> stencil_at(const T x[3], T inv_dx) {
 // fluid's and the plastic models' step after the F update, docs/design.md §9) and advect.
 // Project = false leaves the projection to the caller (the dense variants project eight
 // particles at once afterwards, material_batch.hpp).
-template <Scheme S, bool Project = true, int Order, class T, Model Md>
-inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const T v[3], const Mat3<T>& B,
-                       const Mat3<T>& G) {
-  for (int d = 0; d < 3; ++d) p.v[d] = v[d];
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) p.C(r, c) = S == Scheme::pic ? T(0) : k.m_inv * B(r, c);
-  // F <- (I + dt L) F, with L = C_p (MLS, PolyPIC) or sum v_i gradN_i^T (APIC + gradN, PIC).
-  const Mat3<T>& L = uses_grad_n(S) ? G : p.C;
+// The part every kernel's G2P ends with, given the velocity gradient L of the F update:
+// F <- (I + dt L) F, the projection (Project), v_p = v and the advection x_p += dt v.
+// mat: the model Md's material (StepConstants::mat).
+template <Model Md, bool Project = true, class T, class Mat>
+inline void update_f_and_advect(ParticleState<T>& p, const Mat& mat, T dt, const T v[3], const Mat3<T>& L) {
   Mat3<T> dF;
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) dF(r, c) = k.dt * L(r, c);
+    for (int c = 0; c < 3; ++c) dF(r, c) = dt * L(r, c);
   const Mat3<T> dFF = matmul(dF, p.F);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) p.F(r, c) = p.F(r, c) + dFF(r, c);
-  if constexpr (Project) plastic_project<Md>(k.mat, p.F, p.jp);
-  for (int d = 0; d < 3; ++d) p.x[d] = p.x[d] + k.dt * v[d];
+  if constexpr (Project) plastic_project<Md>(mat, p.F, p.jp);
+  for (int d = 0; d < 3; ++d) {
+    p.v[d] = v[d];
+    p.x[d] = p.x[d] + dt * v[d];
+  }
+}
+
+template <Scheme S, bool Project = true, int Order, class T, Model Md>
+inline void g2p_finish(ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const T v[3], const Mat3<T>& B,
+                       const Mat3<T>& G) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) p.C(r, c) = S == Scheme::pic ? T(0) : k.m_inv * B(r, c);
+  // F <- (I + dt L) F, with L = C_p (MLS, PolyPIC) or sum v_i gradN_i^T (APIC + gradN, PIC).
+  update_f_and_advect<Md, Project>(p, k.mat, k.dt, v, uses_grad_n(S) ? G : p.C);
 }
 
 // One node of a particle's stencil, as both transfers see it.
