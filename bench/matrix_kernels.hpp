@@ -21,12 +21,19 @@ namespace bench {
 
 using mpm::MatrixOp;
 
-// n matrices in float and in double, SoA.
+// n matrices in float and in double, SoA, and for the warm-started SVD a guess of each one's
+// V as a quaternion (w, x, y, z): the previous step's for the step inputs, else the identity.
 struct MatrixSet {
   std::size_t n = 0;
-  std::vector<float> f[9];
-  std::vector<double> d[9];
+  std::vector<float> f[9], qf[4];
+  std::vector<double> d[9], qd[4];
 };
+// The Jacobi sweeps the warm-started kernels' batches ran (svd_warm), summed over the calls
+// since the last reset: svd_bench credits the kernel with the FLOPs of the sweeps it ran.
+struct WarmSweeps {
+  long sweeps = 0, batches = 0;
+};
+inline WarmSweeps g_warm_sweeps;
 // The outputs (21 arrays: U, V, sigma; a rotation uses the first 9).
 struct MatrixOut {
   std::vector<float> f[21];

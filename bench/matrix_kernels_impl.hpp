@@ -116,15 +116,26 @@ struct LaneIo<X2<V>> {
 };
 
 // n is a multiple of every type's lanes (svd_bench rounds it up to 64). Sweeps: svd3's
-// Jacobi sweeps (the materials use kSvdSweeps).
+// Jacobi sweeps (the materials use kSvdSweeps). svd_warm starts from the guesses `warm`
+// (svd3_from) and counts its batches' sweeps in g_warm_sweeps.
 template <class V, MatrixOp Op, int Sweeps = kSvdSweeps, class S>
-void run_matrix_op(const std::vector<S> (&in)[9], std::vector<S> (&out)[21], std::size_t n) {
+void run_matrix_op(const std::vector<S> (&in)[9], const std::vector<S> (&warm)[4], std::vector<S> (&out)[21], std::size_t n) {
   using Io = LaneIo<V>;
   for (std::size_t i = 0; i < n; i += Io::lanes) {
     mpm::Mat3<V> F;
     for (int e = 0; e < 9; ++e) F(e / 3, e % 3) = Io::load(in[e].data() + i);
-    if constexpr (Op == MatrixOp::svd) {
-      const mpm::Svd3<V> d = mpm::svd3(F, Sweeps);
+    if constexpr (Op == MatrixOp::svd || Op == MatrixOp::svd_warm) {
+      mpm::Svd3<V> d;
+      if constexpr (Op == MatrixOp::svd) {
+        d = mpm::svd3(F, Sweeps);
+      } else {
+        V q[4];
+        for (int e = 0; e < 4; ++e) q[e] = Io::load(warm[e].data() + i);
+        int sweeps = 0;
+        d = mpm::svd3_from(F, q, &sweeps);
+        bench::g_warm_sweeps.sweeps += sweeps;
+        ++bench::g_warm_sweeps.batches;
+      }
       for (int e = 0; e < 9; ++e) {
         Io::store(out[e].data() + i, d.U(e / 3, e % 3));
         Io::store(out[9 + e].data() + i, d.V(e / 3, e % 3));
@@ -139,11 +150,11 @@ void run_matrix_op(const std::vector<S> (&in)[9], std::vector<S> (&out)[21], std
 
 template <class V, MatrixOp Op, int Sweeps = kSvdSweeps>
 void run_float(const MatrixSet& m, MatrixOut& o) {
-  run_matrix_op<V, Op, Sweeps>(m.f, o.f, m.n);
+  run_matrix_op<V, Op, Sweeps>(m.f, m.qf, o.f, m.n);
 }
 template <class V, MatrixOp Op, int Sweeps = kSvdSweeps>
 void run_double(const MatrixSet& m, MatrixOut& o) {
-  run_matrix_op<V, Op, Sweeps>(m.d, o.d, m.n);
+  run_matrix_op<V, Op, Sweeps>(m.d, m.qd, o.d, m.n);
 }
 
 // The SVD with fewer Jacobi sweeps than the materials use ("svd3-3sweeps-f8"): what it
@@ -167,7 +178,9 @@ void add_kernels(std::vector<MatrixKernel>& k, const std::string& type, mpm::Isa
   using Svd = std::integral_constant<MatrixOp, MatrixOp::svd>;
   using Polar = std::integral_constant<MatrixOp, MatrixOp::polar_svd>;
   using Newton = std::integral_constant<MatrixOp, MatrixOp::rotation_newton>;
+  using Warm = std::integral_constant<MatrixOp, MatrixOp::svd_warm>;
   k.push_back({"svd3-" + type, MatrixOp::svd, type, isa, Double, LaneIo<V>::lanes, run(Svd{})});
+  k.push_back({"svd3-warm-" + type, MatrixOp::svd_warm, type, isa, Double, LaneIo<V>::lanes, run(Warm{})});
   k.push_back({"polar-svd-" + type, MatrixOp::polar_svd, type, isa, Double, LaneIo<V>::lanes, run(Polar{})});
   k.push_back({"rotation-newton-" + type, MatrixOp::rotation_newton, type, isa, Double, LaneIo<V>::lanes,
                run(Newton{})});

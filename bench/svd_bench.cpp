@@ -40,7 +40,12 @@ const std::map<std::string, std::pair<double, double>> kInputs = {
     {"elastic", {0.7, 1.4}},   // singular values of an elastic body: the corotated scenes
     {"deformed", {0.3, 3.0}},  // strongly deformed (snow and sand past yield, a squashed jelly)
     {"random", {0, 0}},        // entries uniform in [-1, 1]: half of them inverted (det < 0)
+    // One step after an SVD, with its V as the warm start's guess: F = (I + E) U Sigma V^T,
+    // E's entries uniform in [-kStepStrain, kStepStrain] (dt |grad v|).
+    {"step", {0.7, 1.4}},         // an elastic body's next step
+    {"sand-step", {0.98, 1.02}},  // a sand bed's: elastic strains of a few per mille, nearly repeated sigma
 };
+double kStepStrain = 1e-3;  // --step-strain
 
 MatrixSet make_inputs(const std::string& kind, std::size_t n) {
   std::mt19937_64 g(2018);
@@ -49,10 +54,26 @@ MatrixSet make_inputs(const std::string& kind, std::size_t n) {
   MatrixSet m;
   m.n = n;
   for (int e = 0; e < 9; ++e) m.f[e].resize(n), m.d[e].resize(n);
+  for (int e = 0; e < 4; ++e) m.qf[e].assign(n, e == 0 ? 1.0f : 0.0f), m.qd[e].assign(n, e == 0 ? 1.0 : 0.0);
+  const bool step = kind == "step" || kind == "sand-step";
+  std::normal_distribution<double> gauss(0.0, 1.0);
   for (std::size_t i = 0; i < n; ++i) {
     Mat3<double> F;
     if (kind == "random") {
       for (int e = 0; e < 9; ++e) F(e / 3, e % 3) = 2 * u(g) - 1;
+    } else if (step) {
+      double s[3], q[4], qn = 0;
+      for (double& x : s) x = lo * std::pow(hi / lo, u(g));
+      for (double& x : q) {
+        x = gauss(g);
+        qn += x * x;
+      }
+      for (double& x : q) x /= std::sqrt(qn);
+      const Mat3<double> V = mpm::rotation_of_quaternion(q[0], q[1], q[2], q[3]);
+      Mat3<double> E = Mat3<double>::identity();
+      for (int e = 0; e < 9; ++e) E(e / 3, e % 3) += kStepStrain * (2 * u(g) - 1);
+      F = mpm::matmul(E, mpm::mul_udvt(mpm::random_rotation(g), s, V));
+      for (int e = 0; e < 4; ++e) m.qd[e][i] = double(m.qf[e][i] = float(q[e]));
     } else {
       double s[3];
       for (double& x : s) x = lo * std::pow(hi / lo, u(g));
@@ -84,7 +105,7 @@ double max_error(const MatrixKernel& k, const MatrixSet& m, const std::vector<S>
     double scale = 0;
     for (int e = 0; e < 9; ++e) scale = std::max(scale, std::fabs(F(e / 3, e % 3) = m.d[e][i]));
     const mpm::Svd3<double> ref = mpm::svd3(F);
-    if (k.op == MatrixOp::svd) {
+    if (k.op == MatrixOp::svd || k.op == MatrixOp::svd_warm) {
       const double s[3] = {double(o[18][i]), double(o[19][i]), double(o[20][i])};
       const Mat3<double> back = mpm::mul_udvt(at(o, i, 0), s, at(o, i, 9));
       for (int e = 0; e < 9; ++e) worst = std::max(worst, std::fabs(back(e / 3, e % 3) - F(e / 3, e % 3)) / scale);
@@ -107,6 +128,7 @@ struct Row {
   std::vector<double> ns;  // per matrix, one per round
   int reps = 1;
   double error = 0, flops = 0;
+  double sweeps = 0;  // svd_warm: Jacobi sweeps per batch, on average
 };
 
 }  // namespace
@@ -125,8 +147,12 @@ int main(int argc, char** argv) {
   bool list = false;
   app.add_option("--kernels", kernel_names, "comma-separated kernel names, or 'all' (see --list)")->delimiter(',');
   app.add_option("--input", input, "the matrices: elastic (singular values in [0.7, 1.4]), deformed ([0.3, 3]), "
-                                   "random (entries in [-1, 1], half inverted)")
-      ->check(CLI::IsMember({"elastic", "deformed", "random"}));
+                                   "random (entries in [-1, 1], half inverted); step and sand-step: one step "
+                                   "(I + E) F after an SVD of F, E's entries in [-1e-3, 1e-3], F's singular values "
+                                   "in [0.7, 1.4] and [0.98, 1.02], the SVD's V the guess of the svd3-warm kernels "
+                                   "(on the other inputs their guess is the identity: the cold start)")
+      ->check(CLI::IsMember({"elastic", "deformed", "random", "step", "sand-step"}));
+  app.add_option("--step-strain", kStepStrain, "the step inputs' |E_ij| bound (dt |grad v|)")->check(CLI::Range(0.0, 0.5));
   app.add_option("--matrices", matrices, "matrices per pass (rounded up to a multiple of 64; 8192 stay in L2)")
       ->check(CLI::Range(64, 1 << 22));
   app.add_option("--rounds", rounds, "interleaved rounds: samples per kernel")->check(CLI::Range(5, 1000));
@@ -176,22 +202,33 @@ int main(int argc, char** argv) {
   const auto flops_of = [&](MatrixOp op, int sweeps) {
     double sum = 0;
     for (std::size_t i = 0; i < matrices; ++i) {
-      double F[9];
+      double F[9], q[4];
       for (int e = 0; e < 9; ++e) F[e] = in.d[e][i];
-      sum += mpm::count_matrix_flops(op, F, sweeps);
+      for (int e = 0; e < 4; ++e) q[e] = in.qd[e][i];
+      sum += mpm::count_matrix_flops(op, F, sweeps, q);
     }
     return sum / double(matrices);
   };
   for (Row& r : rows) {
+    bench::g_warm_sweeps = {};
     r.k->run(in, out);
     r.error = r.k->is_double ? max_error(*r.k, in, out.d) : max_error(*r.k, in, out.f);
-    const double tol = (r.k->is_double ? 1e-12 : 1e-5) * (r.k->op == MatrixOp::svd ? 1 : 20);
+    const bool is_svd = r.k->op == MatrixOp::svd || r.k->op == MatrixOp::svd_warm;
+    const double tol = (r.k->is_double ? 1e-12 : 1e-5) * (is_svd ? 1 : 20);
     if (r.k->judged && !(r.error <= tol)) {
       fmt::print(stderr, "svd_bench: FAIL {}: error {:.2e} on {} matrices, tolerance {:.0e}\n", r.k->name, r.error, input,
                  tol);
       ++failed;
     }
-    r.flops = r.k->type == "eigen-f32" ? 0 : flops_of(r.k->op, r.k->sweeps);
+    if (r.k->op == MatrixOp::svd_warm) {
+      // The sweeps its batches ran, on average: FLOPs are linear in them.
+      r.sweeps = double(bench::g_warm_sweeps.sweeps) / double(std::max(1L, bench::g_warm_sweeps.batches));
+      const int k0 = int(r.sweeps);
+      const double f0 = flops_of(r.k->op, k0);
+      r.flops = f0 + (r.sweeps - k0) * (flops_of(r.k->op, k0 + 1) - f0);
+    } else {
+      r.flops = r.k->type == "eigen-f32" ? 0 : flops_of(r.k->op, r.k->sweeps);
+    }
     const double t0 = now_s();
     r.k->run(in, out);
     r.reps = std::max(1, int(std::ceil(sample_ms * 1e-3 / std::max(now_s() - t0, 1e-7))));
@@ -221,7 +258,7 @@ int main(int argc, char** argv) {
   const std::string rev = mpm::git_revision(), cpu = mpm::cpu_model(), date = mpm::utc_now();
   std::string body =
       "kernel,op,type,isa,lanes,input,matrices,samples,ns_per_matrix,ci_low,ci_high,flops_per_matrix,gflops,"
-      "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,judged,git_revision,cpu,date\n";
+      "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,judged,sweeps,git_revision,cpu,date\n";
   for (const Row& r : rows) {
     const double med = mpm::median(r.ns);
     const mpm::MedianInterval ci = mpm::median_interval(r.ns);
@@ -229,13 +266,15 @@ int main(int argc, char** argv) {
     const double gflops = r.flops / med;
     const double util = r.flops > 0 ? gflops / pk.gflops : 0;
     const double speedup = eigen_ns > 0 ? eigen_ns / med : 0;
-    fmt::print("{:<26} {:>9.2f} {:>19} {:>8.0f} {:>8.2f} {:>7.1f}% {:>8.2f}x {:>9.1e}{}\n", r.k->name, med,
+    const double sweeps = r.k->op == MatrixOp::svd_warm ? r.sweeps : r.k->sweeps > 0 ? r.k->sweeps : mpm::kSvdSweeps;
+    fmt::print("{:<26} {:>9.2f} {:>19} {:>8.0f} {:>8.2f} {:>7.1f}% {:>8.2f}x {:>9.1e}{}{}\n", r.k->name, med,
                ci.exists ? fmt::format("[{:.2f}, {:.2f}]", ci.low, ci.high) : "-", r.flops, gflops, 100 * util, speedup,
-               r.error, r.k->judged ? "" : " (not judged)");
-    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{},\"{}\",{}\n",
+               r.error, r.k->judged ? "" : " (not judged)",
+               r.k->op == MatrixOp::svd_warm ? fmt::format(" ({:.2f} sweeps)", sweeps) : "");
+    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{:.2f},{},\"{}\",{}\n",
                         r.k->name, mpm::to_string(r.k->op), r.k->type, mpm::to_string(r.k->isa), r.k->lanes, input,
                         matrices, r.ns.size(), med, ci.low, ci.high, r.flops, gflops, pk.gflops, pk.source, util, speedup,
-                        r.error, r.k->judged ? "yes" : "no", rev, cpu, date);
+                        r.error, r.k->judged ? "yes" : "no", sweeps, rev, cpu, date);
   }
   for (const auto& [isa, pk] : peaks)
     fmt::print("peak {}: {:.1f} GFLOP/s ({}, {})\n", mpm::to_string(isa), pk.gflops, pk.kernel, pk.source);

@@ -310,6 +310,79 @@ template <class L>
               wuv, columns, wp);
 }
 
+// The SVD warm-started from the last one's V (svd3_from), as sand's G2P runs it: every lane
+// of F_next = (I + E) F, E up to 1e-3, from the quaternion of F's SVD, against scalar float's
+// cold svd3 of F_next; random and hard lanes, and guesses of the identity and of an unrelated
+// rotation. Then the lanes' independence: a lane's factors are the same bits whether its
+// batch mates converged with it or swept on (a hard lane 0 that needs every sweep).
+template <class L>
+[[gnu::noinline]] void check_warm_svd() {
+  using V = typename L::V;
+  Rng g{23};
+  double ws = 0, wuv = 0, wp = 0;
+  int columns = 0, sweeps_warm = 0, batches = 0;
+  Mat3<float> F[L::n], Fn[L::n];
+  const auto perturbed = [&](const Mat3<float>& A) {
+    Mat3<float> E = Mat3<float>::identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) E(r, c) += float(g.uniform(-1e-3, 1e-3));
+    return mpm::matmul(E, A);
+  };
+  for (int batch = 0; batch < 300; ++batch) {
+    if (batch % 3 == 2)
+      hard_batch(g, F);
+    else
+      for (auto& f : F) f = batch % 3 ? random_entries(g) : with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+    for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+    V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
+    if (batch % 10 == 9) {  // a guess unrelated to F: any rotation is a valid start
+      const float h = 0.5f;
+      q[0] = q[1] = q[2] = q[3] = V(h);
+    } else {
+      (void)mpm::svd3_from(pack<L>(F), q);  // the cold start, leaving F's V in q
+    }
+    int sweeps = 0;
+    const mpm::Svd3<V> dv = mpm::svd3_from(pack<L>(Fn), q, &sweeps);
+    sweeps_warm += sweeps;
+    ++batches;
+    for (int l = 0; l < L::n; ++l) {
+      compare_svd_lane(Fn[l], dv, l, ws, wuv, wp, columns);
+      const double qn = double(lane(q[0], l)) * lane(q[0], l) + double(lane(q[1], l)) * lane(q[1], l) +
+                        double(lane(q[2], l)) * lane(q[2], l) + double(lane(q[3], l)) * lane(q[3], l);
+      EXPECT_NEAR(qn, 1.0, 1e-6) << "lane " << l << ": the quaternion left for the next step is not unit";
+    }
+  }
+  std::printf("  %s warm svd:        sigma %.1e  U, V %.1e (%d columns)  polar R %.1e (vs scalar float), %.2f sweeps a batch\n",
+              L::name, ws, wuv, columns, wp, double(sweeps_warm) / batches);
+
+  // Independence of the lanes.
+  for (auto& f : F) f = with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+  V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
+  (void)mpm::svd3_from(pack<L>(F), q);
+  for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+  Mat3<float> Fa[L::n], Fb[L::n];
+  alignas(64) float qa[4][L::n], qb[4][L::n];
+  for (int l = 0; l < L::n; ++l) {
+    Fa[l] = Fb[l] = Fn[l];
+    for (int e = 0; e < 4; ++e) qa[e][l] = qb[e][l] = lane(q[e], l);
+  }
+  Fa[0] = random_entries(g);  // lane 0 of batch a: a cold start that needs every sweep
+  for (int e = 0; e < 4; ++e) qa[e][0] = e == 0 ? 1.0f : 0.0f;
+  Fb[0] = Fn[1];  // batch b: lane 0 a copy of lane 1, everything near convergence
+  for (int e = 0; e < 4; ++e) qb[e][0] = qb[e][1];
+  V va[4], vb[4];
+  for (int e = 0; e < 4; ++e) va[e] = lanes_of<L>(qa[e]), vb[e] = lanes_of<L>(qb[e]);
+  int sa = 0, sb = 0;
+  const mpm::Svd3<V> da = mpm::svd3_from(pack<L>(Fa), va, &sa), db = mpm::svd3_from(pack<L>(Fb), vb, &sb);
+  EXPECT_GT(sa, sb) << "batch a should sweep longer than batch b: the check tests nothing";
+  for (int l = 1; l < L::n; ++l) {
+    EXPECT_EQ(max_diff(lane(da.U, l), lane(db.U, l)), 0.0) << "lane " << l;
+    EXPECT_EQ(max_diff(lane(da.V, l), lane(db.V, l)), 0.0) << "lane " << l;
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(lane(da.sigma[i], l), lane(db.sigma[i], l)) << "lane " << l;
+    for (int e = 0; e < 4; ++e) EXPECT_EQ(lane(va[e], l), lane(vb[e], l)) << "lane " << l;
+  }
+}
+
 // tau of a model per lane, SIMD against float: |difference| / max(max|tau|, E). The floor E
 // (the modulus) measures lanes where tau ~ 0 (F = I, F = R) by the stress scale. Lanes with
 // skip[l] set are only checked to be finite.
@@ -429,5 +502,6 @@ MPM_TARGET_END
 #define MPM_MATERIAL_LANE_TESTS(suite, svd_suite, lanes, isa, why)                             \
   MPM_MATERIAL_LANE_TEST(suite, NumberOps, check_number_ops, lanes, isa, why)                  \
   MPM_MATERIAL_LANE_TEST(svd_suite, MatchesScalarFloat, check_svd, lanes, isa, why)            \
+  MPM_MATERIAL_LANE_TEST(svd_suite, WarmStartMatchesScalarFloat, check_warm_svd, lanes, isa, why) \
   MPM_MATERIAL_LANE_TEST(suite, TauMatchesScalarFloat, check_tau, lanes, isa, why)             \
   MPM_MATERIAL_LANE_TEST(suite, ProjectionsMatchScalarFloat, check_projections, lanes, isa, why)

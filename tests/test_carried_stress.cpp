@@ -40,7 +40,8 @@ TEST_P(CarriedStress, MovesWithTheParticlesAndMatchesTheStressOfF) {
   {
     auto t = mpm::make_variant(*v);
     t->set_up(p.params, p.particles);
-    EXPECT_EQ(t->traffic().carried, 6) << v->name << " does not carry sand's stress: this test tests nothing";
+    EXPECT_EQ(t->traffic().carried, mpm::kNumTau + mpm::kNumVq)
+        << v->name << " does not carry sand's stress and SVD quaternion: this test tests nothing";
   }
   // One step: P2G's stress is set-up's, of the initial F. Twelve: every P2G after the first
   // reads what G2P left, after sorts that moved it with particles that changed block.

@@ -4,7 +4,9 @@
 //                    sign of det F on sigma_2, finite, on random F, rotations, two and three
 //                    equal singular values, a singular value 1e-6, rank 2 and rank 1,
 //                    inverted F, F = 0, F = I, and F scaled by 1e-30 and 1e30; polar R is a
-//                    rotation and R S = F. Each case prints its measured errors.
+//                    rotation and R S = F. Each case prints its measured errors. WarmStart:
+//                    every case through svd3_from from three kinds of guess, and sequences of
+//                    steps each warm-started from the last, with fewer sweeps than svd3's.
 //   MaterialsFd:     tau = (d psi / dF) F^T by a central difference of each model's energy
 //                    (double; relative error <= 1e-6) near I and strongly deformed.
 //   MaterialsTest:   E = 0 gives tau = 0; every model but linear is stress-free at F = R;
@@ -129,6 +131,34 @@ struct SvdErrors {
   }
 };
 
+// How check_svd decomposes: svd3 (cold), or svd3_from warm-started from the identity, from a
+// rotation unrelated to F, or from its own V (a second call with the quaternion the first
+// left: the guess is exact, the path of a particle whose F did not change). Svd3Test.WarmStart
+// runs every case below in each warm mode.
+enum class Start { cold, identity, unrelated, own };
+Start g_start = Start::cold;
+const char* start_name() {
+  switch (g_start) {
+    case Start::cold: return "";
+    case Start::identity: return "warm from I: ";
+    case Start::unrelated: return "warm, unrelated: ";
+    case Start::own: return "warm from own V: ";
+  }
+  return "";
+}
+
+template <class T>
+mpm::Svd3<T> decompose(const Mat3<T>& F) {
+  if (g_start == Start::cold) return mpm::svd3(F);
+  T q[4] = {T(1), T(0), T(0), T(0)};
+  if (g_start == Start::unrelated) q[0] = q[1] = q[2] = q[3] = T(0.5);  // 120 degrees about (1, 1, 1)
+  if (g_start == Start::own) (void)mpm::svd3_from(F, q);
+  const mpm::Svd3<T> d = mpm::svd3_from(F, q);
+  EXPECT_NEAR(double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2] + double(q[3]) * q[3], 1.0, tol<T>())
+      << "the quaternion left for the next call is not unit";
+  return d;
+}
+
 // Checks one F (given in double, rounded to T); `expected`, if given, the exact singular
 // values of the double F. Errors are relative to max|F_ij| (sigma: to sigma_0).
 template <class T>
@@ -136,7 +166,7 @@ SvdErrors check_svd(const Mat3<double>& F_exact, const double* expected = nullpt
   const Mat3<T> Ft = to<T>(F_exact);
   const Mat3<double> F = to_d(Ft);  // the matrix actually decomposed
   const double scale = std::max(max_abs(F), std::numeric_limits<double>::min());
-  const mpm::Svd3<T> d = mpm::svd3(Ft);
+  const mpm::Svd3<T> d = decompose(Ft);
   const Mat3<double> U = to_d(d.U), V = to_d(d.V);
   const double s[3] = {double(d.sigma[0]), double(d.sigma[1]), double(d.sigma[2])};
   SvdErrors e;
@@ -177,7 +207,8 @@ template <class T>
 void report(const char* what, const SvdErrors& e) {
   char sigma[16] = "   -   ";
   if (e.sigma >= 0) std::snprintf(sigma, sizeof sigma, "%.1e", e.sigma);
-  std::printf("  svd %-6s %-34s recon %.1e ortho %.1e det %.1e sigma %s polar %.1e\n", type_name<T>(), what, e.recon,
+  const std::string label = std::string(start_name()) + what;
+  std::printf("  svd %-6s %-50s recon %.1e ortho %.1e det %.1e sigma %s polar %.1e\n", type_name<T>(), label.c_str(), e.recon,
               e.ortho, e.det, sigma, e.polar);
 }
 
@@ -186,7 +217,8 @@ class Svd3Test : public ::testing::Test {};
 using Types = ::testing::Types<float, double>;
 TYPED_TEST_SUITE(Svd3Test, Types);
 
-TYPED_TEST(Svd3Test, RandomF) {
+template <class TypeParam>
+void svd_case_random_f() {
   std::mt19937_64 rng(1);
   SvdErrors all;
   for (int i = 0; i < 20000; ++i) all.merge(check_svd<TypeParam>(random_entries(rng, -1, 1)));
@@ -201,8 +233,10 @@ TYPED_TEST(Svd3Test, RandomF) {
   }
   report<TypeParam>("known values in [0.1, 3], +- det", known);
 }
+TYPED_TEST(Svd3Test, RandomF) { svd_case_random_f<TypeParam>(); }
 
-TYPED_TEST(Svd3Test, Rotations) {
+template <class TypeParam>
+void svd_case_rotations() {
   std::mt19937_64 rng(2);
   SvdErrors all;
   const double one[3] = {1, 1, 1};
@@ -216,8 +250,10 @@ TYPED_TEST(Svd3Test, Rotations) {
   }
   report<TypeParam>("rotations", all);
 }
+TYPED_TEST(Svd3Test, Rotations) { svd_case_rotations<TypeParam>(); }
 
-TYPED_TEST(Svd3Test, RepeatedValues) {
+template <class TypeParam>
+void svd_case_repeated_values() {
   std::mt19937_64 rng(3);
   const double cases[][3] = {{2, 2, 0.5}, {2, 0.5, 0.5}, {1.5, 1.5, 1.5}, {1, 1, -1}, {2, 2, -2}, {1, 1e-6, 1e-6}};
   for (const auto& s : cases) {
@@ -235,8 +271,10 @@ TYPED_TEST(Svd3Test, RepeatedValues) {
   check_svd<TypeParam>(diag(2, -0.5, 2), minus);
   check_svd<TypeParam>(diag(-2, -0.5, -2), minus);
 }
+TYPED_TEST(Svd3Test, RepeatedValues) { svd_case_repeated_values<TypeParam>(); }
 
-TYPED_TEST(Svd3Test, NearSingularAndSingular) {
+template <class TypeParam>
+void svd_case_near_singular_and_singular() {
   std::mt19937_64 rng(4);
   const double cases[][3] = {{1, 0.5, 1e-6}, {1, 0.5, -1e-6}, {1, 0.5, 0}, {1, 0, 0}, {3, 1e-6, 0}};
   for (const auto& s : cases) {
@@ -254,8 +292,10 @@ TYPED_TEST(Svd3Test, NearSingularAndSingular) {
     report<TypeParam>(what, e);
   }
 }
+TYPED_TEST(Svd3Test, NearSingularAndSingular) { svd_case_near_singular_and_singular<TypeParam>(); }
 
-TYPED_TEST(Svd3Test, InvertedF) {
+template <class TypeParam>
+void svd_case_inverted_f() {
   std::mt19937_64 rng(5);
   SvdErrors e;
   for (int i = 0; i < 2000; ++i) {
@@ -271,8 +311,10 @@ TYPED_TEST(Svd3Test, InvertedF) {
   e.merge(check_svd<TypeParam>(diag(1, 1, -1), m));
   report<TypeParam>("inverted (det < 0)", e);
 }
+TYPED_TEST(Svd3Test, InvertedF) { svd_case_inverted_f<TypeParam>(); }
 
-TYPED_TEST(Svd3Test, ZeroAndIdentity) {
+template <class TypeParam>
+void svd_case_zero_and_identity() {
   const double zero[3] = {0, 0, 0}, one[3] = {1, 1, 1};
   using T = TypeParam;
   SvdErrors e = check_svd<T>(Mat3<double>::zero(), zero);
@@ -285,8 +327,10 @@ TYPED_TEST(Svd3Test, ZeroAndIdentity) {
   EXPECT_LE(max_diff(to_d(d.V), Mat3<double>::identity()), tol<T>());
   report<T>("F = 0 and F = I", e);
 }
+TYPED_TEST(Svd3Test, ZeroAndIdentity) { svd_case_zero_and_identity<TypeParam>(); }
 
-TYPED_TEST(Svd3Test, ScaleInvariance) {
+template <class TypeParam>
+void svd_case_scale_invariance() {
   // Without the scaling step F^T F would underflow (1e-30^2 in float) or overflow.
   std::mt19937_64 rng(6);
   SvdErrors e;
@@ -299,6 +343,61 @@ TYPED_TEST(Svd3Test, ScaleInvariance) {
     }
   }
   report<TypeParam>("scaled by 1e-30 and 1e30", e);
+}
+TYPED_TEST(Svd3Test, ScaleInvariance) { svd_case_scale_invariance<TypeParam>(); }
+
+// svd3_from (the warm start of sand's G2P): every case above from each kind of guess, and a
+// particle's sequence of steps F <- (I + E) F, E up to 1e-3, each SVD warm-started from the
+// last one's quaternion, against the cold svd3 of the same F.
+TYPED_TEST(Svd3Test, WarmStart) {
+  using T = TypeParam;
+  for (Start s : {Start::identity, Start::unrelated, Start::own}) {
+    g_start = s;
+    svd_case_random_f<T>();
+    svd_case_rotations<T>();
+    svd_case_repeated_values<T>();
+    svd_case_near_singular_and_singular<T>();
+    svd_case_inverted_f<T>();
+    svd_case_zero_and_identity<T>();
+    svd_case_scale_invariance<T>();
+  }
+  g_start = Start::cold;
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> e(-1e-3, 1e-3);
+  SvdErrors all;
+  int sweeps_total = 0, calls = 0;
+  for (int body = 0; body < 200; ++body) {
+    Mat3<double> F = body % 2 ? random_entries(rng, -1, 1) : with_values(rng, 1.01, 0.99, 0.98);
+    T q[4] = {T(1), T(0), T(0), T(0)};
+    for (int step = 0; step < 20; ++step) {
+      Mat3<double> E = Mat3<double>::identity();
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) E(r, c) += e(rng);
+      F = to_d(to<T>(mpm::matmul(E, F)));
+      const Mat3<T> Ft = to<T>(F);
+      int sweeps = 0;
+      const mpm::Svd3<T> w = mpm::svd3_from(Ft, q, &sweeps), c = mpm::svd3(Ft);
+      sweeps_total += step > 0 ? sweeps : 0;
+      calls += step > 0;
+      const double scale = max_abs(F);
+      const double s[3] = {double(w.sigma[0]), double(w.sigma[1]), double(w.sigma[2])};
+      SvdErrors err;
+      err.recon = max_diff(mpm::mul_udvt(to_d(w.U), s, to_d(w.V)), F) / scale;
+      err.ortho = std::max(orthonormality(to_d(w.U)), orthonormality(to_d(w.V)));
+      err.sigma = 0;
+      for (int i = 0; i < 3; ++i) err.sigma = std::max(err.sigma, std::fabs(s[i] - double(c.sigma[i])) / double(c.sigma[0]));
+      EXPECT_LE(err.recon, tol<T>());
+      EXPECT_LE(err.ortho, tol<T>());
+      EXPECT_LE(err.sigma, tol<T>());
+      all.merge(err);
+    }
+  }
+  // The point of the warm start: after the first step, fewer sweeps than svd3's four.
+  const double mean = double(sweeps_total) / calls;
+  EXPECT_LE(mean, 2.5) << "the warm start does not save sweeps";
+  char what[80];
+  std::snprintf(what, sizeof what, "warm, steps of 1e-3 (%.2f sweeps a call)", mean);
+  report<T>(what, all);
 }
 
 // rotation_of (Newton's polar iteration, the SVD for det F <= 0 and what does not converge)

@@ -28,7 +28,7 @@ def main():
 
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "svd.csv")
-        for inp in ("elastic", "random"):
+        for inp in ("elastic", "random", "step"):
             r = subprocess.run([exe, f"--input={inp}", "--matrices=128", "--rounds=5", "--sample-ms=1", f"--csv={out}"],
                                capture_output=True, text=True)
             if r.returncode != 0:
@@ -38,7 +38,7 @@ def main():
             if sorted(r["kernel"] for r in rows) != sorted(names):
                 failures.append(f"--input={inp}: the CSV's kernels are not --list's")
             for row in rows:
-                tol = (1e-12 if row["type"] in ("f64", "d4", "d4x2") else 1e-5) * (1 if row["op"] == "svd" else 20)
+                tol = (1e-12 if row["type"] in ("f64", "d4", "d4x2") else 1e-5) * (1 if row["op"] in ("svd", "svd-warm") else 20)
                 if row["judged"] == "yes" and not float(row["max_error"]) <= tol:
                     failures.append(f"{row['kernel']} on {inp}: max_error {row['max_error']} > {tol}")
                 if not float(row["ns_per_matrix"]) > 0:

@@ -63,19 +63,21 @@ TEST_P(Traffic, FollowsPrecisionLayoutAndModel) {
   const mpm::Traffic sand = traffic_of(*fresh, mpm::Model::sand);
   const double jp = std::string(v.impl) == "baseline" ? 0 : value;
   EXPECT_EQ(lin.carried, 0) << v.name;
-  // The batched blocked variants carry sand's stress from G2P to P2G (6 values): P2G then
-  // reads it instead of F and jp, G2P writes it, and the sort moves it.
+  // The batched blocked variants carry sand's stress from G2P to P2G (6 values) and its SVD's
+  // quaternion from G2P to the next G2P (4): P2G reads the stress instead of F and jp, G2P
+  // writes it and reads and writes the quaternion, and the sort moves both.
   const std::string name = v.name;
   const bool carries = v.layout == mpm::Layout::blocked && name.find("nobatch") == std::string::npos &&
                        !t->fused_p2g() && name != "avx512-mls";
-  EXPECT_EQ(sand.carried, carries ? 6 : 0) << v.name;
+  EXPECT_EQ(sand.carried, carries ? mpm::kNumTau + mpm::kNumVq : 0) << v.name;
   const double carried = sand.carried * value;
   if (sand.carried > 0) {
-    EXPECT_EQ(sand.p2g.per_particle - lin.p2g.per_particle, carried - 9 * value) << v.name;
+    EXPECT_EQ(sand.p2g.per_particle - lin.p2g.per_particle, (mpm::kNumTau - 9) * value) << v.name;
+    EXPECT_EQ(sand.g2p.per_particle - lin.g2p.per_particle, 2 * jp + (mpm::kNumTau + 2 * mpm::kNumVq) * value) << v.name;
   } else {
     EXPECT_EQ(sand.p2g.per_particle - lin.p2g.per_particle, t->fused_p2g() ? 0 : jp) << v.name;
+    EXPECT_EQ(sand.g2p.per_particle - lin.g2p.per_particle, 2 * jp) << v.name;
   }
-  EXPECT_EQ(sand.g2p.per_particle - lin.g2p.per_particle, 2 * jp + carried) << v.name;
   if (t->has_sort()) {
     EXPECT_EQ(sand.per_moved - lin.per_moved, 6 * value + 6 * carried) << v.name;
   }

@@ -30,9 +30,16 @@ enum Field : int {
   // Carried beside the state by a layout that asks for it (resize's `fields`), never part of
   // a particle's CSV: the Kirchhoff stress of the current F, symmetric, t00 t01 t02 t11 t12 t22.
   // Sand's return mapping in G2P computes it from the SVD it takes anyway, so that the next
-  // P2G needs no second SVD (BlockedTransfer, results/MATERIALS.md).
+  // P2G needs no second SVD (BlockedTransfer, results/MATERIALS.md, section 9).
   kTau = 27,
-  kMaxFields = 33
+  kNumTau = 6,
+  // Then the unit quaternion (w, x, y, z) of V from that SVD, the next G2P's guess
+  // (svd3_from: one or two Jacobi sweeps instead of four; section 14). A hint, not state: a
+  // particle that loses it (a CSV round trip, set-up) starts from the identity, at the cost of
+  // the sweeps, not of accuracy.
+  kVq = 33,
+  kNumVq = 4,
+  kMaxFields = 37
 };
 
 // The carried stress's field of entry (r, c), r, c in 0..2 (symmetric: (r, c) and (c, r) share one).
@@ -55,8 +62,8 @@ class Particles {
   Particles(Particles&&) noexcept;
   Particles& operator=(Particles&&) noexcept;
 
-  // Contents are zeroed, jp is 1. `fields`: kNumFields (the state), or kMaxFields (the state
-  // and the carried stress, kTau..).
+  // Contents are zeroed, jp is 1 (and a carried quaternion the identity). `fields`: kNumFields
+  // (the state), or kMaxFields (the state and the carried fields, kTau.. and kVq..).
   void resize(std::size_t n, int fields = kNumFields);
   std::size_t size() const { return n_; }
   int fields() const { return nf_; }

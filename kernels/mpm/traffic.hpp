@@ -39,7 +39,7 @@ struct Traffic {
   double per_moved = 0;    // sort: bytes for each particle an incremental sort moves
   double per_rebuilt = 0;  // sort: bytes for each particle of a full rebuild
   std::size_t grid_nodes = 0;  // nodes of the grid array the variant holds
-  int carried = 0;             // values per particle carried beside the state (the stress, kTau: 6 or 0)
+  int carried = 0;             // values per particle carried beside the state (sand's stress and SVD quaternion, kTau and kVq: 10 or 0)
 
   // Bytes per particle of a phase's traffic for n particles, mass_nodes nodes with mass,
   // and the sort's moved and rebuilt particles per sort.

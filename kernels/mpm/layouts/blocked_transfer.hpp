@@ -134,7 +134,8 @@ class BlockedTransfer final : public Transfer {
   static_assert(!kRuns || (Batched && std::is_same_v<T, float>), "run batches are F8 batches");
   // The batched paths carry the stress of a model that carries_stress (sand) from G2P to the
   // next P2G (kTau, particles.hpp): G2P's return mapping has the SVD the stress needs, so P2G
-  // reads 6 values instead of taking a second SVD (and 3 logs) of F.
+  // reads 6 values instead of taking a second SVD (and 3 logs) of F. Beside it, that SVD's V
+  // (kVq), from which the next G2P's SVD starts.
   static constexpr bool kCarry = Batched;
   template <Model Md>
   static constexpr bool carried = kCarry && carries_stress(Md);
@@ -333,7 +334,7 @@ class BlockedTransfer final : public Transfer {
                               kC + 8, kMass, kVolume};
     for (int f : kState) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
     if constexpr (carried<Md>) {
-      for (int f = kTau; f < kMaxFields; ++f) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
+      for (int f = kTau; f < kTau + kNumTau; ++f) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
     } else {
       for (int f = kF; f < kF + 9; ++f) _mm_prefetch(reinterpret_cast<const char*>(ps.field(f) + i), _MM_HINT_T0);
       if constexpr (is_plastic(Md)) _mm_prefetch(reinterpret_cast<const char*>(ps.jp() + i), _MM_HINT_T0);
@@ -347,7 +348,11 @@ class BlockedTransfer final : public Transfer {
                                             Particles<T>& ps, std::size_t i, __m256i mask) {
     if constexpr (carried<Md>) {
       g2p_finish<S, false>(p, k, vs, Bs, Gs);
-      const Mat3<V> tau = project_with_stress<Md>(k.mat, p.F, p.jp);
+      // The return mapping's SVD warm-started from the last one's V (kVq), which it updates.
+      V q[kNumVq];
+      for (int e = 0; e < kNumVq; ++e) q[e] = BT::load1(ps.field(kVq + e) + i, mask);
+      const Mat3<V> tau = project_with_stress<Md>(k.mat, p.F, p.jp, q);
+      for (int e = 0; e < kNumVq; ++e) BT::store1(ps.field(kVq + e) + i, mask, q[e]);
       store_carried_tau(ps, tau, [&](T* f, V x) { BT::store1(f + i, mask, x); });
     } else {
       g2p_finish<S>(p, k, vs, Bs, Gs);

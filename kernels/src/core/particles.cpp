@@ -53,6 +53,8 @@ void Particles<T>::resize(std::size_t n, int fields) {
   auto* base = static_cast<unsigned char*>(block_);
   for (int f = 0; f < fields; ++f) fields_[f] = reinterpret_cast<T*>(base + f * stride + stagger(f));
   for (std::size_t i = 0; i < n; ++i) fields_[kJp][i] = T(1);
+  if (fields > kVq)
+    for (std::size_t i = 0; i < n; ++i) fields_[kVq][i] = T(1);  // the identity rotation: a cold start
   n_ = n;
   bytes_ = total;
 }

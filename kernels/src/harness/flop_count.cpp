@@ -168,11 +168,12 @@ const char* to_string(MatrixOp op) {
     case MatrixOp::svd: return "svd";
     case MatrixOp::polar_svd: return "polar-svd";
     case MatrixOp::rotation_newton: return "rotation-newton";
+    case MatrixOp::svd_warm: return "svd-warm";
   }
   return "?";
 }
 
-double count_matrix_flops(MatrixOp op, const double F[9], int sweeps) {
+double count_matrix_flops(MatrixOp op, const double F[9], int sweeps, const double* q) {
   Mat3<Counted> A;
   for (int e = 0; e < 9; ++e) A(e / 3, e % 3) = Counted(F[e]);
   g_flops = 0;
@@ -180,6 +181,11 @@ double count_matrix_flops(MatrixOp op, const double F[9], int sweeps) {
     case MatrixOp::svd: (void)svd3(A, sweeps > 0 ? sweeps : kSvdSweeps); break;
     case MatrixOp::polar_svd: (void)polar(A); break;
     case MatrixOp::rotation_newton: (void)rotation_of(A); break;
+    case MatrixOp::svd_warm: {
+      Counted g[4] = {Counted(q ? q[0] : 1.0), Counted(q ? q[1] : 0.0), Counted(q ? q[2] : 0.0), Counted(q ? q[3] : 0.0)};
+      (void)svd3_from(A, g, nullptr, sweeps);
+      break;
+    }
   }
   return double(g_flops);
 }

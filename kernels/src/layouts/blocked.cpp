@@ -478,10 +478,10 @@ Traffic BlockedStateT<T>::traffic() const {
   const double value = sizeof(T), index = sizeof(std::uint32_t);
   if (carrying()) {
     // The carried stress: P2G reads it instead of F and jp (x, v, C, mass, volume and the
-    // stress's 6: 23 fields); G2P writes it too.
+    // stress's 6: 23 fields); G2P writes it, and reads and writes the SVD's quaternion.
     t.carried = kMaxFields - kNumFields;
-    t.p2g.per_particle = (kCsvFields - 9 + t.carried) * value;
-    t.g2p.per_particle = (loaded_fields(plastic) + stored_fields(plastic) + t.carried) * value;
+    t.p2g.per_particle = (kCsvFields - 9 + kNumTau) * value;
+    t.g2p.per_particle = (loaded_fields(plastic) + stored_fields(plastic) + kNumTau + 2 * kNumVq) * value;
   }
   const double particle = moved_fields() * value + index;  // the fields the bins move, and order_'s entry
   // The scan of every sort: each slot's position read, its block written to slot_block_

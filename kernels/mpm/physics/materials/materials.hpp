@@ -316,9 +316,11 @@ struct SandMaterial {
     for (int i = 0; i < 3; ++i) s[i] = T(2) * mu * e[i] + ltr;
     return mul_udvt(r.d.U, s, r.d.U);
   }
-  Return return_map(const Mat3<T>& F, T jp) const {
+  Return return_map(const Mat3<T>& F, T jp) const { return return_map_of(F, jp, svd3(F)); }
+  // From d, F's SVD (svd3, or svd3_from warm-started).
+  Return return_map_of(const Mat3<T>& F, T jp, const Svd3<T>& svd) const {
     Return r;
-    r.d = svd3(F);
+    r.d = svd;
     const Svd3<T>& d = r.d;
     T eps[3];
     hencky(d, eps);

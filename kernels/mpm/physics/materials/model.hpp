@@ -106,10 +106,12 @@ template <Model Md, class T>
 // projected F from the projection's own SVD (sand: SandMaterial::return_map, tau_after):
 // kirchhoff() of the new F, to the rounding of its SVD, without a second one. G2P stores it
 // for the next P2G (BlockedTransfer) or hands it to the next P2G at once (the fused pass).
+// With q: the SVD starts from the guess q of its V and leaves its own there (svd3_from), for
+// a layout that keeps it beside the particle (kVq, particles.hpp).
 template <Model Md, class T>
-[[gnu::always_inline]] inline Mat3<T> project_with_stress(const Material<Md, T>& m, Mat3<T>& F, T& jp) {
+[[gnu::always_inline]] inline Mat3<T> project_with_stress(const Material<Md, T>& m, Mat3<T>& F, T& jp, T* q = nullptr) {
   static_assert(carries_stress(Md), "only a model that carries_stress has a projection that gives its stress");
-  const auto r = m.return_map(F, jp);
+  const auto r = q ? m.return_map_of(F, jp, svd3_from(F, q)) : m.return_map(F, jp);
   F = r.state.F;
   jp = r.state.jp;
   return m.tau_after(r);

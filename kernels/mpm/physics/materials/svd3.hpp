@@ -272,28 +272,19 @@ inline void qr_rotation(Mat3<T>& B, Mat3<T>& U, int p, int q, int col) {
   }
 }
 
-}  // namespace svd_detail
 
-// F = U diag(sigma) V^T; see the top of the file. `sweeps` is for tests of the convergence.
+// Steps 2 and 3 from the scaled matrix and the Jacobi stage's quaternion (qw, qv) of V (unit
+// to rounding; normalized here, and stored normalized in q_out when given).
 template <class T>
-Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
-  using namespace svd_detail;
-  // 0. Scale.
-  T scale;
-  const Mat3<T> Fs = scaled_to_unit(F, scale);
-
-  // 1. Jacobi on S = Fs^T Fs.
-  Mat3<T> S;
-  for (int r = 0; r < 3; ++r)
-    for (int c = r; c < 3; ++c) S(r, c) = S(c, r) = Fs(0, r) * Fs(0, c) + Fs(1, r) * Fs(1, c) + Fs(2, r) * Fs(2, c);
-  T qw = T(1), qv[3] = {T(0), T(0), T(0)};
-  for (int it = 0; it < sweeps; ++it) {
-    jacobi_rotation(S, qw, qv, 2);  // pair (0, 1)
-    jacobi_rotation(S, qw, qv, 0);  // pair (1, 2)
-    jacobi_rotation(S, qw, qv, 1);  // pair (2, 0)
-  }
+inline Svd3<T> svd3_finish(const Mat3<T>& Fs, T scale, T qw, const T qv[3], T* q_out = nullptr) {
   const T qn = rsqrt_of(qw * qw + qv[0] * qv[0] + qv[1] * qv[1] + qv[2] * qv[2]);  // >= 1 - rounding
   const T w = qw * qn, x = qv[0] * qn, y = qv[1] * qn, z = qv[2] * qn;
+  if (q_out) {
+    q_out[0] = w;
+    q_out[1] = x;
+    q_out[2] = y;
+    q_out[3] = z;
+  }
   Svd3<T> out;
   Mat3<T>& V = out.V;
   V = rotation_of_quaternion(w, x, y, z);
@@ -316,6 +307,84 @@ Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
   qr_rotation(B, U, 1, 2, 1);
   for (int i = 0; i < 3; ++i) out.sigma[i] = B(i, i) * scale;
   return out;
+}
+
+// S = Fs^T Fs, the upper triangle mirrored.
+template <class T>
+inline Mat3<T> gram(const Mat3<T>& Fs) {
+  Mat3<T> S;
+  for (int r = 0; r < 3; ++r)
+    for (int c = r; c < 3; ++c) S(r, c) = S(c, r) = Fs(0, r) * Fs(0, c) + Fs(1, r) * Fs(1, c) + Fs(2, r) * Fs(2, c);
+  return S;
+}
+
+// One cyclic sweep: the pairs (0, 1), (1, 2), (2, 0).
+template <class T>
+[[gnu::always_inline]] inline void jacobi_sweep(Mat3<T>& S, T& qw, T qv[3]) {
+  jacobi_rotation(S, qw, qv, 2);  // pair (0, 1)
+  jacobi_rotation(S, qw, qv, 0);  // pair (1, 2)
+  jacobi_rotation(S, qw, qv, 1);  // pair (2, 0)
+}
+
+}  // namespace svd_detail
+
+// F = U diag(sigma) V^T; see the top of the file. `sweeps` is for tests of the convergence.
+template <class T>
+Svd3<T> svd3(const Mat3<T>& F, int sweeps = kSvdSweeps) {
+  using namespace svd_detail;
+  // 0. Scale.
+  T scale;
+  const Mat3<T> Fs = scaled_to_unit(F, scale);
+
+  // 1. Jacobi on S = Fs^T Fs.
+  Mat3<T> S = gram(Fs);
+  T qw = T(1), qv[3] = {T(0), T(0), T(0)};
+  for (int it = 0; it < sweeps; ++it) jacobi_sweep(S, qw, qv);
+  return svd3_finish(Fs, scale, qw, qv);
+}
+
+// The SVD warm-started from a guess of V: q = (w, x, y, z), a unit quaternion (any rotation
+// is valid; (1, 0, 0, 0) is the cold start). A material that projects F every step keeps the
+// quaternion this call leaves in q beside the particle (kVq, particles.hpp): the next step's
+// F is (I + dt C) F, whose F^T F in the old V's basis is diagonal to O(dt |C|), so one Jacobi
+// sweep or two reach rounding where svd3 takes four (results/MATERIALS.md, section 14).
+// Step 1 runs on S = (Fs Q)^T (Fs Q), Q the guess's rotation, with the quaternion starting at
+// q, and sweeps per lane until S's off-diagonal is below rounding:
+//   S_01^2 + S_02^2 + S_12^2 <= (eps^2 / 4) (S_00^2 + S_11^2 + S_22^2),
+// at most kSvdSweeps times (Jacobi converges from any start, so a poor guess costs time, never
+// accuracy). A lane that has converged keeps its S and quaternion while the batch's other
+// lanes sweep on, so a particle's factors do not depend on the particles beside it in a batch.
+// On return q holds the quaternion of V before step 2's column swaps and polish (a rotation
+// that diagonalizes F^T F to rounding, which is all the next call needs). Conventions and
+// accuracy as svd3's (Svd3Test, WarmStart). `sweeps`, when given, receives the number of
+// sweeps the batch ran, and max_sweeps caps them (for tests, the micro-benchmark and the FLOP
+// counter).
+template <class T>
+Svd3<T> svd3_from(const Mat3<T>& F, T q[4], int* sweeps = nullptr, int max_sweeps = kSvdSweeps) {
+  using namespace svd_detail;
+  T scale;
+  const Mat3<T> Fs = scaled_to_unit(F, scale);
+  // The guess normalized (a stored quaternion is unit to float rounding; every step renormalizes).
+  const T qn0 = rsqrt_of(max_of(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3], min_normal(scale)));
+  T qw = q[0] * qn0, qv[3] = {q[1] * qn0, q[2] * qn0, q[3] * qn0};
+  Mat3<T> S = gram(matmul(Fs, rotation_of_quaternion(qw, qv[0], qv[1], qv[2])));
+  const T tol2 = T(0.25) * epsilon_of(scale) * epsilon_of(scale);
+  int it = 0;
+  for (; it < max_sweeps; ++it) {
+    const T off = S(0, 1) * S(0, 1) + S(0, 2) * S(0, 2) + S(1, 2) * S(1, 2);
+    const T diag = S(0, 0) * S(0, 0) + S(1, 1) * S(1, 1) + S(2, 2) * S(2, 2);
+    const auto done = off <= tol2 * diag;
+    if (!any_lane(off > tol2 * diag)) break;
+    Mat3<T> S1 = S;
+    T qw1 = qw, qv1[3] = {qv[0], qv[1], qv[2]};
+    jacobi_sweep(S1, qw1, qv1);
+    for (int r = 0; r < 3; ++r)
+      for (int c = r; c < 3; ++c) S(r, c) = S(c, r) = select(done, S(r, c), S1(r, c));
+    qw = select(done, qw, qw1);
+    for (int i = 0; i < 3; ++i) qv[i] = select(done, qv[i], qv1[i]);
+  }
+  if (sweeps) *sweeps = it;
+  return svd3_finish(Fs, scale, qw, qv, q);
 }
 
 // F = R S with R = U V^T, S = V Sigma V^T (docs/design.md §9, "corotated"). For det F < 0, R is
