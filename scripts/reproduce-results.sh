@@ -17,6 +17,8 @@
 #   accuracy              the accuracy knobs (scripts/accuracy.py: results/accuracy.csv)
 #   effects               each material and effect (scripts/effects.py: results/effects.csv)
 #   svd                   the materials' 3x3 SVD and rotations alone (svd_bench: results/svd.csv)
+#   svd-step              the same one step after an SVD, where the warm start has its guess
+#                         (svd_bench --input=step: results/svd-step.csv)
 #   materials-1thread, materials-2threads
 #                         each model's step after impact (scripts/materials.py: results/materials-*.csv)
 #   peer-taichi           the Taichi peer, only when asked (--peer or MPM_PEER=1): installs
@@ -195,6 +197,7 @@ part effects results/effects.csv "scripts/effects.py scripts/bench_csv.py scenes
   scripts/effects.py --readme=README.md
 # The materials' 3x3 kernels alone, and what each model costs after impact (results/MATERIALS.md).
 part svd results/svd.csv "" build/release/bench/svd_bench --csv=results/svd.csv
+part svd-step results/svd-step.csv "" build/release/bench/svd_bench --input=step --csv=results/svd-step.csv
 # With --peer the Taichi peer runs every model too, in the same rounds.
 materials_peer=()
 [ "$peer" = 1 ] && materials_peer=(--peer)
