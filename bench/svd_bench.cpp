@@ -266,15 +266,18 @@ int main(int argc, char** argv) {
     const double gflops = r.flops / med;
     const double util = r.flops > 0 ? gflops / pk.gflops : 0;
     const double speedup = eigen_ns > 0 ? eigen_ns / med : 0;
+    // Jacobi sweeps a batch ran: the warm start's average, the fixed count of the others that
+    // take an SVD (polar-svd; rotation-newton only for its inverted lanes: none given).
+    const bool takes_svd = r.k->op != MatrixOp::rotation_newton && r.k->type != "eigen-f32";
     const double sweeps = r.k->op == MatrixOp::svd_warm ? r.sweeps : r.k->sweeps > 0 ? r.k->sweeps : mpm::kSvdSweeps;
     fmt::print("{:<26} {:>9.2f} {:>19} {:>8.0f} {:>8.2f} {:>7.1f}% {:>8.2f}x {:>9.1e}{}{}\n", r.k->name, med,
                ci.exists ? fmt::format("[{:.2f}, {:.2f}]", ci.low, ci.high) : "-", r.flops, gflops, 100 * util, speedup,
                r.error, r.k->judged ? "" : " (not judged)",
                r.k->op == MatrixOp::svd_warm ? fmt::format(" ({:.2f} sweeps)", sweeps) : "");
-    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{:.2f},{},\"{}\",{}\n",
+    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{},{},\"{}\",{}\n",
                         r.k->name, mpm::to_string(r.k->op), r.k->type, mpm::to_string(r.k->isa), r.k->lanes, input,
                         matrices, r.ns.size(), med, ci.low, ci.high, r.flops, gflops, pk.gflops, pk.source, util, speedup,
-                        r.error, r.k->judged ? "yes" : "no", sweeps, rev, cpu, date);
+                        r.error, r.k->judged ? "yes" : "no", takes_svd ? fmt::format("{:.2f}", sweeps) : "", rev, cpu, date);
   }
   for (const auto& [isa, pk] : peaks)
     fmt::print("peak {}: {:.1f} GFLOP/s ({}, {})\n", mpm::to_string(isa), pk.gflops, pk.kernel, pk.source);
