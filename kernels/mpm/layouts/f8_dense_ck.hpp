@@ -103,6 +103,7 @@ class F8DenseCompact final : public CompactDenseBase<float> {
     }
   }
 
+  static constexpr std::size_t kG2PPrefetch = 128;  // particles: 16 batches, 8 lines of each stream
   template <Model Md>
   void g2p_with() {
     const StepConstants<F8, 2, Md> k(params_);
@@ -111,6 +112,12 @@ class F8DenseCompact final : public CompactDenseBase<float> {
     for (std::size_t i0 = 0; i0 < n; i0 += 8) {
       const int m = int(std::min<std::size_t>(8, n - i0));
       const __m256i mask = lane_mask(m);
+      // The state's 26 (27) streams, kG2PPrefetch particles ahead, once per 64-byte line:
+      // with 26 loaded and 25 stored streams the hardware prefetcher falls behind, and the
+      // loads wait on memory (results/COMPACT.md: G2P 0.79x with this prefetch).
+      if ((i0 & 15) == 0 && i0 + kG2PPrefetch < n)
+        for (int f = 0; f < kNumFields; ++f)
+          _mm_prefetch(reinterpret_cast<const char*>(particles_.field(f) + i0 + kG2PPrefetch), _MM_HINT_T0);
       ParticleState<F8> p = load_particles8<k.plastic>(particles_, i0, mask);
       CompactStencil<F8> s;
       s.compute(p.x, k.dx, k.inv_dx);
