@@ -56,19 +56,14 @@ MatrixSet make_inputs(const std::string& kind, std::size_t n) {
   for (int e = 0; e < 9; ++e) m.f[e].resize(n), m.d[e].resize(n);
   for (int e = 0; e < 4; ++e) m.qf[e].assign(n, e == 0 ? 1.0f : 0.0f), m.qd[e].assign(n, e == 0 ? 1.0 : 0.0);
   const bool step = kind == "step" || kind == "sand-step";
-  std::normal_distribution<double> gauss(0.0, 1.0);
   for (std::size_t i = 0; i < n; ++i) {
     Mat3<double> F;
     if (kind == "random") {
       for (int e = 0; e < 9; ++e) F(e / 3, e % 3) = 2 * u(g) - 1;
     } else if (step) {
-      double s[3], q[4], qn = 0;
+      double s[3];
       for (double& x : s) x = lo * std::pow(hi / lo, u(g));
-      for (double& x : q) {
-        x = gauss(g);
-        qn += x * x;
-      }
-      for (double& x : q) x /= std::sqrt(qn);
+      const std::array<double, 4> q = mpm::random_unit_quaternion(g);
       const Mat3<double> V = mpm::rotation_of_quaternion(q[0], q[1], q[2], q[3]);
       Mat3<double> E = Mat3<double>::identity();
       for (int e = 0; e < 9; ++e) E(e / 3, e % 3) += kStepStrain * (2 * u(g) - 1);
