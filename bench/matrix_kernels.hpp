@@ -22,14 +22,16 @@ namespace bench {
 using mpm::MatrixOp;
 
 // n matrices in float and in double, SoA, and for the warm-started SVD a guess of each one's
-// V as a quaternion (w, x, y, z): the previous step's for the step inputs, else the identity.
+// V as a quaternion (w, x, y, z): the previous step's for the step inputs, else the identity;
+// and R's (the guesses of rotation_from), the same way.
 struct MatrixSet {
   std::size_t n = 0;
-  std::vector<float> f[9], qf[4];
-  std::vector<double> d[9], qd[4];
+  std::vector<float> f[9], qf[4], rf[4];
+  std::vector<double> d[9], qd[4], rd[4];
 };
-// The Jacobi sweeps the warm-started kernels' batches ran (svd_warm), summed over the calls
-// since the last reset: svd_bench credits the kernel with the FLOPs of the sweeps it ran.
+// The Jacobi sweeps (svd_warm) or Newton iterations (rotation_warm) the warm-started kernels'
+// batches ran, summed over the calls since the last reset: svd_bench credits the kernel with
+// the FLOPs of the sweeps it ran.
 struct WarmSweeps {
   long sweeps = 0, batches = 0;
 };

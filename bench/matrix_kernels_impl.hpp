@@ -117,7 +117,8 @@ struct LaneIo<X2<V>> {
 
 // n is a multiple of every type's lanes (svd_bench rounds it up to 64). Sweeps: svd3's
 // Jacobi sweeps (the materials use kSvdSweeps). svd_warm starts from the guesses `warm`
-// (svd3_from) and counts its batches' sweeps in g_warm_sweeps.
+// (svd3_from) and counts its batches' sweeps in g_warm_sweeps; rotation_warm the same with the
+// guesses of R (rotation_from) and its iterations.
 template <class V, MatrixOp Op, int Sweeps = kSvdSweeps, class S>
 void run_matrix_op(const std::vector<S> (&in)[9], const std::vector<S> (&warm)[4], std::vector<S> (&out)[21], std::size_t n) {
   using Io = LaneIo<V>;
@@ -141,6 +142,14 @@ void run_matrix_op(const std::vector<S> (&in)[9], const std::vector<S> (&warm)[4
         Io::store(out[9 + e].data() + i, d.V(e / 3, e % 3));
       }
       for (int k = 0; k < 3; ++k) Io::store(out[18 + k].data() + i, d.sigma[k]);
+    } else if constexpr (Op == MatrixOp::rotation_warm) {
+      V q[4];
+      for (int e = 0; e < 4; ++e) q[e] = Io::load(warm[e].data() + i);
+      int iterations = 0;
+      const mpm::Mat3<V> R = mpm::rotation_from(F, q, &iterations);
+      bench::g_warm_sweeps.sweeps += iterations;
+      ++bench::g_warm_sweeps.batches;
+      for (int e = 0; e < 9; ++e) Io::store(out[e].data() + i, R(e / 3, e % 3));
     } else {
       const mpm::Mat3<V> R = Op == MatrixOp::polar_svd ? mpm::polar(F).R : mpm::rotation_of(F);
       for (int e = 0; e < 9; ++e) Io::store(out[e].data() + i, R(e / 3, e % 3));
@@ -150,11 +159,11 @@ void run_matrix_op(const std::vector<S> (&in)[9], const std::vector<S> (&warm)[4
 
 template <class V, MatrixOp Op, int Sweeps = kSvdSweeps>
 void run_float(const MatrixSet& m, MatrixOut& o) {
-  run_matrix_op<V, Op, Sweeps>(m.f, m.qf, o.f, m.n);
+  run_matrix_op<V, Op, Sweeps>(m.f, Op == MatrixOp::rotation_warm ? m.rf : m.qf, o.f, m.n);
 }
 template <class V, MatrixOp Op, int Sweeps = kSvdSweeps>
 void run_double(const MatrixSet& m, MatrixOut& o) {
-  run_matrix_op<V, Op, Sweeps>(m.d, m.qd, o.d, m.n);
+  run_matrix_op<V, Op, Sweeps>(m.d, Op == MatrixOp::rotation_warm ? m.rd : m.qd, o.d, m.n);
 }
 
 // The SVD with fewer Jacobi sweeps than the materials use ("svd3-3sweeps-f8"): what it
@@ -165,7 +174,7 @@ void add_fewer_sweeps(std::vector<MatrixKernel>& k, const std::string& type, Isa
   k.push_back({"svd3-2sweeps-" + type, MatrixOp::svd, type, isa, false, LaneIo<V>::lanes, &run_float<V, MatrixOp::svd, 2>, false, 2});
 }
 
-// The three ops of one number type, named "<op>-<type>".
+// The ops of one number type, named "<op>-<type>".
 template <class V, bool Double>
 void add_kernels(std::vector<MatrixKernel>& k, const std::string& type, mpm::Isa isa) {
   const auto run = [](auto op) {
@@ -179,11 +188,14 @@ void add_kernels(std::vector<MatrixKernel>& k, const std::string& type, mpm::Isa
   using Polar = std::integral_constant<MatrixOp, MatrixOp::polar_svd>;
   using Newton = std::integral_constant<MatrixOp, MatrixOp::rotation_newton>;
   using Warm = std::integral_constant<MatrixOp, MatrixOp::svd_warm>;
+  using RotationWarm = std::integral_constant<MatrixOp, MatrixOp::rotation_warm>;
   k.push_back({"svd3-" + type, MatrixOp::svd, type, isa, Double, LaneIo<V>::lanes, run(Svd{})});
   k.push_back({"svd3-warm-" + type, MatrixOp::svd_warm, type, isa, Double, LaneIo<V>::lanes, run(Warm{})});
   k.push_back({"polar-svd-" + type, MatrixOp::polar_svd, type, isa, Double, LaneIo<V>::lanes, run(Polar{})});
   k.push_back({"rotation-newton-" + type, MatrixOp::rotation_newton, type, isa, Double, LaneIo<V>::lanes,
                run(Newton{})});
+  k.push_back({"rotation-warm-" + type, MatrixOp::rotation_warm, type, isa, Double, LaneIo<V>::lanes,
+               run(RotationWarm{})});
 }
 
 }  // namespace matrix_bench

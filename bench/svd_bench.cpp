@@ -54,7 +54,10 @@ MatrixSet make_inputs(const std::string& kind, std::size_t n) {
   MatrixSet m;
   m.n = n;
   for (int e = 0; e < 9; ++e) m.f[e].resize(n), m.d[e].resize(n);
-  for (int e = 0; e < 4; ++e) m.qf[e].assign(n, e == 0 ? 1.0f : 0.0f), m.qd[e].assign(n, e == 0 ? 1.0 : 0.0);
+  for (int e = 0; e < 4; ++e) {
+    m.qf[e].assign(n, e == 0 ? 1.0f : 0.0f), m.qd[e].assign(n, e == 0 ? 1.0 : 0.0);
+    m.rf[e] = m.qf[e], m.rd[e] = m.qd[e];
+  }
   const bool step = kind == "step" || kind == "sand-step";
   for (std::size_t i = 0; i < n; ++i) {
     Mat3<double> F;
@@ -67,8 +70,17 @@ MatrixSet make_inputs(const std::string& kind, std::size_t n) {
       const Mat3<double> V = mpm::rotation_of_quaternion(q[0], q[1], q[2], q[3]);
       Mat3<double> E = Mat3<double>::identity();
       for (int e = 0; e < 9; ++e) E(e / 3, e % 3) += kStepStrain * (2 * u(g) - 1);
-      F = mpm::matmul(E, mpm::mul_udvt(mpm::random_rotation(g), s, V));
-      for (int e = 0; e < 4; ++e) m.qd[e][i] = double(m.qf[e][i] = float(q[e]));
+      const std::array<double, 4> qu = mpm::random_unit_quaternion(g);  // random_rotation's draw
+      F = mpm::matmul(E, mpm::mul_udvt(mpm::rotation_of_quaternion(qu[0], qu[1], qu[2], qu[3]), s, V));
+      // The last step's polar rotation U V^T: the quaternion qu (x) conj(q).
+      const double r[4] = {qu[0] * q[0] + qu[1] * q[1] + qu[2] * q[2] + qu[3] * q[3],
+                           -qu[0] * q[1] + qu[1] * q[0] - (qu[2] * q[3] - qu[3] * q[2]),
+                           -qu[0] * q[2] + qu[2] * q[0] - (qu[3] * q[1] - qu[1] * q[3]),
+                           -qu[0] * q[3] + qu[3] * q[0] - (qu[1] * q[2] - qu[2] * q[1])};
+      for (int e = 0; e < 4; ++e) {
+        m.qd[e][i] = double(m.qf[e][i] = float(q[e]));
+        m.rd[e][i] = double(m.rf[e][i] = float(r[e]));
+      }
     } else {
       double s[3];
       for (double& x : s) x = lo * std::pow(hi / lo, u(g));
@@ -123,7 +135,7 @@ struct Row {
   std::vector<double> ns;  // per matrix, one per round
   int reps = 1;
   double error = 0, flops = 0;
-  double sweeps = 0;  // svd_warm: Jacobi sweeps per batch, on average
+  double sweeps = 0;  // svd_warm: Jacobi sweeps per batch, on average; rotation_warm: Newton iterations
 };
 
 }  // namespace
@@ -145,7 +157,8 @@ int main(int argc, char** argv) {
                                    "random (entries in [-1, 1], half inverted); step and sand-step: one step "
                                    "(I + E) F after an SVD of F, E's entries in [-1e-3, 1e-3], F's singular values "
                                    "in [0.7, 1.4] and [0.98, 1.02], the SVD's V the guess of the svd3-warm kernels "
-                                   "(on the other inputs their guess is the identity: the cold start)")
+                                   "and its U V^T that of the rotation-warm kernels (on the other inputs their guess "
+                                   "is the identity: the cold start)")
       ->check(CLI::IsMember({"elastic", "deformed", "random", "step", "sand-step"}));
   app.add_option("--step-strain", kStepStrain, "the step inputs' |E_ij| bound (dt |grad v|)")->check(CLI::Range(0.0, 0.5));
   app.add_option("--matrices", matrices, "matrices per pass (rounded up to a multiple of 64; 8192 stay in L2)")
@@ -199,7 +212,7 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < matrices; ++i) {
       double F[9], q[4];
       for (int e = 0; e < 9; ++e) F[e] = in.d[e][i];
-      for (int e = 0; e < 4; ++e) q[e] = in.qd[e][i];
+      for (int e = 0; e < 4; ++e) q[e] = op == MatrixOp::rotation_warm ? in.rd[e][i] : in.qd[e][i];
       sum += mpm::count_matrix_flops(op, F, sweeps, q);
     }
     return sum / double(matrices);
@@ -215,10 +228,10 @@ int main(int argc, char** argv) {
                  tol);
       ++failed;
     }
-    if (r.k->op == MatrixOp::svd_warm) {
-      // The sweeps its batches ran, on average: FLOPs are linear in them.
+    if (r.k->op == MatrixOp::svd_warm || r.k->op == MatrixOp::rotation_warm) {
+      // The sweeps (iterations) its batches ran, on average: FLOPs are linear in them.
       r.sweeps = double(bench::g_warm_sweeps.sweeps) / double(std::max(1L, bench::g_warm_sweeps.batches));
-      const int k0 = int(r.sweeps);
+      const int k0 = std::max(r.k->op == MatrixOp::rotation_warm ? 1 : 0, int(r.sweeps));
       const double f0 = flops_of(r.k->op, k0);
       r.flops = f0 + (r.sweeps - k0) * (flops_of(r.k->op, k0 + 1) - f0);
     } else {
@@ -253,7 +266,7 @@ int main(int argc, char** argv) {
   const std::string rev = mpm::git_revision(), cpu = mpm::cpu_model(), date = mpm::utc_now();
   std::string body =
       "kernel,op,type,isa,lanes,input,matrices,samples,ns_per_matrix,ci_low,ci_high,flops_per_matrix,gflops,"
-      "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,judged,sweeps,git_revision,cpu,date\n";
+      "peak_gflops,peak_source,utilization,speedup_vs_eigen,max_error,judged,sweeps,iterations,git_revision,cpu,date\n";
   for (const Row& r : rows) {
     const double med = mpm::median(r.ns);
     const mpm::MedianInterval ci = mpm::median_interval(r.ns);
@@ -263,16 +276,20 @@ int main(int argc, char** argv) {
     const double speedup = eigen_ns > 0 ? eigen_ns / med : 0;
     // Jacobi sweeps a batch ran: the warm start's average, the fixed count of the others that
     // take an SVD (polar-svd; rotation-newton only for its inverted lanes: none given).
-    const bool takes_svd = r.k->op != MatrixOp::rotation_newton && r.k->type != "eigen-f32";
+    const bool warm_rotation = r.k->op == MatrixOp::rotation_warm;
+    const bool takes_svd = r.k->op != MatrixOp::rotation_newton && !warm_rotation && r.k->type != "eigen-f32";
     const double sweeps = r.k->op == MatrixOp::svd_warm ? r.sweeps : r.k->sweeps > 0 ? r.k->sweeps : mpm::kSvdSweeps;
     fmt::print("{:<26} {:>9.2f} {:>19} {:>8.0f} {:>8.2f} {:>7.1f}% {:>8.2f}x {:>9.1e}{}{}\n", r.k->name, med,
                ci.exists ? fmt::format("[{:.2f}, {:.2f}]", ci.low, ci.high) : "-", r.flops, gflops, 100 * util, speedup,
                r.error, r.k->judged ? "" : " (not judged)",
-               r.k->op == MatrixOp::svd_warm ? fmt::format(" ({:.2f} sweeps)", sweeps) : "");
-    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{},{},\"{}\",{}\n",
+               r.k->op == MatrixOp::svd_warm ? fmt::format(" ({:.2f} sweeps)", sweeps)
+               : warm_rotation              ? fmt::format(" ({:.2f} iterations)", r.sweeps)
+                                            : "");
+    body += fmt::format("{},{},{},{},{},{},{},{},{:.4f},{:.4f},{:.4f},{:.1f},{:.3f},{:.2f},{},{:.4f},{:.3f},{:.2e},{},{},{},{},\"{}\",{}\n",
                         r.k->name, mpm::to_string(r.k->op), r.k->type, mpm::to_string(r.k->isa), r.k->lanes, input,
                         matrices, r.ns.size(), med, ci.low, ci.high, r.flops, gflops, pk.gflops, pk.source, util, speedup,
-                        r.error, r.k->judged ? "yes" : "no", takes_svd ? fmt::format("{:.2f}", sweeps) : "", rev, cpu, date);
+                        r.error, r.k->judged ? "yes" : "no", takes_svd ? fmt::format("{:.2f}", sweeps) : "",
+                        warm_rotation ? fmt::format("{:.2f}", r.sweeps) : "", rev, cpu, date);
   }
   for (const auto& [isa, pk] : peaks)
     fmt::print("peak {}: {:.1f} GFLOP/s ({}, {})\n", mpm::to_string(isa), pk.gflops, pk.kernel, pk.source);

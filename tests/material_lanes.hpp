@@ -383,6 +383,83 @@ template <class L>
   }
 }
 
+// rotation_from per lane (corotated's rotation in a layout that carries it): one step
+// F_next = (I + E) F, E up to 1e-3, from the quaternion of F's rotation, against scalar
+// float's rotation_of of F_next; random and hard lanes (inverted, singular, scaled: the
+// fallback), and guesses of the identity and of an unrelated rotation. Then the lanes'
+// independence: a lane's R and quaternion are the same bits whether its batch mates stopped
+// with it or iterated on (a lane 0 from a far guess).
+template <class L>
+[[gnu::noinline]] void check_warm_rotation() {
+  using V = typename L::V;
+  Rng g{29};
+  double worst = 0;
+  int iterations = 0, batches = 0;
+  Mat3<float> F[L::n], Fn[L::n];
+  const auto perturbed = [&](const Mat3<float>& A) {
+    Mat3<float> E = Mat3<float>::identity();
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) E(r, c) += float(g.uniform(-1e-3, 1e-3));
+    return mpm::matmul(E, A);
+  };
+  for (int batch = 0; batch < 300; ++batch) {
+    if (batch % 3 == 2)
+      hard_batch(g, F);
+    else
+      for (auto& f : F) f = batch % 3 ? random_entries(g) : with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+    for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+    V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
+    if (batch % 10 == 9) {
+      q[0] = q[1] = q[2] = q[3] = V(0.5f);
+    } else {
+      (void)mpm::rotation_from(pack<L>(F), q);  // from the identity, leaving F's R in q
+    }
+    int it = 0;
+    const Mat3<V> Rv = mpm::rotation_from(pack<L>(Fn), q, &it);
+    iterations += it;
+    ++batches;
+    for (int l = 0; l < L::n; ++l) {
+      const Mat3<float> R = lane(Rv, l);
+      const Mat3<float> Rs = mpm::rotation_of(Fn[l]);
+      Mat3<double> Fd;
+      for (int e = 0; e < 9; ++e) Fd(e / 3, e % 3) = Fn[l](e / 3, e % 3);
+      const mpm::Svd3<double> d = mpm::svd3(Fd);
+      EXPECT_TRUE(std::isfinite(max_abs(R))) << "lane " << l;
+      // R is fixed by F where no pair sigma_i + sigma_j (sigma_2 signed) is near 0; its rounding
+      // grows as 1 / (sigma_1 + sigma_2) (the inverted lanes near (1, 1, -1): 1e-3 gives 7e-5).
+      if (d.sigma[1] + d.sigma[2] > 1e-2 * d.sigma[0]) {
+        const double e = max_diff(R, Rs);
+        EXPECT_LE(e, 2e-4) << "lane " << l;
+        worst = std::max(worst, e);
+      }
+      const double qn = double(lane(q[0], l)) * lane(q[0], l) + double(lane(q[1], l)) * lane(q[1], l) +
+                        double(lane(q[2], l)) * lane(q[2], l) + double(lane(q[3], l)) * lane(q[3], l);
+      EXPECT_NEAR(qn, 1.0, 1e-6) << "lane " << l << ": the quaternion left for the next step is not unit";
+    }
+  }
+  std::printf("  %s warm rotation:   R %.1e (vs scalar float rotation_of), %.2f iterations a batch\n", L::name, worst,
+              double(iterations) / batches);
+
+  // Independence of the lanes.
+  for (auto& f : F) f = with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+  V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
+  (void)mpm::rotation_from(pack<L>(F), q);
+  for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+  alignas(64) float qa[4][L::n], qb[4][L::n];
+  for (int l = 0; l < L::n; ++l)
+    for (int e = 0; e < 4; ++e) qa[e][l] = qb[e][l] = lane(q[e], l);
+  for (int e = 0; e < 4; ++e) qa[e][0] = 0.5f;  // lane 0 of batch a: 120 degrees off, many iterations
+  V va[4], vb[4];
+  for (int e = 0; e < 4; ++e) va[e] = lanes_of<L>(qa[e]), vb[e] = lanes_of<L>(qb[e]);
+  int ia = 0, ib = 0;
+  const Mat3<V> Ra = mpm::rotation_from(pack<L>(Fn), va, &ia), Rb = mpm::rotation_from(pack<L>(Fn), vb, &ib);
+  EXPECT_GT(ia, ib) << "batch a should iterate longer than batch b: the check tests nothing";
+  for (int l = 1; l < L::n; ++l) {
+    EXPECT_EQ(max_diff(lane(Ra, l), lane(Rb, l)), 0.0) << "lane " << l;
+    for (int e = 0; e < 4; ++e) EXPECT_EQ(lane(va[e], l), lane(vb[e], l)) << "lane " << l;
+  }
+}
+
 // tau of a model per lane, SIMD against float: |difference| / max(max|tau|, E). The floor E
 // (the modulus) measures lanes where tau ~ 0 (F = I, F = R) by the stress scale. Lanes with
 // skip[l] set are only checked to be finite.
@@ -503,5 +580,6 @@ MPM_TARGET_END
   MPM_MATERIAL_LANE_TEST(suite, NumberOps, check_number_ops, lanes, isa, why)                  \
   MPM_MATERIAL_LANE_TEST(svd_suite, MatchesScalarFloat, check_svd, lanes, isa, why)            \
   MPM_MATERIAL_LANE_TEST(svd_suite, WarmStartMatchesScalarFloat, check_warm_svd, lanes, isa, why) \
+  MPM_MATERIAL_LANE_TEST(svd_suite, WarmRotationMatchesScalarFloat, check_warm_rotation, lanes, isa, why) \
   MPM_MATERIAL_LANE_TEST(suite, TauMatchesScalarFloat, check_tau, lanes, isa, why)             \
   MPM_MATERIAL_LANE_TEST(suite, ProjectionsMatchScalarFloat, check_projections, lanes, isa, why)

@@ -7,6 +7,7 @@
 //                    rotation and R S = F. Each case prints its measured errors. WarmStart:
 //                    every case through svd3_from from three kinds of guess, and sequences of
 //                    steps each warm-started from the last, with fewer sweeps than svd3's.
+//                    RotationWarmStart: rotation_from the same way, against polar()'s R.
 //   MaterialsFd:     tau = (d psi / dF) F^T by a central difference of each model's energy
 //                    (double; relative error <= 1e-6) near I and strongly deformed.
 //   MaterialsTest:   E = 0 gives tau = 0; every model but linear is stress-free at F = R;
@@ -19,6 +20,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
+#include <array>
 #include <limits>
 #include <random>
 #include <string>
@@ -462,6 +465,122 @@ TYPED_TEST(Svd3Test, PolarNewton) {
   int it = 0;
   EXPECT_LE(max_diff(to_d(mpm::rotation_of(Mat3<T>::identity(), &it)), Mat3<double>::identity()), 2 * tol<T>() * 1e-3);
   EXPECT_EQ(it, 1);
+}
+
+// quaternion_of_rotation inverts rotation_of_quaternion (up to the sign of q), on every branch
+// of Shepperd's choice: random rotations, half turns about each axis (w = 0) and I.
+TYPED_TEST(Svd3Test, QuaternionOfRotation) {
+  using T = TypeParam;
+  std::mt19937_64 rng(11);
+  std::vector<std::array<double, 4>> qs = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}, {0, 0.6, 0.8, 0}};
+  for (int i = 0; i < 2000; ++i) qs.push_back(mpm::random_unit_quaternion(rng));
+  double worst = 0;
+  for (const auto& q : qs) {
+    const Mat3<T> R = to<T>(mpm::rotation_of_quaternion(q[0], q[1], q[2], q[3]));
+    T p[4];
+    mpm::quaternion_of_rotation(R, p);
+    const double sign = double(p[0]) * q[0] + double(p[1]) * q[1] + double(p[2]) * q[2] + double(p[3]) * q[3] < 0 ? -1 : 1;
+    for (int e = 0; e < 4; ++e) worst = std::max(worst, std::fabs(sign * double(p[e]) - q[e]));
+  }
+  EXPECT_LE(worst, 4 * tol<T>());
+  std::printf("  quaternion_of_rotation %-6s max |q - q_exact| %.1e over %zu rotations\n", type_name<T>(), worst, qs.size());
+}
+
+// rotation_from (corotated's rotation in a layout that carries it, warm-started from the last
+// step's R) against polar()'s R from the SVD, on every kind of F of PolarNewton, from four
+// guesses: the identity, a rotation unrelated to F (120 degrees about (1, 1, 1)), F's own R
+// (the quaternion a first call left: the path of a particle whose F did not change), and a
+// random one (far guesses may end on the fallback, never on a wrong rotation). Then a
+// particle's sequence of steps F <- (I + E) F, each from the last step's quaternion, with
+// fewer iterations than Newton's polar iteration takes.
+TYPED_TEST(Svd3Test, RotationWarmStart) {
+  using T = TypeParam;
+  std::mt19937_64 rng(9);
+  const auto elastic = [](std::mt19937_64& g) {
+    std::uniform_real_distribution<double> u(std::log(0.7), std::log(1.4));
+    return with_values(g, std::exp(u(g)), std::exp(u(g)), std::exp(u(g)));
+  };
+  struct Case {
+    const char* what;
+    std::function<Mat3<double>(std::mt19937_64&)> make;
+  };
+  const Case cases[] = {
+      {"near I (+-1e-3)", [](std::mt19937_64& g) { return near_identity(g, 1e-3); }},
+      {"elastic (sigma in [0.7, 1.4])", elastic},
+      {"deformed (sigma in [0.3, 3])", deformed},
+      {"random entries in [-1, 1]", [](std::mt19937_64& g) { return random_entries(g, -1, 1); }},
+      {"rotations", random_rotation},
+      {"repeated (2, 2, 0.5)", [](std::mt19937_64& g) { return with_values(g, 2, 2, 0.5); }},
+      {"near singular (1, 0.5, 1e-6)", [](std::mt19937_64& g) { return with_values(g, 1, 0.5, 1e-6); }},
+      {"rank 1 (1, 0, 0)", [](std::mt19937_64& g) { return with_values(g, 1, 0, 0); }},
+      {"zero", [](std::mt19937_64&) { return Mat3<double>::zero(); }},
+      {"scaled by 1e30", [](std::mt19937_64& g) { return with_values(g, 1e30, 2e30, 0.7e30); }},
+      {"scaled by 1e-30", [](std::mt19937_64& g) { return with_values(g, 1e-30, 2e-30, 0.7e-30); }},
+  };
+  for (const Case& c : cases)
+    for (int guess = 0; guess < 4; ++guess) {
+      double err = 0, ortho = 0, qerr = 0;
+      for (int i = 0; i < 500; ++i) {
+        const Mat3<T> F = to<T>(c.make(rng));
+        T q[4] = {T(1), T(0), T(0), T(0)};
+        if (guess == 1) q[0] = q[1] = q[2] = q[3] = T(0.5);
+        if (guess == 2) (void)mpm::rotation_from(F, q);
+        if (guess == 3) {
+          const std::array<double, 4> r = mpm::random_unit_quaternion(rng);
+          for (int e = 0; e < 4; ++e) q[e] = T(r[e]);
+        }
+        const Mat3<double> R = to_d(mpm::rotation_from(F, q));
+        ASSERT_TRUE(finite(R)) << c.what;
+        const mpm::Svd3<double> d = mpm::svd3(to_d(F));
+        // R is fixed by F where no pair sigma_i + sigma_j (sigma_2 signed) is near 0.
+        if (d.sigma[1] + d.sigma[2] > 1e-3 * d.sigma[0]) err = std::max(err, max_diff(R, to_d(mpm::polar(F).R)));
+        ortho = std::max({ortho, orthonormality(R), std::fabs(mpm::det(R) - 1)});
+        // The quaternion left for the next call is R's, and unit.
+        const double n = double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2] + double(q[3]) * q[3];
+        qerr = std::max({qerr, std::fabs(n - 1),
+                         max_diff(mpm::rotation_of_quaternion(double(q[0]), double(q[1]), double(q[2]), double(q[3])), R)});
+      }
+      EXPECT_LE(err, 20 * tol<T>()) << c.what << ", guess " << guess;
+      EXPECT_LE(ortho, tol<T>()) << c.what << ", guess " << guess;
+      EXPECT_LE(qerr, 4 * tol<T>()) << c.what << ", guess " << guess;
+      if (guess == 2)
+        std::printf("  rotation_from %-6s %-32s |R - R_svd| %.1e ortho %.1e |q - R| %.1e\n", type_name<T>(), c.what, err,
+                    ortho, qerr);
+    }
+  // An exact guess at rest: one iteration, R = I.
+  {
+    T q[4] = {T(1), T(0), T(0), T(0)};
+    int it = 0;
+    EXPECT_LE(max_diff(to_d(mpm::rotation_from(Mat3<T>::identity(), q, &it)), Mat3<double>::identity()), 2 * tol<T>() * 1e-3);
+    EXPECT_EQ(it, 1);
+  }
+  // Steps: a spinning, straining body, F <- (I + E) F with E's entries up to 1e-3 (skew part
+  // included), each rotation from the last one's quaternion.
+  std::uniform_real_distribution<double> e(-1e-3, 1e-3);
+  double err = 0;
+  int iterations = 0, newton = 0, calls = 0;
+  for (int body = 0; body < 200; ++body) {
+    Mat3<double> F = body % 2 ? elastic(rng) : with_values(rng, 1.01, 0.99, 0.98);
+    T q[4] = {T(1), T(0), T(0), T(0)};
+    (void)mpm::rotation_from(to<T>(F), q);
+    for (int step = 0; step < 20; ++step) {
+      Mat3<double> E = Mat3<double>::identity();
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) E(r, c) += e(rng);
+      F = to_d(to<T>(mpm::matmul(E, F)));
+      const Mat3<T> Ft = to<T>(F);
+      int it = 0, itn = 0;
+      const Mat3<double> R = to_d(mpm::rotation_from(Ft, q, &it));
+      err = std::max(err, max_diff(R, to_d(mpm::rotation_of(Ft, &itn))));
+      iterations += it, newton += itn, ++calls;
+    }
+  }
+  EXPECT_LE(err, 20 * tol<T>());
+  const double mean = double(iterations) / calls, mean_newton = double(newton) / calls;
+  EXPECT_LE(mean, 2.5) << "the warm start does not save iterations";
+  EXPECT_LT(mean, mean_newton);
+  std::printf("  rotation_from %-6s steps of 1e-3: |R - R_newton| %.1e, %.2f iterations a call (Newton's polar: %.2f)\n",
+              type_name<T>(), err, mean, mean_newton);
 }
 
 // ---------------------------------------------------------------------------------------

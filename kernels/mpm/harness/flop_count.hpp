@@ -35,15 +35,17 @@ FlopCounts count_flops(Scheme s, int order = 2, Model model = Model::linear);
 double count_hvp_flops(Model model = Model::linear);
 
 // The 3x3 kernels of the materials, for svd_bench: the SVD (svd3), the rotation of the polar
-// decomposition from it (polar), the rotation by Newton's iteration (rotation_of), and the SVD
-// warm-started from a guess of V (svd3_from).
-enum class MatrixOp { svd, polar_svd, rotation_newton, svd_warm };
+// decomposition from it (polar), the rotation by Newton's iteration (rotation_of), the SVD
+// warm-started from a guess of V (svd3_from), and the rotation warm-started from a guess of R
+// (rotation_from).
+enum class MatrixOp { svd, polar_svd, rotation_newton, svd_warm, rotation_warm };
 const char* to_string(MatrixOp);
 // Useful FLOPs of op on the 3x3 matrix F (row-major), by the counter: rotation_of's depend on
 // F (its iterations, and the SVD where det F <= 0). sweeps > 0: svd3's Jacobi sweeps
 // where not the materials'. svd_warm: q is the guess (w, x, y, z), and sweeps the most sweeps
 // it runs (0 allowed), since a float kernel's batch stops earlier than the counter's double
-// would (svd_bench passes the sweeps its batches ran).
+// would (svd_bench passes the sweeps its batches ran). rotation_warm: q is the guess of R, and
+// sweeps the most Newton iterations it runs (1 or more), for the same reason.
 double count_matrix_flops(MatrixOp op, const double F[9], int sweeps = 0, const double* q = nullptr);
 
 // The convention above in one line, for bench's output.

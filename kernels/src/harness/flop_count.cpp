@@ -169,6 +169,7 @@ const char* to_string(MatrixOp op) {
     case MatrixOp::polar_svd: return "polar-svd";
     case MatrixOp::rotation_newton: return "rotation-newton";
     case MatrixOp::svd_warm: return "svd-warm";
+    case MatrixOp::rotation_warm: return "rotation-warm";
   }
   return "?";
 }
@@ -184,6 +185,11 @@ double count_matrix_flops(MatrixOp op, const double F[9], int sweeps, const doub
     case MatrixOp::svd_warm: {
       Counted g[4] = {Counted(q ? q[0] : 1.0), Counted(q ? q[1] : 0.0), Counted(q ? q[2] : 0.0), Counted(q ? q[3] : 0.0)};
       (void)svd3_from(A, g, nullptr, sweeps);
+      break;
+    }
+    case MatrixOp::rotation_warm: {
+      Counted g[4] = {Counted(q ? q[0] : 1.0), Counted(q ? q[1] : 0.0), Counted(q ? q[2] : 0.0), Counted(q ? q[3] : 0.0)};
+      (void)rotation_from(A, g, nullptr, sweeps > 0 ? sweeps : kRotationWarmIterations);
       break;
     }
   }

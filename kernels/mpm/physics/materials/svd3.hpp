@@ -490,5 +490,118 @@ Mat3<T> rotation_of(const Mat3<T>& F, int* iterations = nullptr) {
   return X;
 }
 
+// The unit quaternion (w, x, y, z) of the rotation R (rotation_of_quaternion's inverse), by
+// Shepperd's choice: of 4w^2 = 1 + tr R, 4x^2 = 1 + R_00 - R_11 - R_22 and the like, the
+// largest gives its component, and the other three come from sums and differences of R's
+// off-diagonal pairs divided by it, so nothing divides by a small number. Branch-free (per
+// lane). Sign: either of q, -q.
+template <class T>
+void quaternion_of_rotation(const Mat3<T>& R, T q[4]) {
+  const T one = T(1);
+  const T t[4] = {one + R(0, 0) + R(1, 1) + R(2, 2), one + R(0, 0) - R(1, 1) - R(2, 2), one - R(0, 0) + R(1, 1) - R(2, 2),
+                  one - R(0, 0) - R(1, 1) + R(2, 2)};
+  const T wx = R(2, 1) - R(1, 2), wy = R(0, 2) - R(2, 0), wz = R(1, 0) - R(0, 1);
+  const T xy = R(0, 1) + R(1, 0), xz = R(0, 2) + R(2, 0), yz = R(1, 2) + R(2, 1);
+  // n_i: 4 c c_i for the candidate c = component i, with 4 c^2 = t_i in place i.
+  const T n[4][4] = {{t[0], wx, wy, wz}, {wx, t[1], xy, xz}, {wy, xy, t[2], yz}, {wz, xz, yz, t[3]}};
+  T best = t[0], m[4] = {n[0][0], n[0][1], n[0][2], n[0][3]};
+  for (int i = 1; i < 4; ++i) {
+    const auto larger = t[i] > best;
+    for (int e = 0; e < 4; ++e) m[e] = select(larger, n[i][e], m[e]);
+    best = select(larger, t[i], best);
+  }
+  // best >= 1 for a rotation (the four t_i sum to 4); the floor only keeps rsqrt finite.
+  const T h = T(0.5) * rsqrt_of(max_of(best, min_normal(best)));
+  for (int e = 0; e < 4; ++e) q[e] = m[e] * h;
+}
+
+// The rotation R of F = R S warm-started from a guess q of R, a unit quaternion (w, x, y, z),
+// for a layout that keeps the last step's rotation beside the particle (corotated's kVq,
+// particles.hpp). Newton's polar iteration (rotation_of) cannot use a guess: its convergence
+// depends on F's singular values alone. Newton's method on the rotation itself can. With
+// A = Q^T F (Q the guess's rotation), the correction Q <- Q exp([w]) that makes A symmetric
+// solves, to first order in w,
+//   (tr A I - sym A) w = g,   g = (A_21 - A_12, A_02 - A_20, A_10 - A_01),
+// (A = exp([w]) S gives A - A^T = [w] S + S [w] = [(tr S I - S) w] for S = S^T), and the
+// iteration converges quadratically to R for det F > 0. The quaternion takes q <- q (x) (1, w/2),
+// renormalized (the rotation's angle is 2 atan(|w| / 2), |w| to third order; the fixed point
+// is exact whatever the step's form). Mueller et al. 2016 ("A Robust Method to Extract the
+// Rotational Part of Deformations") take w = g / tr A instead: near A = I, a third of the way
+// per iteration. From the last step's R (an error of dt |skew C|, about 1e-3) two iterations
+// reach rounding (results/MATERIALS.md, section 17).
+// A lane stops after an iteration whose |w| was under sqrt(eps) / 4 (the next error about
+// |w|^2, under eps / 16); a stopped lane keeps its quaternion while its batch mates iterate
+// on, so its R does not depend on them. A lane not stopped in max_iterations, whose sym A is
+// not positive definite (det F <= 0 has no such R; a guess far off may lead to another
+// stationary point, a half turn from R) or whose numbers are not finite takes rotation_of's
+// R, and q that R's quaternion; rotation_of runs only for a batch that holds such a lane.
+// On return q holds R's quaternion. `iterations`, when given, receives the batch's
+// iterations (for tests and the micro-benchmark), and max_iterations caps them.
+inline constexpr int kRotationWarmIterations = 4;
+
+template <class T>
+Mat3<T> rotation_from(const Mat3<T>& F, T q[4], int* iterations = nullptr, int max_iterations = kRotationWarmIterations) {
+  const T tol2 = T(1.0 / 16.0) * epsilon_of(F(0, 0));
+  const T n0 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+  const T qn0 = rsqrt_of(max_of(n0, min_normal(n0)));
+  T qw = q[0] * qn0, qx = q[1] * qn0, qy = q[2] * qn0, qz = q[3] * qn0;
+  T stopped = T(0), definite = T(0);  // per-lane flags: 1 or 0
+  int it = 0;
+  for (; it < max_iterations; ++it) {
+    const Mat3<T> Q = rotation_of_quaternion(qw, qx, qy, qz);
+    Mat3<T> A;  // Q^T F
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) A(r, c) = Q(0, r) * F(0, c) + Q(1, r) * F(1, c) + Q(2, r) * F(2, c);
+    const T g[3] = {A(2, 1) - A(1, 2), A(0, 2) - A(2, 0), A(1, 0) - A(0, 1)};
+    // M = tr A I - sym A, its cofactors (M is symmetric), w = cof M g / det M.
+    const T s01 = T(0.5) * (A(0, 1) + A(1, 0)), s02 = T(0.5) * (A(0, 2) + A(2, 0)), s12 = T(0.5) * (A(1, 2) + A(2, 1));
+    const T m00 = A(1, 1) + A(2, 2), m11 = A(0, 0) + A(2, 2), m22 = A(0, 0) + A(1, 1);
+    const T c00 = m11 * m22 - s12 * s12, c11 = m00 * m22 - s02 * s02, c22 = m00 * m11 - s01 * s01;
+    const T c01 = s01 * m22 + s02 * s12, c02 = s01 * s12 + s02 * m11, c12 = m00 * s12 + s01 * s02;
+    const T detM = m00 * c00 - s01 * c01 - s02 * c02;
+    const T inv = T(1) / detM;
+    const T w0 = (c00 * g[0] + c01 * g[1] + c02 * g[2]) * inv;
+    const T w1 = (c01 * g[0] + c11 * g[1] + c12 * g[2]) * inv;
+    const T w2 = (c02 * g[0] + c12 * g[1] + c22 * g[2]) * inv;
+    // sym A positive definite (Sylvester: its leading minors), at this iteration's Q.
+    const T minor2 = A(0, 0) * A(1, 1) - s01 * s01;
+    const T detS = A(0, 0) * (A(1, 1) * A(2, 2) - s12 * s12) - s01 * (s01 * A(2, 2) - s12 * s02) + s02 * (s01 * s12 - A(1, 1) * s02);
+    const T pd = select(A(0, 0) > T(0), select(minor2 > T(0), select(detS > T(0), T(1), T(0)), T(0)), T(0));
+    // q (x) (1, h), h = w / 2.
+    const T hx = T(0.5) * w0, hy = T(0.5) * w1, hz = T(0.5) * w2;
+    const T nw = qw - (qx * hx + qy * hy + qz * hz);
+    const T nx = qx + qw * hx + (qy * hz - qz * hy);
+    const T ny = qy + qw * hy + (qz * hx - qx * hz);
+    const T nz = qz + qw * hz + (qx * hy - qy * hx);
+    const T nn = nw * nw + nx * nx + ny * ny + nz * nz;
+    const T rn = rsqrt_of(max_of(nn, min_normal(nn)));
+    const auto frozen = stopped > T(0);
+    qw = select(frozen, qw, nw * rn);
+    qx = select(frozen, qx, nx * rn);
+    qy = select(frozen, qy, ny * rn);
+    qz = select(frozen, qz, nz * rn);
+    definite = select(frozen, definite, pd);
+    stopped = select(w0 * w0 + w1 * w1 + w2 * w2 <= tol2, T(1), stopped);
+    if (!any_lane(stopped <= T(0))) {
+      ++it;
+      break;
+    }
+  }
+  if (iterations) *iterations = it;
+  q[0] = qw, q[1] = qx, q[2] = qy, q[3] = qz;
+  Mat3<T> R = rotation_of_quaternion(qw, qx, qy, qz);
+  // Not converged (the stop flag is never set for a NaN step), or not positive definite.
+  const auto failed = select(stopped > T(0), select(definite > T(0), T(0), T(1)), T(1)) > T(0);
+  if (any_lane(failed)) {
+    const Mat3<T> Rf = rotation_of(F);
+    T qf[4];
+    quaternion_of_rotation(Rf, qf);
+    for (int e = 0; e < 4; ++e) q[e] = select(failed, qf[e], q[e]);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = select(failed, Rf(r, c), R(r, c));
+  }
+  return R;
+}
+
 MPM_TARGET_END
 }  // namespace mpm
