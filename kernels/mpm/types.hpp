@@ -41,10 +41,14 @@ enum class Model : std::uint8_t { linear, corotated, neohookean, fluid, snow, sa
 inline constexpr int kNumModels = 6;
 // Plastic models carry the plastic volume ratio jp per particle (the CSV's jp column).
 constexpr bool is_plastic(Model m) { return m == Model::snow || m == Model::sand; }
-// Models whose stress a layout may carry from G2P to the next P2G (kTau, particles.hpp):
-// sand, whose return mapping takes the SVD that its stress needs. (Snow's projection skips
-// its SVD for most particles, and its stress takes the cheap Newton rotation: nothing to save.)
-constexpr bool carries_stress(Model m) { return m == Model::sand; }
+// Models whose stress a layout may carry from G2P to the next P2G (kTau, particles.hpp),
+// with a quaternion beside it that the next G2P starts from (kVq):
+// - sand, whose return mapping takes the SVD that its stress needs (the quaternion: its V);
+// - corotated, whose rotation G2P warm-starts from the last step's (rotation_from; the
+//   quaternion: R), where P2G took Newton's iteration from F alone.
+// (Snow's projection skips its SVD for most particles; its stress's rotation could be carried
+// as corotated's, and is not yet.)
+constexpr bool carries_stress(Model m) { return m == Model::sand || m == Model::corotated; }
 std::string_view to_string(Model);
 
 // A material: the model and its keys (docs/design.md §11). E and nu live in SimParams.

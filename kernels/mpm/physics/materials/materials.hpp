@@ -86,8 +86,7 @@ inline T log_j(T jm1) {
 // R the rotation of F's polar decomposition by Newton's iteration (rotation_of, svd3.hpp;
 // the SVD only for lanes with det F <= 0).
 template <class T>
-inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
-  const Mat3<T> R = rotation_of(F);
+inline Mat3<T> corotated_tau_of(const Mat3<T>& F, const Mat3<T>& R, T mu, T lambda) {
   Mat3<T> D;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) D(r, c) = T(2) * mu * (F(r, c) - R(r, c));
@@ -96,6 +95,10 @@ inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
   const T vol = lambda * jm1 * (T(1) + jm1);
   for (int i = 0; i < 3; ++i) tau(i, i) = tau(i, i) + vol;
   return tau;
+}
+template <class T>
+inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
+  return corotated_tau_of(F, rotation_of(F), mu, lambda);
 }
 
 // psi = mu |F - R|^2 + lambda / 2 (J - 1)^2, the fixed corotated energy of Stomakhin et al. 2012.
@@ -137,6 +140,10 @@ struct CorotatedMaterial {
   T mu, lambda;
   CorotatedMaterial(double E, double nu) : mu(T(lame(E, nu).mu)), lambda(T(lame(E, nu).lambda)) {}
   Mat3<T> tau(const Mat3<T>& F) const { return material_detail::corotated_tau(F, mu, lambda); }
+  // tau with R, F's rotation, given (rotation_from's, warm-started: a layout that carries it).
+  Mat3<T> tau_with_rotation(const Mat3<T>& F, const Mat3<T>& R) const {
+    return material_detail::corotated_tau_of(F, R, mu, lambda);
+  }
   T energy(const Mat3<T>& F) const { return material_detail::corotated_energy(F, mu, lambda); }
 };
 
