@@ -1,11 +1,9 @@
-// The stress carried from G2P to the next P2G (kTau, particles.hpp; BlockedTransfer), with
-// the quaternion the next G2P starts from (kVq): sand's return mapping gives the stress of the
-// projected F from its SVD, so P2G takes no second SVD; corotated's G2P takes its rotation
-// warm-started from the last step's, where P2G took Newton's iteration from F alone. A
+// Sand's stress carried from G2P to the next P2G (kTau, particles.hpp; BlockedTransfer): the
+// return mapping's SVD gives the stress of the projected F, so P2G takes no second SVD. A
 // carried stress is the stress of the particle it travels with only if the bins move it
-// with the particle, and only if set-up fills it before the first P2G: a body of each model
-// whose particles cross blocks every step, against the reference of each scheme and against
-// the variants that recompute the stress from F.
+// with the particle, and only if set-up fills it before the first P2G: a sand body whose
+// particles cross blocks every step, against the reference of each scheme and against the
+// variants that recompute the stress from F.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,7 +11,6 @@
 
 #include "mpm/harness/compare.hpp"
 #include "mpm/harness/verify.hpp"
-#include "mpm/physics/materials/svd3.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -33,49 +30,18 @@ mpm_test::MovingBody sand_body() {
   return p;
 }
 
-// Corotated: sheared and stretched by up to 10 %, and rotated about a different axis per
-// particle by up to 0.3 rad, so that the warm start has a rotation to follow.
-mpm_test::MovingBody corotated_body() {
-  mpm_test::MovingBody p = mpm_test::moving_body(0.25);
-  p.params.material.model = mpm::Model::corotated;
-  for (std::size_t i = 0; i < p.particles.size(); ++i) {
-    const double s = std::sin(0.37 * double(i)), c = std::cos(0.21 * double(i));
-    const double d[3] = {1.0 + 0.1 * s, 1.0 - 0.05 * c, 1.0 + 0.03 * s * c};
-    const mpm::Mat3<double> R = mpm::rotation_of_quaternion(std::cos(0.15 * s), std::sin(0.15 * s) * c, 0.0,
-                                                            std::sin(0.15 * s) * std::sqrt(1 - c * c));
-    mpm::Mat3<double> F = mpm::Mat3<double>::zero();
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) F(r, k) = R(r, k) * d[k] + (r == 0 && k == 1 ? 0.05 * c : 0.0);
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) p.particles.F(r, k)[i] = F(r, k);
-  }
-  return p;
-}
-
-void check_carried(const mpm::VariantInfo* v, const mpm_test::MovingBody& p);
-
 class CarriedStress : public testing::TestWithParam<std::string> {};
 
 TEST_P(CarriedStress, MovesWithTheParticlesAndMatchesTheStressOfF) {
   const mpm::VariantInfo* v = mpm::find_variant(GetParam());
   ASSERT_NE(v, nullptr);
   if (!mpm::available(*v)) GTEST_SKIP() << v->name << ": processor lacks its ISA";
-  check_carried(v, sand_body());
-}
-
-TEST_P(CarriedStress, CorotatedRotationFollowsTheParticles) {
-  const mpm::VariantInfo* v = mpm::find_variant(GetParam());
-  ASSERT_NE(v, nullptr);
-  if (!mpm::available(*v)) GTEST_SKIP() << v->name << ": processor lacks its ISA";
-  check_carried(v, corotated_body());
-}
-
-void check_carried(const mpm::VariantInfo* v, const mpm_test::MovingBody& p) {
+  const mpm_test::MovingBody p = sand_body();
   {
     auto t = mpm::make_variant(*v);
     t->set_up(p.params, p.particles);
     EXPECT_EQ(t->traffic().carried, mpm::kNumTau + mpm::kNumVq)
-        << v->name << " does not carry the stress and quaternion: this test tests nothing";
+        << v->name << " does not carry sand's stress and SVD quaternion: this test tests nothing";
   }
   // One step: P2G's stress is set-up's, of the initial F. Twelve: every P2G after the first
   // reads what G2P left, after sorts that moved it with particles that changed block.

@@ -634,9 +634,7 @@ TEST_P(MaterialPlumbing, FluidKeepsFIsotropic) {
 // contracted into FMAs differently by gcc in its two instantiations (measured: x, v, C equal
 // and F 1 ulp apart after one step, and bit for bit when the file is compiled with
 // -ffp-contract=off), so there: equal up to F's rounding after one step, and within the
-// variant's tolerance after 10. The variants that carry corotated's stress take its rotation
-// warm-started (rotation_from) where snow's P2G takes Newton's polar iteration: the same
-// rotation to rounding, so there too within the variant's tolerance.
+// variant's tolerance after 10.
 TEST_P(MaterialPlumbing, SnowWithoutHardeningOrClampIsCorotated) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   if (!mpm::model_built(Model::snow) || !mpm::model_built(Model::corotated)) GTEST_SKIP() << "model not built";
@@ -654,15 +652,10 @@ TEST_P(MaterialPlumbing, SnowWithoutHardeningOrClampIsCorotated) {
     EXPECT_EQ(d1.C, 0.0);
     EXPECT_LE(d1.F, 2.5e-7) << "more than F's rounding after one step";
   }
-  const bool warm_rotation = [&] {
-    auto c = mpm::make_variant(*t_info);
-    c->set_up(material_params(Model::corotated), ps);
-    return c->traffic().carried > 0;
-  }();
   const mpm::Particles<double> a = run(*t_info, snow, ps, 10);
   const mpm::Particles<double> b = run(*t_info, material_params(Model::corotated), ps, 10);
   const mpm::Deviation d = mpm::compare_particles(a, b);
-  EXPECT_LE(d.max(), own_f_update || warm_rotation ? mpm::tolerance_for(*t_info) : 0.0)
+  EXPECT_LE(d.max(), own_f_update ? mpm::tolerance_for(*t_info) : 0.0)
       << "x " << d.x << ", v " << d.v << ", C " << d.C << ", F " << d.F;
   for (std::size_t i = 0; i < ps.size(); ++i) ASSERT_EQ(a.jp()[i], held(ps.jp()[i], *t_info)) << i;
 }

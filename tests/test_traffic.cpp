@@ -81,20 +81,14 @@ TEST_P(Traffic, FollowsPrecisionLayoutAndModel) {
   if (t->has_sort()) {
     EXPECT_EQ(sand.per_moved - lin.per_moved, 6 * value + 6 * carried) << v.name;
   }
-  // Corotated (not plastic) carries the same 10 values where sand does: its stress, and its
-  // rotation's quaternion.
+  // Corotated carries nothing (results/MATERIALS.md, section 17): linear's traffic.
   auto fresh2 = mpm::make_variant(v);
   const mpm::Traffic corot = traffic_of(*fresh2, mpm::Model::corotated);
-  EXPECT_EQ(corot.carried, sand.carried) << v.name;
-  if (corot.carried > 0) {
-    EXPECT_EQ(corot.p2g.per_particle - lin.p2g.per_particle, (mpm::kNumTau - 9) * value) << v.name;
-    EXPECT_EQ(corot.g2p.per_particle - lin.g2p.per_particle, (mpm::kNumTau + 2 * mpm::kNumVq) * value) << v.name;
-  } else {
-    EXPECT_EQ(corot.p2g.per_particle, lin.p2g.per_particle) << v.name;
-    EXPECT_EQ(corot.g2p.per_particle, lin.g2p.per_particle) << v.name;
-  }
-  if (t->has_sort()) {  // the fields move as a prefix: with the carried ones, jp too
-    EXPECT_EQ(corot.per_moved - lin.per_moved, corot.carried > 0 ? 6 * (corot.carried + 1) * value : 0) << v.name;
+  EXPECT_EQ(corot.carried, 0) << v.name;
+  EXPECT_EQ(corot.p2g.per_particle, lin.p2g.per_particle) << v.name;
+  EXPECT_EQ(corot.g2p.per_particle, lin.g2p.per_particle) << v.name;
+  if (t->has_sort()) {
+    EXPECT_EQ(corot.per_moved, lin.per_moved) << v.name;
   }
   // Bytes per particle: the per-particle part plus the grid's share.
   const double n = 512, mass = 1000;

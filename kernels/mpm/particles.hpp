@@ -30,13 +30,11 @@ enum Field : int {
   // Carried beside the state by a layout that asks for it (resize's `fields`), never part of
   // a particle's CSV: the Kirchhoff stress of the current F, symmetric, t00 t01 t02 t11 t12 t22.
   // Sand's return mapping in G2P computes it from the SVD it takes anyway, so that the next
-  // P2G needs no second SVD (BlockedTransfer, results/MATERIALS.md, section 9); corotated's
-  // G2P from its warm-started rotation (section 17).
+  // P2G needs no second SVD (BlockedTransfer, results/MATERIALS.md, section 9).
   kTau = 27,
   kNumTau = 6,
-  // Then a unit quaternion (w, x, y, z), the next G2P's guess: sand's V from that SVD
-  // (svd3_from: one or two Jacobi sweeps instead of four; section 14), corotated's R
-  // (rotation_from: one or two Newton steps on the rotation; section 17). A hint, not state: a
+  // Then the unit quaternion (w, x, y, z) of V from that SVD, the next G2P's guess
+  // (svd3_from: one or two Jacobi sweeps instead of four; section 14). A hint, not state: a
   // particle that loses it (a CSV round trip, set-up) starts from the identity, at the cost of
   // the sweeps, not of accuracy.
   kVq = 33,

@@ -42,13 +42,13 @@ inline constexpr int kNumModels = 6;
 // Plastic models carry the plastic volume ratio jp per particle (the CSV's jp column).
 constexpr bool is_plastic(Model m) { return m == Model::snow || m == Model::sand; }
 // Models whose stress a layout may carry from G2P to the next P2G (kTau, particles.hpp),
-// with a quaternion beside it that the next G2P starts from (kVq):
-// - sand, whose return mapping takes the SVD that its stress needs (the quaternion: its V);
-// - corotated, whose rotation G2P warm-starts from the last step's (rotation_from; the
-//   quaternion: R), where P2G took Newton's iteration from F alone.
-// (Snow's projection skips its SVD for most particles; its stress's rotation could be carried
-// as corotated's, and is not yet.)
-constexpr bool carries_stress(Model m) { return m == Model::sand || m == Model::corotated; }
+// with a quaternion beside it that the next G2P starts from (kVq): sand, whose return mapping
+// takes the SVD that its stress needs (the quaternion: its V). (Snow's projection skips its
+// SVD for most particles, and its stress takes the cheap Newton rotation: nothing to save.
+// Corotated carried its stress too at ae1c1ef, its rotation warm-started, and its step got
+// 12 % slower: the carried values cost G2P more than the warm start saved, results/MATERIALS.md,
+// section 17.)
+constexpr bool carries_stress(Model m) { return m == Model::sand; }
 std::string_view to_string(Model);
 
 // A material: the model and its keys (docs/design.md §11). E and nu live in SimParams.

@@ -132,11 +132,10 @@ class BlockedTransfer final : public Transfer {
   static constexpr int kWidth = BT::width;
   static constexpr bool kRuns = RunKernel<Kernel>;
   static_assert(!kRuns || (Batched && std::is_same_v<T, float>), "run batches are F8 batches");
-  // The batched paths carry the stress of a model that carries_stress (sand, corotated) from
-  // G2P to the next P2G (kTau, particles.hpp), so P2G reads 6 values instead of F's 9 and
-  // takes no SVD or rotation: sand's from the SVD its return mapping took (not a second SVD
-  // and 3 logs), corotated's from a rotation warm-started from the last step's. Beside it,
-  // the quaternion the next G2P starts from (kVq): sand's V, corotated's R.
+  // The batched paths carry the stress of a model that carries_stress (sand) from G2P to the
+  // next P2G (kTau, particles.hpp): G2P's return mapping has the SVD the stress needs, so P2G
+  // reads 6 values instead of taking a second SVD (and 3 logs) of F. Beside it, that SVD's V
+  // (kVq), from which the next G2P's SVD starts.
   static constexpr bool kCarry = Batched;
   template <Model Md>
   static constexpr bool carried = kCarry && carries_stress(Md);
@@ -349,8 +348,7 @@ class BlockedTransfer final : public Transfer {
                                             Particles<T>& ps, std::size_t i, __m256i mask) {
     if constexpr (carried<Md>) {
       g2p_finish<S, false>(p, k, vs, Bs, Gs);
-      // Sand's SVD warm-started from the last one's V, corotated's rotation from the last R
-      // (kVq), which they update.
+      // The return mapping's SVD warm-started from the last one's V (kVq), which it updates.
       V q[kNumVq];
       for (int e = 0; e < kNumVq; ++e) q[e] = BT::load1(ps.field(kVq + e) + i, mask);
       const Mat3<V> tau = project_with_stress<Md>(k.mat, p.F, p.jp, q);

@@ -30,9 +30,7 @@
 // entered), so the grid differs in the last bits of its sums. One more difference, for
 // sand: its P2G stress comes from the SVD that G2P's return mapping took of the same F
 // (SandMaterial::tau_after), instead of a second SVD of the projected F, so one 3x3 SVD a
-// particle and step is saved; the stress agrees to the SVD's rounding. (Corotated's stress
-// too is computed after G2P's F update, by project_with_stress, with the cold rotation: the
-// pass keeps no quaternion.) The first P2G after set_up
+// particle and step is saved; the stress agrees to the SVD's rounding. The first P2G after set_up
 // (and after write_grid) is a pass of its own, through the same scatter.
 #pragma once
 
@@ -168,7 +166,7 @@ class FusedTransfer final : public Transfer {
       const __m256i mask = lane_mask(m);
       ParticleState<F8> p = load_particles8<k.plastic>(ps, i, mask);
       Batch8 bt;
-      [[maybe_unused]] Mat3<F8> tau;  // sand, corotated: the stress of the (projected) F
+      [[maybe_unused]] Mat3<F8> tau;  // sand: the stress of the projected F, from the projection's SVD
       constexpr bool kReuse = Gather && carries_stress(Md);
       if constexpr (Gather) {
         bt.fill<S>(p, k);

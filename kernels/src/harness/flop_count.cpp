@@ -189,7 +189,7 @@ double count_matrix_flops(MatrixOp op, const double F[9], int sweeps, const doub
     }
     case MatrixOp::rotation_warm: {
       Counted g[4] = {Counted(q ? q[0] : 1.0), Counted(q ? q[1] : 0.0), Counted(q ? q[2] : 0.0), Counted(q ? q[3] : 0.0)};
-      (void)rotation_from(A, g, nullptr, sweeps > 0 ? sweeps : kRotationWarmIterations);
+      (void)rotation_from(A, g, nullptr, sweeps > 0 ? sweeps : kRotationWarmIterations, /*fall_back=*/false);
       break;
     }
   }

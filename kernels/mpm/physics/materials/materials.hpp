@@ -140,10 +140,6 @@ struct CorotatedMaterial {
   T mu, lambda;
   CorotatedMaterial(double E, double nu) : mu(T(lame(E, nu).mu)), lambda(T(lame(E, nu).lambda)) {}
   Mat3<T> tau(const Mat3<T>& F) const { return material_detail::corotated_tau(F, mu, lambda); }
-  // tau with R, F's rotation, given (rotation_from's, warm-started: a layout that carries it).
-  Mat3<T> tau_with_rotation(const Mat3<T>& F, const Mat3<T>& R) const {
-    return material_detail::corotated_tau_of(F, R, mu, lambda);
-  }
   T energy(const Mat3<T>& F) const { return material_detail::corotated_energy(F, mu, lambda); }
 };
 

@@ -105,24 +105,17 @@ template <Model Md, class T>
 // The projection of a model that carries_stress (types.hpp), returning the stress of the
 // projected F: kirchhoff() of the new F, to rounding, from what the projection computed. G2P
 // stores it for the next P2G (BlockedTransfer) or hands it to the next P2G at once (the fused
-// pass). q is a quaternion a layout keeps beside the particle (kVq, particles.hpp), or null:
-// - sand: the return mapping's own SVD gives the stress (SandMaterial::return_map,
-//   tau_after), without a second one; with q, the SVD starts from the guess q of its V and
-//   leaves its own there (svd3_from);
-// - corotated (no projection: F is kept): the stress of F with its rotation, which starts
-//   from the guess q of the last step's R and leaves the new one there (rotation_from);
-//   without q, Newton's polar iteration from F (rotation_of), as kirchhoff() takes it.
+// pass). Sand's return mapping gives the stress from its own SVD (SandMaterial::return_map,
+// tau_after), without a second one. q is a quaternion a layout keeps beside the particle
+// (kVq, particles.hpp), or null: with q, the SVD starts from the guess q of its V and leaves
+// its own there (svd3_from).
 template <Model Md, class T>
 [[gnu::always_inline]] inline Mat3<T> project_with_stress(const Material<Md, T>& m, Mat3<T>& F, T& jp, T* q = nullptr) {
   static_assert(carries_stress(Md), "only a model that carries_stress has a projection that gives its stress");
-  if constexpr (Md == Model::corotated) {
-    return m.tau_with_rotation(F, q ? rotation_from(F, q) : rotation_of(F));
-  } else {
-    const auto r = q ? m.return_map_of(F, jp, svd3_from(F, q)) : m.return_map(F, jp);
-    F = r.state.F;
-    jp = r.state.jp;
-    return m.tau_after(r);
-  }
+  const auto r = q ? m.return_map_of(F, jp, svd3_from(F, q)) : m.return_map(F, jp);
+  F = r.state.F;
+  jp = r.state.jp;
+  return m.tau_after(r);
 }
 
 // Flush = false keeps IEEE subnormals (PolyPIC: its Gram-Schmidt divides by axis norms

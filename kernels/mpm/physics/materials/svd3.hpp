@@ -536,11 +536,16 @@ void quaternion_of_rotation(const Mat3<T>& R, T q[4]) {
 // stationary point, a half turn from R) or whose numbers are not finite takes rotation_of's
 // R, and q that R's quaternion; rotation_of runs only for a batch that holds such a lane.
 // On return q holds R's quaternion. `iterations`, when given, receives the batch's
-// iterations (for tests and the micro-benchmark), and max_iterations caps them.
+// iterations (for tests and the micro-benchmark), and max_iterations caps them; fall_back =
+// false skips the fallback (the FLOP counter, which runs in double the iterations a float
+// batch ran and would otherwise count a fallback the float batch did not take).
+// Not used by a variant: carried from G2P to the next P2G it made corotated's step slower
+// on the AVX2 Zen 3 (results/MATERIALS.md, section 17); kept for svd_bench and the tests.
 inline constexpr int kRotationWarmIterations = 4;
 
 template <class T>
-Mat3<T> rotation_from(const Mat3<T>& F, T q[4], int* iterations = nullptr, int max_iterations = kRotationWarmIterations) {
+Mat3<T> rotation_from(const Mat3<T>& F, T q[4], int* iterations = nullptr, int max_iterations = kRotationWarmIterations,
+                      bool fall_back = true) {
   const T tol2 = T(1.0 / 16.0) * epsilon_of(F(0, 0));
   const T n0 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   const T qn0 = rsqrt_of(max_of(n0, min_normal(n0)));
@@ -592,7 +597,7 @@ Mat3<T> rotation_from(const Mat3<T>& F, T q[4], int* iterations = nullptr, int m
   Mat3<T> R = rotation_of_quaternion(qw, qx, qy, qz);
   // Not converged (the stop flag is never set for a NaN step), or not positive definite.
   const auto failed = select(stopped > T(0), select(definite > T(0), T(0), T(1)), T(1)) > T(0);
-  if (any_lane(failed)) {
+  if (fall_back && any_lane(failed)) {
     const Mat3<T> Rf = rotation_of(F);
     T qf[4];
     quaternion_of_rotation(Rf, qf);
