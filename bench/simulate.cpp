@@ -57,6 +57,7 @@ struct Options {
   std::string format;  // of the frames: csv (default), ply, vtk
   int threads = 0;
   std::string report;
+  std::string bodies;  // --bodies: the free rigid bodies per step (CSV)
   bool quiet = false;
 };
 
@@ -188,6 +189,36 @@ double cfl_dt(const mpm::SimParams& p, const mpm::Particles<double>& ps, double*
   return (vmax + c) > 0 ? p.dx / (vmax + c) : INFINITY;
 }
 
+// --bodies: one row per free body and step.
+constexpr const char* kBodyHeader =
+    "step,t,body,x,y,z,vx,vy,vz,wx,wy,wz,qw,qx,qy,qz,px,py,pz\n";
+
+void append_bodies(std::string& rows, int step, const mpm::Transfer& t) {
+  const mpm::RigidBodies& b = t.bodies();
+  for (std::size_t c = 0; c < b.of_collider.size(); ++c) {
+    const int k = b.of_collider[c];
+    if (k < 0) continue;
+    const mpm::RigidBodyState& s = b.body[std::size_t(k)];
+    // The orientation's quaternion (Shepperd's choice of the largest component).
+    const auto& R = s.R;
+    const double t4[4] = {1 + R[0][0] + R[1][1] + R[2][2], 1 + R[0][0] - R[1][1] - R[2][2], 1 - R[0][0] + R[1][1] - R[2][2],
+                          1 - R[0][0] - R[1][1] + R[2][2]};
+    const int i = int(std::max_element(t4, t4 + 4) - t4);
+    const double h = 0.5 / std::sqrt(t4[i]);
+    const double wx = R[2][1] - R[1][2], wy = R[0][2] - R[2][0], wz = R[1][0] - R[0][1];
+    const double xy = R[0][1] + R[1][0], xz = R[0][2] + R[2][0], yz = R[1][2] + R[2][1];
+    const double n[4][4] = {{t4[0], wx, wy, wz}, {wx, t4[1], xy, xz}, {wy, xy, t4[2], yz}, {wz, xz, yz, t4[3]}};
+    double q[4];
+    for (int e = 0; e < 4; ++e) q[e] = n[i][e] * h;
+    if (q[0] < 0)
+      for (double& x : q) x = -x;
+    rows += fmt::format("{},{:.9g},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},"
+                        "{:.9g},{:.9g},{:.9g}\n",
+                        step, s.t, c + 1, s.c[0], s.c[1], s.c[2], s.v[0], s.v[1], s.v[2], s.w[0], s.w[1], s.w[2], q[0], q[1],
+                        q[2], q[3], s.mass * s.v[0], s.mass * s.v[1], s.mass * s.v[2]);
+  }
+}
+
 int run(const Options& o) {
   const auto selected = mpm::select_variants(o.variant);
   if (selected.size() != 1) throw mpm::UsageError("--variant takes one name for simulate, got '" + o.variant + "'");
@@ -201,7 +232,7 @@ int run(const Options& o) {
     throw mpm::UsageError("--frames: '" + o.frames + "' is not a directory");
   if (!o.format.empty() && o.frames.empty()) throw mpm::UsageError("--format is the frames' format: it needs --every=K --frames=DIR");
   const mpm::FrameFormat frame_format = mpm::parse_frame_format(o.format.empty() ? "csv" : o.format);
-  for (const auto& [flag, file] : {std::pair{"--out", &o.out}, std::pair{"--report", &o.report}}) {
+  for (const auto& [flag, file] : {std::pair{"--out", &o.out}, std::pair{"--report", &o.report}, std::pair{"--bodies", &o.bodies}}) {
     if (file->empty()) continue;
     const auto parent = std::filesystem::absolute(*file).parent_path();
     if (!std::filesystem::is_directory(parent))
@@ -292,6 +323,7 @@ int run(const Options& o) {
   auto last_report = start;
   mpm::GridPathCounts tiles;
   mpm::ImplicitWorkspace workspace;  // the implicit solver's vectors, kept between steps
+  std::string body_rows = kBodyHeader;
   for (int s = 1; s <= scene.steps; ++s) {
     const auto t0 = std::chrono::steady_clock::now();
     if (implicit) {
@@ -310,6 +342,7 @@ int run(const Options& o) {
       tiles.plain += transfer->grid_paths().plain;
       tiles.edge += transfer->grid_paths().edge;
       transfer->read_particles(particles);
+      if (!o.bodies.empty()) append_bodies(body_rows, s, *transfer);
     }
     if (auto bad = mpm::find_bad_particle(particles, params.domain))
       throw mpm::SimulationError(fmt::format("step {}: particle {}: {}", s, bad->index, bad->what));
@@ -325,6 +358,10 @@ int run(const Options& o) {
     }
   }
   if (!o.out.empty()) mpm::write_particle_csv(o.out, particles, with_jp);
+  if (!o.bodies.empty()) {
+    if (implicit) throw mpm::UsageError("--bodies: the implicit step has no free rigid bodies");
+    mpm::write_file_atomically(o.bodies, [&](std::FILE* f) { std::fputs(body_rows.c_str(), f); });
+  }
   if (!o.report.empty()) write_report(o.report, info, o, particles.size(), scene.steps, params.dt, step_s, date, params, tiles,
                                      implicit ? &totals : nullptr, &scene.implicit);
   if (!o.quiet && implicit) {
@@ -372,6 +409,9 @@ int main(int argc, char** argv) {
                  "(legacy VTK polydata, binary: ParaView); PLY and VTK carry x, v, mass, volume, J = det F (and jp) in float");
   app.add_option("--threads", o.threads, "TBB thread limit (0: all cores)");
   app.add_option("--report", o.report, "after a successful run, write its timing and metadata to this JSON file");
+  app.add_option("--bodies", o.bodies,
+                 "write the free rigid bodies' state after every step to this CSV: step, t, body (its [[collider]] "
+                 "number), centre, velocity, angular velocity, orientation quaternion (w, x, y, z), momentum");
   app.add_flag("--quiet,-q", o.quiet, "no progress lines");
   try {
     app.parse(argc, argv);

@@ -9,7 +9,7 @@ add_custom_target(mpm_git_rev
   COMMENT "Recording the git revision")
 
 add_library(mpm_core STATIC
-  src/core/particles.cpp src/core/grid.cpp src/core/registry.cpp src/harness/scene.cpp src/harness/compare.cpp
+  src/core/particles.cpp src/core/grid.cpp src/core/registry.cpp src/core/rigid.cpp src/harness/scene.cpp src/harness/compare.cpp
   src/harness/particle_io.cpp src/harness/scene_file.cpp src/harness/sysinfo.cpp src/harness/verify.cpp src/layouts/blocked.cpp src/harness/flop_count.cpp src/harness/hw_flops.cpp src/harness/stats.cpp src/harness/quiet.cpp src/harness/timed_state.cpp src/harness/peak.cpp
   src/harness/peak_sse.cpp src/harness/peak_avx2.cpp src/harness/peak_avx512.cpp src/implicit/solver.cpp
   src/implicit/registry.cpp src/implicit/implicit_blocked.cpp src/implicit/two_level.cpp ${MPM_GIT_REV_CPP})

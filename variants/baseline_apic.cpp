@@ -104,7 +104,7 @@ class BaselineApic final : public mpm::Transfer {
   }
 
   void grid_update() override {
-    mpm::update_grid(grid_, params_, time_, &paths_);
+    mpm::update_grid(grid_, params_, time_, &paths_, &bodies_);
     time_ += params_.dt;
   }
 

@@ -20,6 +20,7 @@
 
 #include "mpm/grid.hpp"
 #include "mpm/particles.hpp"
+#include "mpm/physics/rigid.hpp"
 #include "mpm/traffic.hpp"
 #include "mpm/types.hpp"
 
@@ -79,10 +80,14 @@ class Transfer {
   virtual const RebinStats* rebin_stats() const { return nullptr; }
   // Simulated time since set_up: colliders move with it.
   double time() const { return time_; }
+  // The scene's free rigid bodies (physics/rigid.hpp) after the last grid_update; empty before
+  // the first, or without any.
+  const RigidBodies& bodies() const { return bodies_; }
 
  protected:
   double time_ = 0.0;  // set_up resets it, grid_update advances it by dt
   GridPathCounts paths_{};
+  RigidBodies bodies_;  // the grid update resets it at time 0 and moves it every step
 };
 
 // A variant's registry entry. Constant-initialized (no constructor runs), so that a file

@@ -76,6 +76,9 @@ struct Collider {
   std::array<double, 3> angular_velocity{0.0, 0.0, 0.0};  // rad/s, about center
   Surface surface = Surface::slip;
   double friction = 0.0;  // Coulomb coefficient (slip only)
+  // kg; > 0: a free body (sphere, box; physics/rigid.hpp), moved by gravity and the impulses
+  // it exchanges with the material, velocity and angular_velocity its initial ones.
+  double mass = 0.0;
 };
 
 // Which optional effects a scene uses. Kernels receive them as compile-time types

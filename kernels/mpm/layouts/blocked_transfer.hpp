@@ -190,7 +190,7 @@ class BlockedTransfer final : public Transfer {
   }
 
   void grid_update() override {
-    update_grid(st_.grid(), st_.params(), time_, &paths_);
+    update_grid(st_.grid(), st_.params(), time_, &paths_, &bodies_);
     time_ += st_.params().dt;
   }
 

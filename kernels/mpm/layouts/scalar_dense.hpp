@@ -42,7 +42,7 @@ class SoaDenseBase : public Transfer {
     grid_.allocate(params.domain, params.dx);
   }
   void grid_update() override {
-    update_grid(grid_, params_, time_, &paths_);
+    update_grid(grid_, params_, time_, &paths_, &bodies_);
     time_ += params_.dt;
   }
   void read_particles(Particles<double>& out) const override { out.assign_from(particles_); }

@@ -18,7 +18,8 @@
 //   |v_t| = 0), v = v_c + v_t.
 //
 // The pose is computed once per step in double and converted to T (poses_at); nodes then
-// only do the T arithmetic below.
+// only do the T arithmetic below. A free body (Collider::mass > 0, rigid.hpp) takes its pose
+// and velocities from its state instead of the prescribed motion.
 #pragma once
 
 #include <array>
@@ -26,6 +27,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "mpm/physics/rigid.hpp"
 #include "mpm/target.hpp"
 #include "mpm/types.hpp"
 
@@ -103,6 +105,7 @@ struct ColliderSet {
     Shape shape;
     Surface surface;
     std::uint32_t index;
+    int body = -1;  // a free body's index in RigidBodies::body, or -1
   };
   std::vector<PlanePose<T>> planes;
   std::vector<SpherePose<T>> spheres;
@@ -112,21 +115,25 @@ struct ColliderSet {
   bool empty() const { return order.empty(); }
 };
 
+// `bodies`: the free bodies' states (null: every collider moves as prescribed).
 template <class T>
-ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t) {
+ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t, const RigidBodies* bodies = nullptr) {
   ColliderSet<T> set;
-  for (const Collider& col : colliders) {
+  for (std::size_t ci = 0; ci < colliders.size(); ++ci) {
+    const Collider& col = colliders[ci];
+    const int free_body = bodies && ci < bodies->of_collider.size() ? bodies->of_collider[ci] : -1;
+    const RigidBodyState* st = free_body >= 0 ? &bodies->body[std::size_t(free_body)] : nullptr;
     RigidPose<T> body;
     std::array<double, 3> c{};
     for (int a = 0; a < 3; ++a) {
-      c[a] = col.center[a] + col.velocity[a] * t;
+      c[a] = st ? st->c[a] : col.center[a] + col.velocity[a] * t;
       body.c[a] = T(c[a]);
-      body.v[a] = T(col.velocity[a]);
-      body.w[a] = T(col.angular_velocity[a]);
+      body.v[a] = T(st ? st->v[a] : col.velocity[a]);
+      body.w[a] = T(st ? st->w[a] : col.angular_velocity[a]);
     }
     body.surface = col.surface;
     body.mu = T(col.friction);
-    const Mat3d R = rotation_at(col.angular_velocity, t);
+    const Mat3d R = st ? st->R : rotation_at(col.angular_velocity, t);
     ColliderBound b{col.shape, c, {0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
     switch (col.shape) {
       case Shape::plane: {
@@ -141,12 +148,12 @@ ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t) {
           b.n[a] = n[a] / len;
           pl.n[a] = T(b.n[a]);
         }
-        set.order.push_back({Shape::plane, col.surface, std::uint32_t(set.planes.size())});
+        set.order.push_back({Shape::plane, col.surface, std::uint32_t(set.planes.size()), free_body});
         set.planes.push_back(pl);
         break;
       }
       case Shape::sphere: {
-        set.order.push_back({Shape::sphere, col.surface, std::uint32_t(set.spheres.size())});
+        set.order.push_back({Shape::sphere, col.surface, std::uint32_t(set.spheres.size()), free_body});
         set.spheres.push_back({body, T(col.radius * col.radius)});
         b.r = col.radius;
         break;
@@ -161,7 +168,7 @@ ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t) {
             b.e[r] += std::fabs(R[r][k]) * col.half[k];
           }
         }
-        set.order.push_back({Shape::box, col.surface, std::uint32_t(set.boxes.size())});
+        set.order.push_back({Shape::box, col.surface, std::uint32_t(set.boxes.size()), free_body});
         set.boxes.push_back(bx);
         break;
       }
@@ -272,6 +279,21 @@ inline void apply_box(const BoxPose<T>& p, const T x[3], T v[3]) {
   const T sign = d[kk] >= T(0) ? T(1) : T(-1);
   const T n[3] = {p.R[0][kk] * sign, p.R[1][kk] * sign, p.R[2][kk] * sign};
   collide<S>(v, x, n, p.body);
+}
+
+// The impulse a free body gave the node of mass m at x, whose velocity went from v0 to v:
+// the body receives -m (v - v0) and its moment about the body's centre (rigid.hpp), in double.
+template <class T>
+inline void add_reaction(RigidBodyState& b, T m, const double x[3], const T v0[3], const T v[3]) {
+  double dp[3], r[3];
+  for (int a = 0; a < 3; ++a) {
+    dp[a] = -double(m) * (double(v[a]) - double(v0[a]));
+    r[a] = x[a] - b.c[a];
+    b.impulse[a] += dp[a];
+  }
+  b.angular_impulse[0] += r[1] * dp[2] - r[2] * dp[1];
+  b.angular_impulse[1] += r[2] * dp[0] - r[0] * dp[2];
+  b.angular_impulse[2] += r[0] * dp[1] - r[1] * dp[0];
 }
 
 // One collider of the set on one node, by a runtime switch on its shape and surface: the

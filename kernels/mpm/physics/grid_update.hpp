@@ -28,6 +28,7 @@
 #pragma once
 
 #include <cmath>
+#include <stdexcept>
 #include <utility>
 
 #include "mpm/grid.hpp"
@@ -177,6 +178,7 @@ inline void for_massive_nodes(DenseGrid<T>& grid, const Tile& tl, F&& f) {
 template <class T>
 struct EdgeState {
   ColliderSet<T> colliders;
+  RigidBodies* bodies = nullptr;  // the free bodies, whose impulses the colliders sum
   NodeRange dom;
   double dx = 0.0;
   double margin = 0.0;  // world-space widening of a tile's box in the collider tests
@@ -184,13 +186,14 @@ struct EdgeState {
 };
 
 template <class Fx, class T>
-EdgeState<T> edge_state(const DenseGrid<T>& grid, const SimParams& p, double t) {
+EdgeState<T> edge_state(const DenseGrid<T>& grid, const SimParams& p, double t, RigidBodies* bodies) {
   EdgeState<T> e;
   e.dom = domain_node_range(p.domain, p.dx);
   e.dx = p.dx;
   e.dx_t = T(p.dx);
   if constexpr (Fx::colliders) {
-    e.colliders = poses_at<T>(p.effects.colliders, t);
+    e.colliders = poses_at<T>(p.effects.colliders, t, bodies);
+    e.bodies = bodies;
     // The nodes' tests run in T on positions i dx and poses rounded to T: widen each tile
     // by far more than that rounding (1e-5 of the largest coordinate in play, float's
     // epsilon is 6e-8) and by 1e-3 dx, so that the test stays conservative.
@@ -207,11 +210,24 @@ EdgeState<T> edge_state(const DenseGrid<T>& grid, const SimParams& p, double t) 
 }
 
 // One collider on the nodes with mass of a tile: the shape and surface are chosen here,
-// once per tile and collider, so the node loop holds one shape's code.
+// once per tile and collider, so the node loop holds one shape's code. A free body's
+// collider also sums the reaction of every node it changes (add_reaction, rigid.hpp).
 template <class T>
 inline void collide_tile(DenseGrid<T>& grid, const Tile& tl, const ColliderSet<T>& set,
-                         const typename ColliderSet<T>::Ref& ref, T dx) {
+                         const typename ColliderSet<T>::Ref& ref, T dx, double dx_d, RigidBodies* bodies) {
   auto run = [&](auto&& rule) {
+    if (ref.body >= 0) {
+      RigidBodyState& b = bodies->body[std::size_t(ref.body)];
+      for_massive_nodes(grid, tl, [&](T* node, int i, int j, int k) {
+        T x[3];
+        node_position(i, j, k, dx, x);
+        const T v0[3] = {node[0], node[1], node[2]};
+        rule(x, node);
+        const double xd[3] = {i * dx_d, j * dx_d, k * dx_d};
+        add_reaction(b, node[3], xd, v0, node);
+      });
+      return;
+    }
     for_massive_nodes(grid, tl, [&](T* node, int i, int j, int k) {
       T x[3];
       node_position(i, j, k, dx, x);
@@ -256,7 +272,7 @@ bool edge_tile(DenseGrid<T>& grid, const Tile& tl, const EdgeState<T>& e) {
     const auto& set = e.colliders;
     for (std::size_t c = 0; c < set.order.size(); ++c)
       if (may_touch(set.bound[c], blo, bhi, e.margin)) {
-        collide_tile(grid, tl, set, set.order[c], e.dx_t);
+        collide_tile(grid, tl, set, set.order[c], e.dx_t, e.dx, e.bodies);
         edge = true;
       }
   }
@@ -309,12 +325,12 @@ inline bool normalize_tile(T* base, int ni, int nj, int nk, std::ptrdiff_t si, s
 // the edge part. Tiles without mass need no edge part: their nodes are all v = 0, which
 // the colliders (they act on nodes with mass only) and the boundary keep.
 template <class Fx, class T>
-void grid_update_tiled(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts) {
+void grid_update_tiled(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts, RigidBodies* bodies) {
   const T dt = T(p.dt);
   const T g[3] = {T(p.gravity[0]), T(p.gravity[1]), T(p.gravity[2])};
   const T damp = Fx::damping ? damping_factor<T>(p) : T(1);
   [[maybe_unused]] EdgeState<T> edges;
-  if constexpr (Fx::edges) edges = edge_state<Fx>(grid, p, t);
+  if constexpr (Fx::edges) edges = edge_state<Fx>(grid, p, t, bodies);
   const auto lo = grid.lo();
   const auto n = grid.n();
   const std::ptrdiff_t sj = 4 * std::ptrdiff_t(n[2]), si = sj * n[1];
@@ -342,13 +358,13 @@ void grid_update_tiled(DenseGrid<T>& grid, const SimParams& p, double t, GridPat
 // The lazy grid update: one kernel for every scene, testing each effect's runtime flag at
 // every node, no tiles. The same operations in the same order as the compiled path.
 template <class T>
-void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t) {
+void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t, RigidBodies* bodies) {
   const EffectSet& fx = p.effects;
   const T dt = T(p.dt);
   const T g[3] = {T(p.gravity[0]), T(p.gravity[1]), T(p.gravity[2])};
   const bool gravity = fx.gravity, damping = fx.damping > 0.0;
   const T damp = damping ? damping_factor<T>(p) : T(1);
-  const ColliderSet<T> set = poses_at<T>(fx.colliders, t);
+  const ColliderSet<T> set = poses_at<T>(fx.colliders, t, bodies);
   const NodeRange dom = domain_node_range(p.domain, p.dx);
   const T dx = T(p.dx);
   const auto lo = grid.lo();
@@ -368,7 +384,14 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t) {
           if (!set.empty()) {
             T x[3];
             node_position(i, j, k, dx, x);
-            for (const auto& ref : set.order) apply_collider(set, ref, x, node);
+            for (const auto& ref : set.order) {
+              const T v0[3] = {node[0], node[1], node[2]};
+              apply_collider(set, ref, x, node);
+              if (ref.body >= 0) {
+                const double xd[3] = {i * p.dx, j * p.dx, k * p.dx};
+                add_reaction(bodies->body[std::size_t(ref.body)], node[3], xd, v0, node);
+              }
+            }
           }
         } else {
           node[0] = node[1] = node[2] = T(0);
@@ -392,7 +415,9 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t) {
 // The grid update of a step at time t (the colliders' poses), with the scene's effects
 // compiled in (or, with EffectSet::lazy, tested at run time): the one entry point every
 // variant's grid_update() calls. `counts` gets the tiles with mass on each path (all zero on
-// the lazy path, which has no tiles).
+// the lazy path, which has no tiles). `bodies`: the variant's free rigid bodies (rigid.hpp),
+// reset at t = 0, moved by this update's impulses and gravity at its end; a scene with a
+// free body needs them (std::invalid_argument otherwise).
 //
 // Timings (grid phase of bench --variant=avx2-mls --cells=40 --threads=1, the benchmark
 // scene: gravity only; median of 9 repetitions, 5 interleaved runs per build, load ~2 on
@@ -400,13 +425,22 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t) {
 // 0.555 ms (0.54-0.72), lazy 0.860 ms (0.81-1.31). scenes/sphere_through_sand.toml (sticky
 // boundary, a moving sphere): compiled 0.15 ms, lazy 0.47 ms.
 template <class T>
-[[gnu::noinline]] void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr) {
+[[gnu::noinline]] void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr,
+                                   RigidBodies* bodies = nullptr) {
+  bool free_bodies = false;
+  for (const Collider& c : p.effects.colliders) free_bodies = free_bodies || c.mass > 0.0;
+  if (free_bodies && !bodies)
+    throw std::invalid_argument("the scene has a free rigid body ([[collider]] with a mass), which this variant's grid "
+                                "update does not couple");
+  if (!free_bodies) bodies = nullptr;
+  if (bodies) bodies->begin(p.effects.colliders, t);
   if (p.effects.lazy) {
-    grid_update_lazy(grid, p, t);
+    grid_update_lazy(grid, p, t, bodies);
     if (counts) *counts = GridPathCounts{};
-    return;
+  } else {
+    with_effects(p.effects, [&]<class Fx>() { grid_update_tiled<Fx>(grid, p, t, counts, bodies); });
   }
-  with_effects(p.effects, [&]<class Fx>() { grid_update_tiled<Fx>(grid, p, t, counts); });
+  if (bodies) bodies->advance(p);
 }
 
 MPM_TARGET_END

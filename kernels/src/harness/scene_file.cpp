@@ -256,7 +256,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
         if (key == "point" || key == "normal") return "plane";
         if (key == "radius") return "sphere";
         if (key == "half") return "box";
-        if (key == "center") return "sphere and box";
+        if (key == "center" || key == "mass") return "sphere and box";
         return "";
       };
       for (auto&& [k, v] : ct) {
@@ -267,7 +267,8 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
         const std::string_view users = used_by(key);
         if (users.empty())
           r.fail(&v, fmt::format("unknown key '{}' in {}; valid keys: shape, point, normal (plane), center (sphere, box), "
-                                 "radius (sphere), half (box), velocity, angular_velocity, surface, friction",
+                                 "radius (sphere), half (box), velocity, angular_velocity, surface, friction, "
+                                 "mass (sphere, box: a free body)",
                                  key, where));
         if (users.find(to_string(c.shape)) == std::string_view::npos)
           r.fail(&v, fmt::format("{} {}: used by shape {} only, and this collider is a {}", where, key, users,
@@ -311,6 +312,12 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
                                                  "sliding to resist)", where));
         if (*f < 0) r.fail(ct.get("friction"), fmt::format("{} friction: must be >= 0, got {}", where, *f));
         c.friction = *f;
+      }
+      if (auto m = r.number(ct, where, "mass", false)) {
+        if (!(*m > 0))
+          r.fail(ct.get("mass"), fmt::format("{} mass: must be positive (kg; leave it out for a collider that moves as "
+                                             "prescribed), got {}", where, *m));
+        c.mass = *m;
       }
       p.effects.colliders.push_back(c);
     }

@@ -1,0 +1,109 @@
+// Free rigid bodies (mpm/physics/rigid.hpp): set-up from the scene and the step after each
+// grid update, in double, in baseline code.
+#include "mpm/physics/rigid.hpp"
+
+#include <cmath>
+
+namespace mpm {
+namespace {
+
+using Mat3 = std::array<std::array<double, 3>, 3>;
+
+// The rotation by |w| dt about w / |w| (Rodrigues), the identity for w = 0.
+Mat3 rotation_by(const std::array<double, 3>& w, double dt) {
+  Mat3 R{};
+  for (int a = 0; a < 3; ++a) R[a][a] = 1.0;
+  const double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  if (!(len > 0.0)) return R;
+  const double k[3] = {w[0] / len, w[1] / len, w[2] / len};
+  const double angle = len * dt, s = std::sin(angle), c1 = 1.0 - std::cos(angle);
+  const double K[3][3] = {{0.0, -k[2], k[1]}, {k[2], 0.0, -k[0]}, {-k[1], k[0], 0.0}};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      double kk = 0.0;
+      for (int m = 0; m < 3; ++m) kk += K[r][m] * K[m][c];
+      R[r][c] += s * K[r][c] + c1 * kk;
+    }
+  return R;
+}
+
+}  // namespace
+
+void RigidBodies::reset(const std::vector<Collider>& colliders) {
+  of_collider.assign(colliders.size(), -1);
+  body.clear();
+  for (std::size_t i = 0; i < colliders.size(); ++i) {
+    const Collider& col = colliders[i];
+    if (!(col.mass > 0.0)) continue;
+    RigidBodyState b;
+    b.c = col.center;
+    b.v = col.velocity;
+    b.w = col.angular_velocity;
+    b.R = rotation_by({0.0, 0.0, 0.0}, 0.0);
+    b.mass = col.mass;
+    if (col.shape == Shape::sphere) {
+      b.inertia.fill(0.4 * col.mass * col.radius * col.radius);
+    } else {
+      const auto& h = col.half;
+      b.inertia = {col.mass / 3.0 * (h[1] * h[1] + h[2] * h[2]), col.mass / 3.0 * (h[0] * h[0] + h[2] * h[2]),
+                   col.mass / 3.0 * (h[0] * h[0] + h[1] * h[1])};
+    }
+    of_collider[i] = int(body.size());
+    body.push_back(b);
+  }
+}
+
+void RigidBodies::begin(const std::vector<Collider>& colliders, double t) {
+  if (t == 0.0 || of_collider.size() != colliders.size()) reset(colliders);
+  for (RigidBodyState& b : body) b.impulse = b.angular_impulse = {0.0, 0.0, 0.0};
+}
+
+std::array<double, 3> RigidBodies::spin(const RigidBodyState& b, const std::array<double, 3>& u, bool inverse) {
+  double d[3];  // R^T u, scaled by the moments
+  for (int k = 0; k < 3; ++k) {
+    d[k] = b.R[0][k] * u[0] + b.R[1][k] * u[1] + b.R[2][k] * u[2];
+    d[k] = inverse ? d[k] / b.inertia[k] : d[k] * b.inertia[k];
+  }
+  std::array<double, 3> out{};
+  for (int r = 0; r < 3; ++r) out[r] = b.R[r][0] * d[0] + b.R[r][1] * d[1] + b.R[r][2] * d[2];
+  return out;
+}
+
+std::array<double, 3> RigidBodies::momentum(const RigidBodyState& b) {
+  return {b.mass * b.v[0], b.mass * b.v[1], b.mass * b.v[2]};
+}
+
+std::array<double, 3> RigidBodies::angular_momentum(const RigidBodyState& b) {
+  const std::array<double, 3> Lc = spin(b, b.w), p = momentum(b);
+  return {Lc[0] + b.c[1] * p[2] - b.c[2] * p[1], Lc[1] + b.c[2] * p[0] - b.c[0] * p[2],
+          Lc[2] + b.c[0] * p[1] - b.c[1] * p[0]};
+}
+
+void RigidBodies::advance(const SimParams& p) {
+  for (RigidBodyState& b : body) {
+    std::array<double, 3> L = spin(b, b.w);
+    for (int a = 0; a < 3; ++a) {
+      b.v[a] += b.impulse[a] / b.mass + (p.effects.gravity ? p.dt * p.gravity[a] : 0.0);
+      L[a] += b.angular_impulse[a];
+    }
+    b.w = spin(b, L, true);
+    for (int a = 0; a < 3; ++a) b.c[a] += p.dt * b.v[a];
+    const Mat3 dR = rotation_by(b.w, p.dt);
+    Mat3 R{};
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R[r][c] = dR[r][0] * b.R[0][c] + dR[r][1] * b.R[1][c] + dR[r][2] * b.R[2][c];
+    // Gram-Schmidt on the columns: R stays a rotation over any number of steps.
+    for (int c = 0; c < 3; ++c) {
+      for (int k = 0; k < c; ++k) {
+        const double d = R[0][c] * R[0][k] + R[1][c] * R[1][k] + R[2][c] * R[2][k];
+        for (int r = 0; r < 3; ++r) R[r][c] -= d * R[r][k];
+      }
+      const double n = std::sqrt(R[0][c] * R[0][c] + R[1][c] * R[1][c] + R[2][c] * R[2][c]);
+      for (int r = 0; r < 3; ++r) R[r][c] /= n;
+    }
+    b.R = R;
+    b.t += p.dt;
+  }
+}
+
+}  // namespace mpm
