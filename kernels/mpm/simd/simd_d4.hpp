@@ -46,7 +46,13 @@ struct I4 {
   return _mm256_cmpgt_epi64(_mm256_set1_epi64x(m), _mm256_setr_epi64x(0, 1, 2, 3));
 }
 [[gnu::always_inline]] inline D4 load4(const double* p, __m256i mask) { return _mm256_maskload_pd(p, mask); }
-[[gnu::always_inline]] inline void store4(double* p, __m256i mask, D4 x) { _mm256_maskstore_pd(p, mask, x.v); }
+// A full batch takes a plain store (store8 in simd_f8.hpp says why).
+[[gnu::always_inline]] inline void store4(double* p, __m256i mask, D4 x) {
+  if (_mm256_movemask_pd(_mm256_castsi256_pd(mask)) == 0xf)
+    _mm256_storeu_pd(p, x.v);
+  else
+    _mm256_maskstore_pd(p, mask, x.v);
+}
 
 // The 4 x 4 transpose: out[j][i] = in[i][j]. It turns four values of one quantity across
 // four particles into one register per particle, and back.

@@ -42,7 +42,16 @@ struct I8 {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(m), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
 }
 [[gnu::always_inline]] inline F8 load8(const float* p, __m256i mask) { return _mm256_maskload_ps(p, mask); }
-[[gnu::always_inline]] inline void store8(float* p, __m256i mask, F8 x) { _mm256_maskstore_ps(p, mask, x.v); }
+// A full batch takes a plain store: AVX2's masked store is microcoded on AMD Zen, about 11
+// cycles for 256 bits against 7 for a plain one in a store-bound loop on the Zen 3
+// (results/STORES.md), and a batch is full but for the last of a block. The test of the mask
+// is one movemask and a branch that is almost always taken.
+[[gnu::always_inline]] inline void store8(float* p, __m256i mask, F8 x) {
+  if (_mm256_movemask_ps(_mm256_castsi256_ps(mask)) == 0xff)
+    _mm256_storeu_ps(p, x.v);
+  else
+    _mm256_maskstore_ps(p, mask, x.v);
+}
 
 // Particles i .. i+7 (the first m of them) as one ParticleState<F8>.
 template <bool Plastic = false, bool WithF = true>
