@@ -456,9 +456,9 @@ class Cli(unittest.TestCase):
         cases = [
             # (the [[collider]] text, the fragment on the line the error is about, message fragments)
             ('\n[[collider]]\ncenter = [0.5, 0.2, 0.5]\nradius = 0.1\n', "[[collider]]",
-             "[[collider]] #1 shape: missing (plane, sphere or box)"),
-            (sphere.replace('"sphere"', '"cone"'), "cone", "unknown shape 'cone'", "valid: plane, sphere, box"),
-            (plane + "radius = 0.1\n", "radius", "[[collider]] #1 radius: used by shape sphere only", "a plane"),
+             "[[collider]] #1 shape: missing (plane, sphere, box or arc)"),
+            (sphere.replace('"sphere"', '"cone"'), "cone", "unknown shape 'cone'", "valid: plane, sphere, box, arc"),
+            (plane + "radius = 0.1\n", "radius", "[[collider]] #1 radius: used by shape sphere and arc only", "a plane"),
             (sphere + "normal = [0.0, 1.0, 0.0]\n", "normal", "normal: used by shape plane only", "a sphere"),
             (sphere.replace("radius = 0.1\n", ""), "[[collider]]", "[[collider]] #1 radius: missing (a sphere needs it)"),
             (sphere.replace("radius = 0.1", "radius = 0.0"), "radius", "radius: must be positive"),
@@ -476,6 +476,29 @@ class Cli(unittest.TestCase):
             ('\n[[collider]]\nshape = "box"\ncenter = [0.5, 0.5, 0.5]\n', "[[collider]]", "half: missing (a box needs it)"),
             ('\n[[collider]]\nshape = "box"\ncenter = [0.5, 0.5, 0.5]\nhalf = [0.1, 0.0, 0.1]\n', "half",
              "every half extent must be positive"),
+            # A free body: mass > 0, on a sphere or a box only.
+            (sphere + "mass = 0.0\n", "mass", "[[collider]] #1 mass: must be positive", "leave it out"),
+            (sphere + "mass = -2.0\n", "mass", "mass: must be positive (kg", "got -2"),
+            (sphere + 'mass = "heavy"\n', "mass", "[[collider]] #1 mass: expected a number, got a string"),
+            (plane + "mass = 1.0\n", "mass", "[[collider]] #1 mass: used by shape sphere and box only", "a plane"),
+            # The arc (a curved plate) and a kinematic child of a free body.
+            ('\n[[collider]]\nshape = "arc"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\nthickness = 0.01\n', "[[collider]]",
+             "width: missing (a arc needs it)"),
+            ('\n[[collider]]\nshape = "arc"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\nthickness = 0.3\nwidth = 0.1\n'
+             'arc = [0.0, 1.0]\n', "thickness", "thickness: must be in (0, 2 radius), got 0.3"),
+            ('\n[[collider]]\nshape = "arc"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\nthickness = 0.01\nwidth = 0.1\n'
+             'arc = [1.0, 0.5]\n', "arc =", "arc: the angles must be finite with arc[0] < arc[1]"),
+            ('\n[[collider]]\nshape = "arc"\ncenter = [0.5, 0.5, 0.5]\nradius = 0.1\nthickness = 0.01\nwidth = 0.1\n'
+             'arc = [0.0]\n', "arc =", "arc: expected an array of 2 numbers"),
+            (sphere + "parent = 1\n", "parent", "[[collider]] #1 parent: must be the number of an earlier [[collider]] "
+             "with a mass"),
+            (sphere + "mass = 0.1\n" + sphere + "parent = 1\nvelocity = [1.0, 0.0, 0.0]\n", "velocity = [1.0",
+             "[[collider]] #2 velocity: a child moves with its parent"),
+            (sphere + "motor_speed = 3.0\n", "motor_speed", "motor_speed: used by a child of a free body only",
+             "parent = N"),
+            (sphere + "mass = 0.1\n" + sphere + "parent = 1\nhip_axis = [0.0, 0.0, 0.0]\n", "hip_axis",
+             "[[collider]] #2 hip_axis: must not be zero"),
+            (plane + "parent = 1\n", "parent", "parent: used by shape sphere, box and arc only", "a plane"),
         ]
         for colliders, at, *fragments in cases:
             with self.subTest(colliders=colliders):
@@ -581,6 +604,51 @@ class Cli(unittest.TestCase):
         self.assert_fails(run(SIMULATE, scene, f"--frames={self.dir}", "--every=1", "--format=obj", f"--out={self.out}"), 2,
                           "unknown frame format 'obj'", "csv, ply, vtk")
         self.assert_fails(run(SIMULATE, scene, "--format=ply", f"--out={self.out}"), 2, "--format", "--frames")
+
+    def test_simulate_bodies(self):
+        # --bodies: a free sphere dropped onto a block of material writes one row per step,
+        # its time, centre, velocity and a unit quaternion; the sphere slows down as it meets
+        # the material. Without a free body the file holds the header only; a bad folder is
+        # exit 2 and a failed run leaves no file.
+        bodies = os.path.join(self.dir, "bodies.csv")
+        sphere = ('\n[[collider]]\nshape = "sphere"\ncenter = [0.5, 0.75, 0.5]\nradius = 0.05\n'
+                  'velocity = [0.0, -3.0, 0.0]\nmass = 0.01\n')
+        lattice = 'lattice = { lower = [0.4, 0.4, 0.4], upper = [0.6, 0.6, 0.6], per_cell = 8 }'
+
+        def scene_with(name, colliders):
+            with open(self.material_scene(colliders=colliders)) as f:
+                return self.write(name, f.read().replace('file = "p.csv"', lattice))
+
+        path = scene_with("free.toml", sphere)
+        r = run(SIMULATE, path, "--variant=scalar-mls", "--steps=400", f"--bodies={bodies}", f"--out={self.out}", "--quiet")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        rows = list(csv.DictReader(open(bodies)))
+        self.assertEqual(len(rows), 400)
+        self.assertEqual([int(x["step"]) for x in rows[:3]], [1, 2, 3])
+        self.assertEqual(rows[0]["body"], "1")
+        for x in rows:
+            q = [float(x[k]) for k in ("qw", "qx", "qy", "qz")]
+            self.assertAlmostEqual(sum(c * c for c in q), 1.0, delta=1e-9)
+            self.assertAlmostEqual(float(x["py"]), 0.01 * float(x["vy"]), delta=1e-12)
+        self.assertAlmostEqual(float(rows[1]["t"]) - float(rows[0]["t"]), 1e-4, delta=1e-12)
+        vy = [float(x["vy"]) for x in rows]
+        # Free flight first (gravity makes it faster), then the material holds it back.
+        self.assertLess(vy[10], vy[0])
+        self.assertGreater(vy[-1], vy[0] + 1.0, "the sphere never met the material")
+        # No free body: the header only.
+        path2 = scene_with("kinematic.toml", sphere.replace("mass = 0.01\n", ""))
+        r = run(SIMULATE, path2, "--variant=scalar-mls", "--steps=3", f"--bodies={bodies}", f"--out={self.out}", "--quiet")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(open(bodies).read().strip().split(","), ["step", "t", "body", "x", "y", "z", "vx", "vy", "vz", "wx",
+                                                                 "wy", "wz", "qw", "qx", "qy", "qz", "px", "py", "pz"])
+        os.remove(self.out)
+        self.assert_fails(run(SIMULATE, path, "--bodies=/no/such/dir/b.csv", f"--out={self.out}"), 2, "--bodies",
+                          "does not exist")
+        # The compact kernel's variants refuse a free body (exit 2, as for bad input).
+        os.remove(bodies)
+        self.assert_fails(run(SIMULATE, path, "--variant=ref-mls-ck", "--steps=3", f"--bodies={bodies}",
+                              f"--out={self.out}"), 2, "free rigid body", "does not couple")
+        self.assertFalse(os.path.exists(bodies), "a failed run left --bodies behind")
 
     def test_simulate_report(self):
         # --report: a JSON object with the run's facts, the steps' time and bench's metadata;

@@ -62,7 +62,7 @@ struct MaterialKeys {
 
 // Colliders (docs/design.md §9, 11): analytic shapes moving rigidly with a kinematic velocity and
 // angular velocity, acting on grid nodes inside or on them.
-enum class Shape : std::uint8_t { plane, sphere, box };
+enum class Shape : std::uint8_t { plane, sphere, box, arc };
 enum class Surface : std::uint8_t { slip, sticky };
 std::string_view to_string(Shape);
 std::string_view to_string(Surface);
@@ -79,6 +79,21 @@ struct Collider {
   // kg; > 0: a free body (sphere, box; physics/rigid.hpp), moved by gravity and the impulses
   // it exchanges with the material, velocity and angular_velocity its initial ones.
   double mass = 0.0;
+  // arc (a curved plate, the legs of docs/design.md §13's robot): the part of a cylindrical
+  // shell about the collider's local z axis through center with centre-line radius `radius`,
+  // `thickness` across and `width` along z, between the angles arc[0] < arc[1] (rad, from
+  // local x toward local y, a span of at most 2 pi).
+  double thickness = 0.0, width = 0.0;
+  std::array<double, 2> arc{0.0, 0.0};
+  // A kinematic child of a free body (a leg on its hip): parent, the free body's place in
+  // scene order (0-based), or -1. Then center is the hip, relative to the parent's centre in
+  // the parent's frame; the child turns about hip_axis (unit, parent frame) at motor_speed
+  // rad/s from the angle phase; offset is its shape's centre relative to the hip, in its own
+  // frame. The impulses it exchanges move the parent.
+  int parent = -1;
+  std::array<double, 3> hip_axis{0.0, 0.0, 1.0};
+  double motor_speed = 0.0, phase = 0.0;
+  std::array<double, 3> offset{0.0, 0.0, 0.0};
 };
 
 // Which optional effects a scene uses. Kernels receive them as compile-time types

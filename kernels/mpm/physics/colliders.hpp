@@ -8,10 +8,16 @@
 //   rotation by |w| t about w / |w| (w = angular_velocity, Rodrigues), applied to the
 //   plane's normal and the box's axes (a sphere's shape does not change).
 // - Inside or on: plane (x - c).n <= 0 (n points out of the solid); sphere |x - c| <= r;
-//   box |(R^T (x - c))_k| <= half_k for every k.
+//   box |(R^T (x - c))_k| <= half_k for every k; arc, with d = R^T (x - c), rho = |(d_0, d_1)|
+//   and phi = atan2(d_1, d_0) taken into [arc_0, arc_0 + 2 pi): |rho - radius| <=
+//   thickness / 2, |d_2| <= width / 2 and phi <= arc_1.
 // - Outward normal at x: plane n; sphere (x - c) / |x - c| ((0, 1, 0) at x = c); box: with
 //   d = R^T (x - c), the axis k* of the smallest half_k - |d_k| (lowest index on ties),
-//   n = R e_k* sign(d_k*), sign(0) = +1.
+//   n = R e_k* sign(d_k*), sign(0) = +1. Arc: the nearest of its six faces by the gaps
+//   thickness / 2 - |rho - radius| (n = R (cos phi, sin phi, 0) sign(rho - radius)),
+//   width / 2 - |d_2| (n = R e_2 sign(d_2)), rho (phi - arc_0) and rho (arc_1 - phi) (the end
+//   faces, n = R (sin arc_0, -cos arc_0, 0) and R (-sin arc_1, cos arc_1, 0)), lowest on ties
+//   in that order.
 // - Collider velocity at x: v_c = velocity + w x (x - c(t)).
 // - sticky: v = v_c. slip: v_rel = v - v_c, vn = v_rel.n; only if vn < 0:
 //   v_t = v_rel - vn n, with friction mu > 0 v_t *= max(0, 1 + mu vn / |v_t|) (0 when
@@ -19,7 +25,10 @@
 //
 // The pose is computed once per step in double and converted to T (poses_at); nodes then
 // only do the T arithmetic below. A free body (Collider::mass > 0, rigid.hpp) takes its pose
-// and velocities from its state instead of the prescribed motion.
+// and velocities from its state instead of the prescribed motion; a kinematic child
+// (Collider::parent) its parent's, composed with its hip's turn: R = R_p rot(hip_axis,
+// phase + motor_speed t), hip h = c_p + R_p center, c = h + R offset,
+// w = w_p + R_p hip_axis motor_speed, v(c) = v_p + w_p x (c - c_p) + (w - w_p) x (c - h).
 #pragma once
 
 #include <array>
@@ -84,6 +93,14 @@ struct BoxPose {
   T R[3][3];  // columns: the box's axes at t
   T half[3];
 };
+template <class T>
+struct ArcPose {
+  RigidPose<T> body;
+  T R[3][3];  // columns: the arc's local axes at t (the cylinder's axis is the third)
+  T radius, half_thickness, half_width;
+  T a0, a1;                 // the angles of its ends, a0 < a1 <= a0 + 2 pi
+  T end0[2], end1[2];       // the end faces' outward normals in the local x-y plane
+};
 
 // One collider's world-space bound at t, in double, for the grid update's conservative
 // per-tile test (may_touch).
@@ -92,7 +109,7 @@ struct ColliderBound {
   std::array<double, 3> c;  // centre / point at t
   std::array<double, 3> n;  // plane: normal at t
   std::array<double, 3> e;  // box: half extents of its axis-aligned bounding box
-  double r = 0.0;           // sphere: radius
+  double r = 0.0;           // sphere: radius; arc: of a sphere about c that holds it
 };
 
 // The colliders of a scene at time t, converted to T once per step and grouped by shape:
@@ -110,6 +127,7 @@ struct ColliderSet {
   std::vector<PlanePose<T>> planes;
   std::vector<SpherePose<T>> spheres;
   std::vector<BoxPose<T>> boxes;
+  std::vector<ArcPose<T>> arcs;
   std::vector<Ref> order;           // scene order
   std::vector<ColliderBound> bound;  // scene order, in double
   bool empty() const { return order.empty(); }
@@ -121,19 +139,53 @@ ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t, const 
   ColliderSet<T> set;
   for (std::size_t ci = 0; ci < colliders.size(); ++ci) {
     const Collider& col = colliders[ci];
-    const int free_body = bodies && ci < bodies->of_collider.size() ? bodies->of_collider[ci] : -1;
+    // The free body whose state gives the pose (its own, or a child's parent's), or -1.
+    const std::size_t owner = col.parent >= 0 ? std::size_t(col.parent) : ci;
+    const int free_body = bodies && owner < bodies->of_collider.size() ? bodies->of_collider[owner] : -1;
     const RigidBodyState* st = free_body >= 0 ? &bodies->body[std::size_t(free_body)] : nullptr;
+    std::array<double, 3> c{}, vel{}, w{};
+    Mat3d R{};
+    if (col.parent >= 0 && st) {
+      const Mat3d turn = rotation_at(col.hip_axis, col.phase + col.motor_speed * t);
+      double h[3], wl[3];  // the hip in the world; the leg's own angular velocity
+      for (int a = 0; a < 3; ++a) {
+        h[a] = st->c[a];
+        wl[a] = 0.0;
+        for (int k = 0; k < 3; ++k) {
+          h[a] += st->R[a][k] * col.center[k];
+          wl[a] += st->R[a][k] * col.hip_axis[k] * col.motor_speed;
+        }
+        for (int k = 0; k < 3; ++k) {
+          R[a][k] = 0.0;
+          for (int m = 0; m < 3; ++m) R[a][k] += st->R[a][m] * turn[m][k];
+        }
+      }
+      for (int a = 0; a < 3; ++a) {
+        c[a] = h[a];
+        for (int k = 0; k < 3; ++k) c[a] += R[a][k] * col.offset[k];
+        w[a] = st->w[a] + wl[a];
+      }
+      const double rp[3] = {c[0] - st->c[0], c[1] - st->c[1], c[2] - st->c[2]};
+      const double rh[3] = {c[0] - h[0], c[1] - h[1], c[2] - h[2]};
+      for (int a = 0; a < 3; ++a) {
+        const int b = (a + 1) % 3, d = (a + 2) % 3;
+        vel[a] = st->v[a] + (st->w[b] * rp[d] - st->w[d] * rp[b]) + (wl[b] * rh[d] - wl[d] * rh[b]);
+      }
+    } else if (st) {
+      c = st->c, vel = st->v, w = st->w, R = st->R;
+    } else {
+      for (int a = 0; a < 3; ++a) c[a] = col.center[a] + col.velocity[a] * t;
+      vel = col.velocity, w = col.angular_velocity;
+      R = rotation_at(col.angular_velocity, t);
+    }
     RigidPose<T> body;
-    std::array<double, 3> c{};
     for (int a = 0; a < 3; ++a) {
-      c[a] = st ? st->c[a] : col.center[a] + col.velocity[a] * t;
       body.c[a] = T(c[a]);
-      body.v[a] = T(st ? st->v[a] : col.velocity[a]);
-      body.w[a] = T(st ? st->w[a] : col.angular_velocity[a]);
+      body.v[a] = T(vel[a]);
+      body.w[a] = T(w[a]);
     }
     body.surface = col.surface;
     body.mu = T(col.friction);
-    const Mat3d R = st ? st->R : rotation_at(col.angular_velocity, t);
     ColliderBound b{col.shape, c, {0.0, 0.0, 0.0}, {0.0, 0.0, 0.0}, 0.0};
     switch (col.shape) {
       case Shape::plane: {
@@ -172,6 +224,16 @@ ColliderSet<T> poses_at(const std::vector<Collider>& colliders, double t, const 
         set.boxes.push_back(bx);
         break;
       }
+      case Shape::arc: {
+        ArcPose<T> ar{body, {}, T(col.radius), T(0.5 * col.thickness), T(0.5 * col.width), T(col.arc[0]), T(col.arc[1]),
+                      {T(std::sin(col.arc[0])), T(-std::cos(col.arc[0]))}, {T(-std::sin(col.arc[1])), T(std::cos(col.arc[1]))}};
+        for (int r = 0; r < 3; ++r)
+          for (int k = 0; k < 3; ++k) ar.R[r][k] = T(R[r][k]);
+        b.r = col.radius + 0.5 * col.thickness + 0.5 * col.width;
+        set.order.push_back({Shape::arc, col.surface, std::uint32_t(set.arcs.size()), free_body});
+        set.arcs.push_back(ar);
+        break;
+      }
     }
     set.bound.push_back(b);
   }
@@ -193,7 +255,8 @@ inline bool may_touch(const ColliderBound& b, const double lo_in[3], const doubl
       for (int a = 0; a < 3; ++a) s += ((b.n[a] > 0.0 ? lo[a] : hi[a]) - b.c[a]) * b.n[a];
       return s <= 0.0;
     }
-    case Shape::sphere: {  // box-to-centre distance
+    case Shape::sphere:  // box-to-centre distance (an arc: to a sphere that holds it)
+    case Shape::arc: {
       double d2 = 0.0;
       for (int a = 0; a < 3; ++a) {
         const double d = b.c[a] < lo[a] ? lo[a] - b.c[a] : b.c[a] > hi[a] ? b.c[a] - hi[a] : 0.0;
@@ -296,6 +359,47 @@ inline void add_reaction(RigidBodyState& b, T m, const double x[3], const T v0[3
   b.angular_impulse[2] += r[0] * dp[1] - r[1] * dp[0];
 }
 
+template <Surface S, class T>
+inline void apply_arc(const ArcPose<T>& p, const T x[3], T v[3]) {
+  using std::atan2;
+  using std::sqrt;
+  const T r[3] = {x[0] - p.body.c[0], x[1] - p.body.c[1], x[2] - p.body.c[2]};
+  T d[3];
+  for (int k = 0; k < 3; ++k) d[k] = p.R[0][k] * r[0] + p.R[1][k] * r[1] + p.R[2][k] * r[2];
+  const T rho = sqrt(d[0] * d[0] + d[1] * d[1]);
+  const T radial = rho - p.radius;
+  const T g_radial = p.half_thickness - (radial < T(0) ? -radial : radial);
+  const T g_axial = p.half_width - (d[2] < T(0) ? -d[2] : d[2]);
+  if (g_radial < T(0) || g_axial < T(0)) return;
+  const T two_pi = T(6.283185307179586);
+  T phi = atan2(d[1], d[0]);
+  while (phi < p.a0) phi = phi + two_pi;
+  while (phi >= p.a0 + two_pi) phi = phi - two_pi;
+  if (phi > p.a1) return;
+  const T g0 = rho * (phi - p.a0), g1 = rho * (p.a1 - phi);
+  T nl[3];  // the normal in the arc's frame
+  const T gaps[4] = {g_radial, g_axial, g0, g1};
+  int kk = 0;
+  for (int k = 1; k < 4; ++k)
+    if (gaps[k] < gaps[kk]) kk = k;
+  if (kk == 0) {
+    const T sign = radial >= T(0) ? T(1) : T(-1);
+    const T inv = rho > T(0) ? T(1) / rho : T(0);
+    nl[0] = rho > T(0) ? d[0] * inv * sign : sign;
+    nl[1] = d[1] * inv * sign;
+    nl[2] = T(0);
+  } else if (kk == 1) {
+    nl[0] = nl[1] = T(0);
+    nl[2] = d[2] >= T(0) ? T(1) : T(-1);
+  } else {
+    const T* e = kk == 2 ? p.end0 : p.end1;
+    nl[0] = e[0], nl[1] = e[1], nl[2] = T(0);
+  }
+  T n[3];
+  for (int a = 0; a < 3; ++a) n[a] = p.R[a][0] * nl[0] + p.R[a][1] * nl[1] + p.R[a][2] * nl[2];
+  collide<S>(v, x, n, p.body);
+}
+
 // One collider of the set on one node, by a runtime switch on its shape and surface: the
 // lazy grid update's way (the tiled one switches once per tile and collider instead).
 template <class T>
@@ -313,6 +417,10 @@ inline void apply_collider(const ColliderSet<T>& set, const typename ColliderSet
     case Shape::box:
       if (sticky) apply_box<Surface::sticky>(set.boxes[ref.index], x, v);
       else apply_box<Surface::slip>(set.boxes[ref.index], x, v);
+      break;
+    case Shape::arc:
+      if (sticky) apply_arc<Surface::sticky>(set.arcs[ref.index], x, v);
+      else apply_arc<Surface::slip>(set.arcs[ref.index], x, v);
       break;
   }
 }

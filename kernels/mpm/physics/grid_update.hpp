@@ -254,6 +254,12 @@ inline void collide_tile(DenseGrid<T>& grid, const Tile& tl, const ColliderSet<T
       else run([&](const T* x, T* v) { apply_box<Surface::slip>(c, x, v); });
       break;
     }
+    case Shape::arc: {
+      const ArcPose<T>& c = set.arcs[ref.index];
+      if (sticky) run([&](const T* x, T* v) { apply_arc<Surface::sticky>(c, x, v); });
+      else run([&](const T* x, T* v) { apply_arc<Surface::slip>(c, x, v); });
+      break;
+    }
   }
 }
 

@@ -61,6 +61,7 @@ std::string_view to_string(Shape s) {
     case Shape::plane: return "plane";
     case Shape::sphere: return "sphere";
     case Shape::box: return "box";
+    case Shape::arc: return "arc";
   }
   return "?";
 }

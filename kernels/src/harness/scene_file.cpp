@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <numbers>
 #include <initializer_list>
 #include <toml++/toml.h>
 
@@ -246,17 +247,22 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
       const std::string where = fmt::format("[[collider]] #{}", ci + 1);
       Collider c;
       const auto shape = r.string(ct, where, "shape");
-      if (!shape) r.fail(&ct, where + " shape: missing (plane, sphere or box)");
+      if (!shape) r.fail(&ct, where + " shape: missing (plane, sphere, box or arc)");
       if (*shape == "plane") c.shape = Shape::plane;
       else if (*shape == "sphere") c.shape = Shape::sphere;
       else if (*shape == "box") c.shape = Shape::box;
-      else r.fail(ct.get("shape"), fmt::format("{} shape: unknown shape '{}'; valid: plane, sphere, box", where, *shape));
+      else if (*shape == "arc") c.shape = Shape::arc;
+      else r.fail(ct.get("shape"), fmt::format("{} shape: unknown shape '{}'; valid: plane, sphere, box, arc", where, *shape));
       // Which shapes use which key.
       const auto used_by = [](std::string_view key) -> std::string_view {
         if (key == "point" || key == "normal") return "plane";
-        if (key == "radius") return "sphere";
+        if (key == "radius") return "sphere and arc";
         if (key == "half") return "box";
-        if (key == "center" || key == "mass") return "sphere and box";
+        if (key == "mass") return "sphere and box";
+        if (key == "center" || key == "parent" || key == "hip_axis" || key == "motor_speed" || key == "phase" ||
+            key == "offset")
+          return "sphere, box and arc";
+        if (key == "thickness" || key == "width" || key == "arc") return "arc";
         return "";
       };
       for (auto&& [k, v] : ct) {
@@ -266,9 +272,10 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
         if (common) continue;
         const std::string_view users = used_by(key);
         if (users.empty())
-          r.fail(&v, fmt::format("unknown key '{}' in {}; valid keys: shape, point, normal (plane), center (sphere, box), "
-                                 "radius (sphere), half (box), velocity, angular_velocity, surface, friction, "
-                                 "mass (sphere, box: a free body)",
+          r.fail(&v, fmt::format("unknown key '{}' in {}; valid keys: shape, point, normal (plane), center (sphere, box, "
+                                 "arc), radius (sphere, arc), half (box), thickness, width, arc (arc), velocity, "
+                                 "angular_velocity, surface, friction, mass (sphere, box: a free body), parent, "
+                                 "hip_axis, motor_speed, phase, offset (a child of a free body)",
                                  key, where));
         if (users.find(to_string(c.shape)) == std::string_view::npos)
           r.fail(&v, fmt::format("{} {}: used by shape {} only, and this collider is a {}", where, key, users,
@@ -288,11 +295,27 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
       } else {
         need("center");
         c.center = *r.vec3(ct, where, "center");
-        if (c.shape == Shape::sphere) {
+        if (c.shape == Shape::sphere || c.shape == Shape::arc) {
           need("radius");
           c.radius = *r.number(ct, where, "radius", true);
           if (!(c.radius > 0)) r.fail(ct.get("radius"), fmt::format("{} radius: must be positive, got {}", where, c.radius));
-        } else {
+        }
+        if (c.shape == Shape::arc) {
+          for (const char* key : {"thickness", "width", "arc"}) need(key);
+          c.thickness = *r.number(ct, where, "thickness", true);
+          c.width = *r.number(ct, where, "width", true);
+          if (!(c.thickness > 0) || !(c.thickness < 2 * c.radius))
+            r.fail(ct.get("thickness"), fmt::format("{} thickness: must be in (0, 2 radius), got {}", where, c.thickness));
+          if (!(c.width > 0)) r.fail(ct.get("width"), fmt::format("{} width: must be positive, got {}", where, c.width));
+          const toml::array* a = ct.get("arc")->as_array();
+          if (!a || a->size() != 2 || !a->get(0)->is_number() || !a->get(1)->is_number())
+            r.fail(ct.get("arc"), where + " arc: expected an array of 2 numbers (the end angles, rad)");
+          c.arc = {a->get(0)->value<double>().value(), a->get(1)->value<double>().value()};
+          if (!std::isfinite(c.arc[0]) || !std::isfinite(c.arc[1]) || !(c.arc[0] < c.arc[1]) ||
+              !(c.arc[1] - c.arc[0] <= 2 * std::numbers::pi))
+            r.fail(ct.get("arc"), fmt::format("{} arc: the angles must be finite with arc[0] < arc[1] <= arc[0] + 2 pi, got "
+                                              "[{}, {}]", where, c.arc[0], c.arc[1]));
+        } else if (c.shape == Shape::box) {
           need("half");
           c.half = *r.vec3(ct, where, "half");
           for (double h : c.half)
@@ -318,6 +341,33 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
           r.fail(ct.get("mass"), fmt::format("{} mass: must be positive (kg; leave it out for a collider that moves as "
                                              "prescribed), got {}", where, *m));
         c.mass = *m;
+      }
+      // A kinematic child: its parent a free body earlier in the file.
+      const bool child_key = ct.contains("hip_axis") || ct.contains("motor_speed") || ct.contains("phase") ||
+                             ct.contains("offset");
+      if (const toml::node* pn = ct.get("parent")) {
+        const auto k = pn->value<std::int64_t>();
+        const auto& prev = p.effects.colliders;
+        if (!k || *k < 1 || std::size_t(*k) > prev.size() || !(prev[std::size_t(*k - 1)].mass > 0) ||
+            prev[std::size_t(*k - 1)].parent >= 0)
+          r.fail(pn, fmt::format("{} parent: must be the number of an earlier [[collider]] with a mass (a free body; "
+                                 "colliders are numbered from 1 in file order)", where));
+        c.parent = int(*k - 1);
+        for (const char* key : {"mass", "velocity", "angular_velocity"})
+          if (ct.contains(key))
+            r.fail(ct.get(key), fmt::format("{} {}: a child moves with its parent (give the parent's instead)", where, key));
+        if (auto ax = r.vec3(ct, where, "hip_axis")) {
+          const double len = std::sqrt((*ax)[0] * (*ax)[0] + (*ax)[1] * (*ax)[1] + (*ax)[2] * (*ax)[2]);
+          if (!(len > 0)) r.fail(ct.get("hip_axis"), where + " hip_axis: must not be zero");
+          for (int a = 0; a < 3; ++a) c.hip_axis[a] = (*ax)[a] / len;
+        }
+        if (auto w = r.number(ct, where, "motor_speed", false)) c.motor_speed = *w;
+        if (auto ph = r.number(ct, where, "phase", false)) c.phase = *ph;
+        if (auto off = r.vec3(ct, where, "offset")) c.offset = *off;
+      } else if (child_key) {
+        for (const char* key : {"hip_axis", "motor_speed", "phase", "offset"})
+          if (ct.contains(key))
+            r.fail(ct.get(key), fmt::format("{} {}: used by a child of a free body only (give parent = N)", where, key));
       }
       p.effects.colliders.push_back(c);
     }
