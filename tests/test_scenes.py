@@ -40,7 +40,8 @@ MAIN = ["ref-mls", "ref-apic", "avx2-mls", "avx2-apic", "avx512-mls", "baseline-
 if os.environ.get("MPM_SANITIZE") == "1":
     MAIN = ["ref-mls", "avx2-mls", "avx2-apic", "avx512-mls"]
 # The scenes to watch run for minutes: here only their first steps (WATCH_STEPS).
-WATCH = {"jello_drop", "snowball_wall", "sand_column", "dam_break", "sphere_through_sand"}
+WATCH = {"jello_drop", "snowball_wall", "sand_column", "dam_break", "sphere_through_sand", "robot_sand",
+         "robot_sand_negative"}
 WATCH_STEPS = 2
 IMPLICIT = {"ref-mls", "avx2-mls"}  # the variants with implicit ops (mpm/implicit/ops.hpp)
 # render_frames.py needs matplotlib: Debian's python3-matplotlib, for /usr/bin/python3.
