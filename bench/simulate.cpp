@@ -343,6 +343,16 @@ int run(const Options& o) {
       tiles.edge += transfer->grid_paths().edge;
       transfer->read_particles(particles);
       if (!o.bodies.empty()) append_bodies(body_rows, s, *transfer);
+      // A free body is not held by the domain boundary (that acts on grid nodes): one that
+      // leaves the domain would go on in free fall, out of the material's reach.
+      const mpm::RigidBodies& rb = transfer->bodies();
+      for (std::size_t c = 0; c < rb.of_collider.size(); ++c)
+        if (const int k = rb.of_collider[c]; k >= 0) {
+          const auto& x = rb.body[std::size_t(k)].c;
+          if (!params.domain.contains(x[0], x[1], x[2]))
+            throw mpm::SimulationError(fmt::format("step {}: the free body of [[collider]] #{} left the domain: its "
+                                                   "centre is at ({:g}, {:g}, {:g})", s, c + 1, x[0], x[1], x[2]));
+        }
     }
     if (auto bad = mpm::find_bad_particle(particles, params.domain))
       throw mpm::SimulationError(fmt::format("step {}: particle {}: {}", s, bad->index, bad->what));

@@ -315,6 +315,24 @@ template <class L>
 // cold svd3 of F_next; random and hard lanes, and guesses of the identity and of an unrelated
 // rotation. Then the lanes' independence: a lane's factors are the same bits whether its
 // batch mates converged with it or swept on (a hard lane 0 that needs every sweep).
+// One step of a warm-start check: F_next = (I + E) F, E's entries uniform in [-1e-3, 1e-3].
+inline Mat3<float> stepped(Rng& g, const Mat3<float>& A) {
+  Mat3<float> E = Mat3<float>::identity();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) E(r, c) += float(g.uniform(-1e-3, 1e-3));
+  return mpm::matmul(E, A);
+}
+
+// The warm-start checks' batch number `batch`: hard lanes every third, else random entries or
+// elastic singular values.
+template <int N>
+void warm_batch(Rng& g, int batch, Mat3<float> (&F)[N]) {
+  if (batch % 3 == 2)
+    hard_batch(g, F);
+  else
+    for (auto& f : F) f = batch % 3 ? random_entries(g) : with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+}
+
 template <class L>
 [[gnu::noinline]] void check_warm_svd() {
   using V = typename L::V;
@@ -322,17 +340,9 @@ template <class L>
   double ws = 0, wuv = 0, wp = 0;
   int columns = 0, sweeps_warm = 0, batches = 0;
   Mat3<float> F[L::n], Fn[L::n];
-  const auto perturbed = [&](const Mat3<float>& A) {
-    Mat3<float> E = Mat3<float>::identity();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) E(r, c) += float(g.uniform(-1e-3, 1e-3));
-    return mpm::matmul(E, A);
-  };
+  const auto perturbed = [&](const Mat3<float>& A) { return stepped(g, A); };
   for (int batch = 0; batch < 300; ++batch) {
-    if (batch % 3 == 2)
-      hard_batch(g, F);
-    else
-      for (auto& f : F) f = batch % 3 ? random_entries(g) : with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+    warm_batch(g, batch, F);
     for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
     V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
     if (batch % 10 == 9) {  // a guess unrelated to F: any rotation is a valid start
@@ -396,17 +406,9 @@ template <class L>
   double worst = 0;
   int iterations = 0, batches = 0;
   Mat3<float> F[L::n], Fn[L::n];
-  const auto perturbed = [&](const Mat3<float>& A) {
-    Mat3<float> E = Mat3<float>::identity();
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) E(r, c) += float(g.uniform(-1e-3, 1e-3));
-    return mpm::matmul(E, A);
-  };
+  const auto perturbed = [&](const Mat3<float>& A) { return stepped(g, A); };
   for (int batch = 0; batch < 300; ++batch) {
-    if (batch % 3 == 2)
-      hard_batch(g, F);
-    else
-      for (auto& f : F) f = batch % 3 ? random_entries(g) : with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
+    warm_batch(g, batch, F);
     for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
     V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
     if (batch % 10 == 9) {

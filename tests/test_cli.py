@@ -644,8 +644,13 @@ class Cli(unittest.TestCase):
         os.remove(self.out)
         self.assert_fails(run(SIMULATE, path, "--bodies=/no/such/dir/b.csv", f"--out={self.out}"), 2, "--bodies",
                           "does not exist")
-        # The compact kernel's variants refuse a free body (exit 2, as for bad input).
+        # A free body that leaves the domain stops the run (exit 1), naming it and the step.
+        thrown = scene_with("thrown.toml", sphere.replace("velocity = [0.0, -3.0, 0.0]", "velocity = [0.0, 30.0, 0.0]"))
         os.remove(bodies)
+        self.assert_fails(run(SIMULATE, thrown, "--variant=scalar-mls", "--steps=200", f"--bodies={bodies}",
+                              f"--out={self.out}"), 1, "the free body of [[collider]] #1 left the domain", "step ")
+        self.assertFalse(os.path.exists(bodies), "a failed run left --bodies behind")
+        # The compact kernel's variants refuse a free body (exit 2, as for bad input).
         self.assert_fails(run(SIMULATE, path, "--variant=ref-mls-ck", "--steps=3", f"--bodies={bodies}",
                               f"--out={self.out}"), 2, "free rigid body", "does not couple")
         self.assertFalse(os.path.exists(bodies), "a failed run left --bodies behind")

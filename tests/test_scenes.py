@@ -43,6 +43,9 @@ if os.environ.get("MPM_SANITIZE") == "1":
 WATCH = {"jello_drop", "snowball_wall", "sand_column", "dam_break", "sphere_through_sand", "robot_sand",
          "robot_sand_negative"}
 WATCH_STEPS = 2
+# Scenes that run the same code as another on a mirrored geometry: not run again here (each
+# robot scene is 409,088 particles, a minute under the sanitizers).
+SAME_AS = {"robot_sand_negative": "robot_sand"}
 IMPLICIT = {"ref-mls", "avx2-mls"}  # the variants with implicit ops (mpm/implicit/ops.hpp)
 # render_frames.py needs matplotlib: Debian's python3-matplotlib, for /usr/bin/python3.
 PLOT_PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
@@ -75,6 +78,8 @@ class Scenes(unittest.TestCase):
         with tempfile.TemporaryDirectory() as tmp:
             for scene in scenes:
                 name = os.path.basename(scene)[:-5]
+                if name in SAME_AS:
+                    continue
                 with open(scene) as f:
                     implicit = 'integrator = "implicit"' in f.read()
                 for v in MAIN:

@@ -2,32 +2,11 @@
 // grid update, in double, in baseline code.
 #include "mpm/physics/rigid.hpp"
 
+#include "mpm/physics/colliders.hpp"  // rotation_at (this file is baseline code: its baseline copy)
+
 #include <cmath>
 
 namespace mpm {
-namespace {
-
-using Mat3 = std::array<std::array<double, 3>, 3>;
-
-// The rotation by |w| dt about w / |w| (Rodrigues), the identity for w = 0.
-Mat3 rotation_by(const std::array<double, 3>& w, double dt) {
-  Mat3 R{};
-  for (int a = 0; a < 3; ++a) R[a][a] = 1.0;
-  const double len = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-  if (!(len > 0.0)) return R;
-  const double k[3] = {w[0] / len, w[1] / len, w[2] / len};
-  const double angle = len * dt, s = std::sin(angle), c1 = 1.0 - std::cos(angle);
-  const double K[3][3] = {{0.0, -k[2], k[1]}, {k[2], 0.0, -k[0]}, {-k[1], k[0], 0.0}};
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) {
-      double kk = 0.0;
-      for (int m = 0; m < 3; ++m) kk += K[r][m] * K[m][c];
-      R[r][c] += s * K[r][c] + c1 * kk;
-    }
-  return R;
-}
-
-}  // namespace
 
 void RigidBodies::reset(const std::vector<Collider>& colliders) {
   of_collider.assign(colliders.size(), -1);
@@ -39,7 +18,7 @@ void RigidBodies::reset(const std::vector<Collider>& colliders) {
     b.c = col.center;
     b.v = col.velocity;
     b.w = col.angular_velocity;
-    b.R = rotation_by({0.0, 0.0, 0.0}, 0.0);
+    b.R = rotation_at({0.0, 0.0, 0.0}, 0.0);
     b.mass = col.mass;
     if (col.shape == Shape::sphere) {
       b.inertia.fill(0.4 * col.mass * col.radius * col.radius);
@@ -88,8 +67,8 @@ void RigidBodies::advance(const SimParams& p) {
     }
     b.w = spin(b, L, true);
     for (int a = 0; a < 3; ++a) b.c[a] += p.dt * b.v[a];
-    const Mat3 dR = rotation_by(b.w, p.dt);
-    Mat3 R{};
+    const Mat3d dR = rotation_at(b.w, p.dt);
+    Mat3d R{};
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) R[r][c] = dR[r][0] * b.R[0][c] + dR[r][1] * b.R[1][c] + dR[r][2] * b.R[2][c];
     // Gram-Schmidt on the columns: R stays a rotation over any number of steps.
