@@ -42,6 +42,7 @@
 #include "mpm/implicit/ops.hpp"
 #include "mpm/implicit/solver.hpp"
 #include "mpm/harness/stats.hpp"
+#include "mpm/physics/materials/svd3.hpp"
 #include "mpm/transfer.hpp"
 
 namespace {
@@ -199,17 +200,12 @@ void append_bodies(std::string& rows, int step, const mpm::Transfer& t) {
     const int k = b.of_collider[c];
     if (k < 0) continue;
     const mpm::RigidBodyState& s = b.body[std::size_t(k)];
-    // The orientation's quaternion (Shepperd's choice of the largest component).
-    const auto& R = s.R;
-    const double t4[4] = {1 + R[0][0] + R[1][1] + R[2][2], 1 + R[0][0] - R[1][1] - R[2][2], 1 - R[0][0] + R[1][1] - R[2][2],
-                          1 - R[0][0] - R[1][1] + R[2][2]};
-    const int i = int(std::max_element(t4, t4 + 4) - t4);
-    const double h = 0.5 / std::sqrt(t4[i]);
-    const double wx = R[2][1] - R[1][2], wy = R[0][2] - R[2][0], wz = R[1][0] - R[0][1];
-    const double xy = R[0][1] + R[1][0], xz = R[0][2] + R[2][0], yz = R[1][2] + R[2][1];
-    const double n[4][4] = {{t4[0], wx, wy, wz}, {wx, t4[1], xy, xz}, {wy, xy, t4[2], yz}, {wz, xz, yz, t4[3]}};
+    // The orientation's quaternion (quaternion_of_rotation, svd3.hpp), with w >= 0.
+    mpm::Mat3<double> R;
+    for (int r = 0; r < 3; ++r)
+      for (int j = 0; j < 3; ++j) R(r, j) = s.R[r][j];
     double q[4];
-    for (int e = 0; e < 4; ++e) q[e] = n[i][e] * h;
+    mpm::quaternion_of_rotation(R, q);
     if (q[0] < 0)
       for (double& x : q) x = -x;
     rows += fmt::format("{},{:.9g},{},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},"

@@ -340,10 +340,9 @@ template <class L>
   double ws = 0, wuv = 0, wp = 0;
   int columns = 0, sweeps_warm = 0, batches = 0;
   Mat3<float> F[L::n], Fn[L::n];
-  const auto perturbed = [&](const Mat3<float>& A) { return stepped(g, A); };
   for (int batch = 0; batch < 300; ++batch) {
     warm_batch(g, batch, F);
-    for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+    for (int l = 0; l < L::n; ++l) Fn[l] = stepped(g, F[l]);
     V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
     if (batch % 10 == 9) {  // a guess unrelated to F: any rotation is a valid start
       const float h = 0.5f;
@@ -369,7 +368,7 @@ template <class L>
   for (auto& f : F) f = with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
   V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
   (void)mpm::svd3_from(pack<L>(F), q);
-  for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+  for (int l = 0; l < L::n; ++l) Fn[l] = stepped(g, F[l]);
   Mat3<float> Fa[L::n], Fb[L::n];
   alignas(64) float qa[4][L::n], qb[4][L::n];
   for (int l = 0; l < L::n; ++l) {
@@ -406,10 +405,9 @@ template <class L>
   double worst = 0;
   int iterations = 0, batches = 0;
   Mat3<float> F[L::n], Fn[L::n];
-  const auto perturbed = [&](const Mat3<float>& A) { return stepped(g, A); };
   for (int batch = 0; batch < 300; ++batch) {
     warm_batch(g, batch, F);
-    for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+    for (int l = 0; l < L::n; ++l) Fn[l] = stepped(g, F[l]);
     V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
     if (batch % 10 == 9) {
       q[0] = q[1] = q[2] = q[3] = V(0.5f);
@@ -446,7 +444,7 @@ template <class L>
   for (auto& f : F) f = with_values(g, g.uniform(0.7, 1.4), g.uniform(0.7, 1.4), g.uniform(0.7, 1.4));
   V q[4] = {V(1.0f), V(0.0f), V(0.0f), V(0.0f)};
   (void)mpm::rotation_from(pack<L>(F), q);
-  for (int l = 0; l < L::n; ++l) Fn[l] = perturbed(F[l]);
+  for (int l = 0; l < L::n; ++l) Fn[l] = stepped(g, F[l]);
   alignas(64) float qa[4][L::n], qb[4][L::n];
   for (int l = 0; l < L::n; ++l)
     for (int e = 0; e < 4; ++e) qa[e][l] = qb[e][l] = lane(q[e], l);

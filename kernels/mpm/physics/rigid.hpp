@@ -46,7 +46,6 @@ struct RigidBodyState {
 struct RigidBodies {
   std::vector<int> of_collider;  // per collider in scene order: its body, or -1 (prescribed motion)
   std::vector<RigidBodyState> body;
-  bool any() const { return !body.empty(); }
 
   // The bodies of the scene's colliders at t = 0.
   void reset(const std::vector<Collider>& colliders);
@@ -57,9 +56,6 @@ struct RigidBodies {
 
   // R I_b R^T u, or with inverse = true R I_b^-1 R^T u.
   static std::array<double, 3> spin(const RigidBodyState& b, const std::array<double, 3>& u, bool inverse = false);
-  // The body's momentum, and its angular momentum about the origin.
-  static std::array<double, 3> momentum(const RigidBodyState& b);
-  static std::array<double, 3> angular_momentum(const RigidBodyState& b);
 };
 
 }  // namespace mpm

@@ -48,16 +48,6 @@ std::array<double, 3> RigidBodies::spin(const RigidBodyState& b, const std::arra
   return out;
 }
 
-std::array<double, 3> RigidBodies::momentum(const RigidBodyState& b) {
-  return {b.mass * b.v[0], b.mass * b.v[1], b.mass * b.v[2]};
-}
-
-std::array<double, 3> RigidBodies::angular_momentum(const RigidBodyState& b) {
-  const std::array<double, 3> Lc = spin(b, b.w), p = momentum(b);
-  return {Lc[0] + b.c[1] * p[2] - b.c[2] * p[1], Lc[1] + b.c[2] * p[0] - b.c[0] * p[2],
-          Lc[2] + b.c[0] * p[1] - b.c[1] * p[0]};
-}
-
 void RigidBodies::advance(const SimParams& p) {
   for (RigidBodyState& b : body) {
     std::array<double, 3> L = spin(b, b.w);

@@ -79,9 +79,7 @@ std::array<int, 3> BlockedStateT<T>::block_origin(std::uint32_t b) const {
 
 template <class T>
 int BlockedStateT<T>::moved_fields() const {
-  // The fields move as a prefix: a model that carries its stress moves jp too (a non-plastic
-  // one's is 1 in every slot: one field for nothing, so that the carried fields after it move).
-  return is_plastic(params_.material.model) || carrying() ? parts_.fields() : kCsvFields;
+  return is_plastic(params_.material.model) ? parts_.fields() : kCsvFields;
 }
 
 // The block of the particle's base node, floor(x inv_dx - 0.5) as in the kernels, and the

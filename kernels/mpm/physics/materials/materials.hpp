@@ -86,7 +86,8 @@ inline T log_j(T jm1) {
 // R the rotation of F's polar decomposition by Newton's iteration (rotation_of, svd3.hpp;
 // the SVD only for lanes with det F <= 0).
 template <class T>
-inline Mat3<T> corotated_tau_of(const Mat3<T>& F, const Mat3<T>& R, T mu, T lambda) {
+inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
+  const Mat3<T> R = rotation_of(F);
   Mat3<T> D;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) D(r, c) = T(2) * mu * (F(r, c) - R(r, c));
@@ -95,10 +96,6 @@ inline Mat3<T> corotated_tau_of(const Mat3<T>& F, const Mat3<T>& R, T mu, T lamb
   const T vol = lambda * jm1 * (T(1) + jm1);
   for (int i = 0; i < 3; ++i) tau(i, i) = tau(i, i) + vol;
   return tau;
-}
-template <class T>
-inline Mat3<T> corotated_tau(const Mat3<T>& F, T mu, T lambda) {
-  return corotated_tau_of(F, rotation_of(F), mu, lambda);
 }
 
 // psi = mu |F - R|^2 + lambda / 2 (J - 1)^2, the fixed corotated energy of Stomakhin et al. 2012.
