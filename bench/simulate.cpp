@@ -318,6 +318,8 @@ int run(const Options& o) {
   const auto start = std::chrono::steady_clock::now();
   auto last_report = start;
   mpm::GridPathCounts tiles;
+  double cpic_share = 0.0, cpic_pairs = 0.0;  // CPIC (mpm/physics/cpic.hpp): summed over the steps
+  const char* cpic_unit = nullptr;
   mpm::ImplicitWorkspace workspace;  // the implicit solver's vectors, kept between steps
   std::string body_rows = kBodyHeader;
   for (int s = 1; s <= scene.steps; ++s) {
@@ -337,6 +339,11 @@ int run(const Options& o) {
       step_s.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       tiles.plain += transfer->grid_paths().plain;
       tiles.edge += transfer->grid_paths().edge;
+      if (const mpm::CpicStats* cs = transfer->cpic_stats(); cs && cs->units > 0) {
+        cpic_share += double(cs->on_path) / double(cs->units);
+        cpic_pairs += double(cs->pairs);
+        cpic_unit = cs->unit;
+      }
       transfer->read_particles(particles);
       if (!o.bodies.empty()) append_bodies(body_rows, s, *transfer);
       // A free body is not held by the domain boundary (that acts on grid nodes): one that
@@ -388,6 +395,9 @@ int run(const Options& o) {
                  "before newton_tol = {:g} (largest relative residual {:.2e}); per step in --report\n", k,
                  totals.steps.size(), info.name, scene.implicit.newton_tol, totals.worst_residual());
   }
+  if (!o.quiet && cpic_unit && scene.steps > 0)
+    fmt::print(stderr, "simulate: CPIC: {:.1f} % of the {} on its path, {:.0f} incompatible particle-node pairs a step (means "
+               "over the steps)\n", 100.0 * cpic_share / scene.steps, cpic_unit, cpic_pairs / scene.steps);
   if (!o.quiet)
     fmt::print(stderr, "simulate: done in {:.2f} s{}{}\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(),
                o.out.empty() ? "" : ", wrote " + o.out, o.report.empty() ? "" : ", report " + o.report);

@@ -1,7 +1,7 @@
 include(GoogleTest)
 
 add_executable(mpm_tests
-  test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_traffic.cpp test_rigid.cpp test_fused.cpp test_carried_stress.cpp test_flops.cpp
+  test_weights.cpp test_conservation.cpp test_agreement.cpp test_io.cpp test_registry.cpp test_traffic.cpp test_rigid.cpp test_cpic.cpp test_fused.cpp test_carried_stress.cpp test_flops.cpp
   test_stability.cpp test_exact_positions.cpp test_materials.cpp test_material_variants.cpp test_effects.cpp
   test_rebin.cpp test_implicit.cpp test_hw_flops.cpp test_stats.cpp test_quiet.cpp test_timed_state.cpp test_compact.cpp test_materials_avx2.cpp test_materials_avx512.cpp)
 # The F8 and F16 material tests: compiled for baseline x86-64 like every file, their checks a

@@ -499,6 +499,11 @@ class Cli(unittest.TestCase):
             (sphere + "mass = 0.1\n" + sphere + "parent = 1\nhip_axis = [0.0, 0.0, 0.0]\n", "hip_axis",
              "[[collider]] #2 hip_axis: must not be zero"),
             (plane + "parent = 1\n", "parent", "parent: used by shape sphere, box and arc only", "a plane"),
+            # CPIC's compatibility rule: a boolean, not on a plane, at most 16 colliders.
+            (plane + "cpic = true\n", "cpic", "[[collider]] #1 cpic: used by shape sphere, box and arc only", "a plane"),
+            (sphere + "cpic = 1\n", "cpic", "[[collider]] #1 cpic: expected true or false"),
+            ((sphere + "cpic = true\n") * 16 + sphere + "cpic = true  # 17\n", "cpic = true  # 17", "[[collider]] #17 cpic: at most 16 colliders of a scene take the CPIC "
+             "rule"),
         ]
         for colliders, at, *fragments in cases:
             with self.subTest(colliders=colliders):

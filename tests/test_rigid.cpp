@@ -9,7 +9,9 @@
 //   BoxComesToRestOnSand   a box dropped on a sand bed stops, stays, and does not sink through
 //   SlopeHoldsAboveTheCoulombLimit  a box on a tilted elastic slab stays above the friction
 //                          limit (below it, it should slide at the Coulomb acceleration and
-//                          ploughs instead: DISABLED_, a known limitation, see there)
+//                          ploughs instead: DISABLED_, a known limitation, see there); with
+//                          CPIC on the box it slides (Cpic*: 0.76 of Coulomb's acceleration),
+//                          but above the limit it creeps (DISABLED_, see there)
 //   StateResetsAtSetUp     a second set_up starts the body from the scene again
 //   RigidShapes            the arc's inside and normals; a kinematic child's pose and velocity
 //   ChildLegMomentumBalance  a free box paddled by a turning arc leg: momentum kept to rounding
@@ -360,8 +362,9 @@ TEST(RigidCouplingScene, BoxComesToRestOnSand) {
 
 // A box on a slope with friction: a stiff elastic slab held by a sticky floor, gravity tilted
 // by theta (tan theta = 0.3), the box's surface slip with Coulomb friction mu, measured
-// between t = 0.05 and 0.15 s. Returns the box's downslope acceleration.
-double slope_acceleration(double mu) {
+// between t = 0.05 and 0.15 s. Returns the box's downslope acceleration. cpic: the box takes
+// CPIC's compatibility rule (mpm/physics/cpic.hpp).
+double slope_acceleration(double mu, bool cpic = false) {
   const mpm::VariantInfo* v = mpm::find_variant("avx2-mls");
   if (!v || !mpm::available(*v)) v = mpm::find_variant("scalar-mls");
   const double theta = std::atan(0.3), g = 9.8;
@@ -387,6 +390,7 @@ double slope_acceleration(double mu) {
   c.surface = mpm::Surface::slip;
   c.friction = mu;
   c.mass = 0.3;
+  c.cpic = cpic;
   p.effects.colliders = {c};
   auto t = mpm::make_variant(*v);
   t->set_up(p, ps);
@@ -396,7 +400,8 @@ double slope_acceleration(double mu) {
     if (k == 250) v0 = t->bodies().body[0].v[0];
   }
   const double a = (t->bodies().body[0].v[0] - v0) / 0.1;
-  std::printf("  slope tan = 0.3, mu = %.1f: downslope acceleration %.3f m/s^2 (Coulomb %.3f, frictionless %.3f)\n", mu, a,
+  std::printf("  slope tan = 0.3, mu = %.1f, cpic %s: downslope acceleration %.3f m/s^2 (Coulomb %.3f, frictionless %.3f)\n", mu,
+              cpic ? "on" : "off", a,
               std::max(g * (std::sin(theta) - mu * std::cos(theta)), 0.0), g * std::sin(theta));
   return a;
 }
@@ -418,6 +423,21 @@ TEST(RigidCouplingScene, SlopeHoldsAboveTheCoulombLimit) {
 TEST(RigidCouplingScene, DISABLED_SlopeSlidesAtTheCoulombAcceleration) {
   const double theta = std::atan(0.3), mu = 0.1, coulomb = 9.8 * (std::sin(theta) - mu * std::cos(theta));
   EXPECT_NEAR(slope_acceleration(mu), coulomb, 0.25 * coulomb);
+}
+TEST(RigidCouplingScene, CpicSlopeSlidesAtTheCoulombAcceleration) {
+  MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS();
+  const double theta = std::atan(0.3), mu = 0.1, coulomb = 9.8 * (std::sin(theta) - mu * std::cos(theta));
+  // Measured 1.42 m/s^2 (0.76 of Coulomb's; 0.01 without CPIC): it slides, a little slowly.
+  const double a = slope_acceleration(mu, true);
+  EXPECT_GT(a, 0.5 * coulomb);
+  EXPECT_LT(a, 1.1 * coulomb);
+}
+// With CPIC above the limit (mu = 0.6) the box should hold; it creeps at 0.49 m/s^2. The
+// friction acts on the normal impulses of the ghosts and contacts only, not on the part of the
+// support that the slab's stress gives through the dropped P2G terms. Disabled: known.
+TEST(RigidCouplingScene, DISABLED_CpicSlopeHoldsAboveTheCoulombLimit) {
+  MPM_SKIP_LONG_NUMERICS_UNDER_SANITIZERS();
+  EXPECT_LT(std::fabs(slope_acceleration(0.6, true)), 0.1 * 9.8 * std::sin(std::atan(0.3)));
 }
 
 }  // namespace

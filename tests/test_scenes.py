@@ -40,13 +40,16 @@ MAIN = ["ref-mls", "ref-apic", "avx2-mls", "avx2-apic", "avx512-mls", "baseline-
 if os.environ.get("MPM_SANITIZE") == "1":
     MAIN = ["ref-mls", "avx2-mls", "avx2-apic", "avx512-mls"]
 # The scenes to watch run for minutes: here only their first steps (WATCH_STEPS).
-WATCH = {"jello_drop", "snowball_wall", "sand_column", "dam_break", "sphere_through_sand", "robot_sand",
+WATCH = {"jello_drop", "snowball_wall", "sand_column", "dam_break", "sphere_through_sand", "robot_sand", "plate_through_sand",
          "robot_sand_negative"}
 WATCH_STEPS = 2
 # Scenes that run the same code as another on a mirrored geometry: not run again here (each
 # robot scene is 409,088 particles, a minute under the sanitizers).
 SAME_AS = {"robot_sand_negative": "robot_sand"}
 IMPLICIT = {"ref-mls", "avx2-mls"}  # the variants with implicit ops (mpm/implicit/ops.hpp)
+# The MAIN variants that take the CPIC path (mpm/physics/cpic.hpp); the others refuse a scene
+# with a cpic collider (exit 2).
+CPIC = {"ref-mls", "ref-apic", "avx2-mls", "avx2-apic"}
 # render_frames.py needs matplotlib: Debian's python3-matplotlib, for /usr/bin/python3.
 PLOT_PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
 UNTESTED = {}  # name -> isa: the MAIN variants this processor cannot run
@@ -81,7 +84,9 @@ class Scenes(unittest.TestCase):
                 if name in SAME_AS:
                     continue
                 with open(scene) as f:
-                    implicit = 'integrator = "implicit"' in f.read()
+                    text = f.read()
+                implicit = 'integrator = "implicit"' in text
+                cpic = "\ncpic = true" in text
                 for v in MAIN:
                     if v not in have:
                         continue
@@ -92,6 +97,10 @@ class Scenes(unittest.TestCase):
                             self.assertEqual(r.returncode, 1, r.stderr)
                             self.assertIn("exceeds the CFL estimate", r.stderr)
                             self.assertRegex(r.stderr, r"simulation failed: step [0-9]+: particle [0-9]+: ")
+                            self.assertFalse(os.path.exists(out))
+                        elif cpic and v not in CPIC:
+                            self.assertEqual(r.returncode, 2, r.stderr)
+                            self.assertIn("cpic = true", r.stderr)
                             self.assertFalse(os.path.exists(out))
                         elif implicit and v not in IMPLICIT:  # docs/design.md §10: only some variants have implicit ops
                             self.assertEqual(r.returncode, 2, r.stderr)

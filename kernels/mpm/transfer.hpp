@@ -35,6 +35,15 @@ struct RebinStats {
   std::uint64_t halo_escapes = 0;  // the fused variant: particles that moved past its halo in a step
 };
 
+// The CPIC path in the last step (physics/cpic.hpp): its units are particles (the dense
+// variants choose per particle) or blocks (the blocked ones choose per block).
+struct CpicStats {
+  const char* unit = "particles";
+  std::uint64_t units = 0;    // particles or active blocks in the last P2G
+  std::uint64_t on_path = 0;  // of them, on the CPIC path
+  std::uint64_t pairs = 0;    // incompatible particle-node pairs in the last P2G and G2P, and G2P's contacts
+};
+
 class Transfer {
  public:
   virtual ~Transfer() = default;
@@ -83,6 +92,9 @@ class Transfer {
   // The scene's free rigid bodies (physics/rigid.hpp) after the last grid_update; empty before
   // the first, or without any.
   const RigidBodies& bodies() const { return bodies_; }
+  // The CPIC path's share in the last step; null for a variant without it (which refuses a
+  // scene with a cpic collider: std::invalid_argument from its grid update).
+  virtual const CpicStats* cpic_stats() const { return nullptr; }
 
  protected:
   double time_ = 0.0;  // set_up resets it, grid_update advances it by dt

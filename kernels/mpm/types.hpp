@@ -94,7 +94,11 @@ struct Collider {
   std::array<double, 3> hip_axis{0.0, 0.0, 1.0};
   double motor_speed = 0.0, phase = 0.0;
   std::array<double, 3> offset{0.0, 0.0, 0.0};
+  // sphere, box, arc: the transfers near its surface take the CPIC compatibility rule
+  // (physics/cpic.hpp): no momentum crosses the surface between a particle and a node.
+  bool cpic = false;
 };
+inline constexpr int kMaxCpicColliders = 16;  // a point's colour is one bit per cpic collider
 
 // Which optional effects a scene uses. Kernels receive them as compile-time types
 // (physics/grid_update.hpp), so a kernel for a scene without an effect holds no code for it;

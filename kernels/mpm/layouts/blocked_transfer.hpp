@@ -167,32 +167,43 @@ class BlockedTransfer final : public Transfer {
   void p2g() override {
     st_.sort();  // a no-op when the particles are binned already (bench and step() sort first)
     st_.grid().clear();
+    const bool cpic = cpic_prepare(true);
     with_model(st_.params().material.model, [&]<Model Md>() {
       for (int c = 0; c < 8; ++c)
         BlockedStateT<T>::for_each_block(st_.colour(c), [&](std::uint32_t b) {
           alignas(64) T arena[kArenaValues] = {};
-          p2g_block<Md>(b, arena);
+          if (cpic && cpic_mask_[b] != 0)
+            cpic_p2g_block<Md>(b, arena);
+          else
+            p2g_block<Md>(b, arena);
           st_.add_arena(b, arena);
         });
     });
+    if (cpic) cpic_finish(false);
   }
 
   void g2p() override {
     st_.sort();  // a no-op after p2g; bins the particles when a test calls g2p alone
+    const bool cpic = cpic_prepare(false);
     with_model(st_.params().material.model, [&]<Model Md>() {
       BlockedStateT<T>::for_each_block(st_.active_blocks(), [&](std::uint32_t b) {
         alignas(64) T arena[kArenaValues];
         st_.load_arena(b, arena);
-        g2p_block<Md>(b, arena);
+        if (cpic && cpic_mask_[b] != 0)
+          cpic_g2p_block<Md>(b, arena);
+        else
+          g2p_block<Md>(b, arena);
       });
     });
+    if (cpic) cpic_finish(true);
     st_.mark_moved();
   }
 
   void grid_update() override {
-    update_grid(st_.grid(), st_.params(), time_, &paths_, &bodies_);
+    update_grid(st_.grid(), st_.params(), time_, &paths_, &bodies_, true);
     time_ += st_.params().dt;
   }
+  const CpicStats* cpic_stats() const override { return &cpic_stats_; }
 
   void read_particles(Particles<double>& out) const override { st_.read_particles(out); }
   void read_grid(DenseGrid<double>& out) const override { st_.read_grid(out); }
@@ -204,6 +215,103 @@ class BlockedTransfer final : public Transfer {
   // Values from the arena's first node to base node (i, j, k).
   static std::ptrdiff_t arena_offset(int i, int j, int k, const std::array<int, 3>& o) {
     return ((std::ptrdiff_t(i - o[0]) * kArena[1] + (j - o[1])) * kArena[2] + (k - o[2])) * 4;
+  }
+
+  // CPIC (physics/cpic.hpp), block by block: a block whose arena a cpic surface's band may
+  // reach runs its particles one at a time through cpic_p2g_particle / cpic_g2p_sums (in T,
+  // scalar), every other block the variant's own kernels. The impulses are summed per block,
+  // then over the blocks in the active list's order, in double: the same bits at any thread
+  // count. Before P2G (p2g: true) the colours of the step's start and the block choice; before
+  // G2P the bodies' velocities after the grid update (and everything, for a G2P alone).
+  bool cpic_prepare(bool p2g) {
+    const SimParams& prm = st_.params();
+    if (!scene_has_cpic(prm)) return false;
+    if (p2g || !cpic_ready_) {
+      if (p2g) bodies_.ensure(prm.effects.colliders, time_);
+      cpic_ = cpic_at<T, 2>(prm, time_, &bodies_);
+      cpic_ready_ = p2g;
+      const auto active = st_.active_blocks();
+      std::uint32_t top = 0;
+      for (std::uint32_t b : active) top = std::max(top, b + 1);
+      cpic_mask_.assign(top, 0u);
+      cpic_slot_.assign(top, -1);
+      cpic_blocks_.clear();
+      for (std::uint32_t b : active) {
+        const auto o = st_.block_origin(b);
+        double lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = o[a] * prm.dx;
+          hi[a] = (o[a] + kArena[a] - 1) * prm.dx;
+        }
+        if (const std::uint32_t m = cpic_mask_near_box(cpic_, lo, hi)) {
+          cpic_mask_[b] = m;
+          cpic_slot_[b] = std::int32_t(cpic_blocks_.size());
+          cpic_blocks_.push_back(b);
+        }
+      }
+      cpic_stats_ = CpicStats{"blocks", active.size(), cpic_blocks_.size(), 0};
+    }
+    if (!p2g) cpic_refresh_velocities(cpic_, prm, time_, &bodies_);
+    cpic_imp_.assign(cpic_blocks_.size(), CpicImpulses{});
+    return true;
+  }
+  void cpic_finish(bool g2p) {
+    CpicImpulses sum;
+    for (const CpicImpulses& imp : cpic_imp_) sum.add(imp);
+    cpic_stats_.pairs = g2p ? cpic_stats_.pairs + sum.pairs : sum.pairs;
+    cpic_kick(cpic_, sum, &bodies_);
+    if (g2p) cpic_ready_ = false;
+  }
+
+  template <Model Md>
+  void cpic_p2g_block(std::uint32_t b, T* arena) {
+    const Particles<T>& ps = st_.particles();
+    const auto o = st_.block_origin(b);
+    const StepConstants<T, 2, Md> k(st_.params());
+    CpicImpulses& imp = cpic_imp_[std::size_t(cpic_slot_[b])];
+    auto scatter = [&](int gi, int gj, int gk, const T dmv[3], T dm) {
+      T* node = arena + arena_offset(gi, gj, gk, o);
+      node[0] += dmv[0];
+      node[1] += dmv[1];
+      node[2] += dmv[2];
+      node[3] += dm;
+    };
+    for (std::uint32_t i = st_.first_particle(b), end = st_.end_particle(b); i < end; ++i) {
+      const auto at = [i](const T* f) { return f[i]; };
+      if constexpr (carried<Md>) {  // the stress G2P left, and no F or jp
+        const ParticleState<T> p = load_state<T, false, false>(ps, at);
+        cpic_p2g_particle<S, 2>(p, p2g_terms_from<S>(p, k, load_carried_tau<T>(ps, at)), k, cpic_, cpic_mask_[b], imp, scatter);
+      } else {
+        const ParticleState<T> p = load_particle<k.plastic>(ps, i);
+        cpic_p2g_particle<S, 2>(p, p2g_terms<S>(p, k), k, cpic_, cpic_mask_[b], imp, scatter);
+      }
+    }
+  }
+
+  template <Model Md>
+  void cpic_g2p_block(std::uint32_t b, const T* arena) {
+    Particles<T>& ps = st_.particles();
+    const auto o = st_.block_origin(b);
+    const StepConstants<T, 2, Md> k(st_.params());
+    CpicImpulses& imp = cpic_imp_[std::size_t(cpic_slot_[b])];
+    auto gather = [&](int gi, int gj, int gk) { return arena + arena_offset(gi, gj, gk, o); };
+    for (std::uint32_t i = st_.first_particle(b), end = st_.end_particle(b); i < end; ++i) {
+      ParticleState<T> p = load_particle<k.plastic>(ps, i);
+      T v[3];
+      Mat3<T> B, G;
+      cpic_g2p_sums<S, 2>(p, k, cpic_, cpic_mask_[b], imp, gather, v, B, G);
+      if constexpr (carried<Md>) {
+        g2p_finish<S, false>(p, k, v, B, G);
+        T q[kNumVq];
+        for (int e = 0; e < kNumVq; ++e) q[e] = ps.field(kVq + e)[i];
+        const Mat3<T> tau = project_with_stress<Md>(k.mat, p.F, p.jp, q);
+        for (int e = 0; e < kNumVq; ++e) ps.field(kVq + e)[i] = q[e];
+        store_carried_tau(ps, tau, [i](T* f, T x) { f[i] = x; });
+      } else {
+        g2p_finish<S>(p, k, v, B, G);
+      }
+      store_particle<k.plastic>(ps, i, p);
+    }
   }
 
   template <Model Md>
@@ -442,6 +550,13 @@ class BlockedTransfer final : public Transfer {
 
  private:
   BlockedStateT<T> st_{R};
+  CpicSet<T> cpic_;
+  bool cpic_ready_ = false;
+  CpicStats cpic_stats_{"blocks", 0, 0, 0};
+  std::vector<std::uint32_t> cpic_mask_;  // per block id: the cpic surfaces its arena may meet (0: the plain path)
+  std::vector<std::int32_t> cpic_slot_;   // per block id: its place in cpic_blocks_, or -1
+  std::vector<std::uint32_t> cpic_blocks_;
+  std::vector<CpicImpulses> cpic_imp_;    // per block of cpic_blocks_
 };
 
 MPM_TARGET_END

@@ -423,7 +423,8 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t, RigidBod
 // variant's grid_update() calls. `counts` gets the tiles with mass on each path (all zero on
 // the lazy path, which has no tiles). `bodies`: the variant's free rigid bodies (rigid.hpp),
 // reset at t = 0, moved by this update's impulses and gravity at its end; a scene with a
-// free body needs them (std::invalid_argument otherwise).
+// free body needs them (std::invalid_argument otherwise). `cpic`: the variant's transfers take
+// the CPIC path (physics/cpic.hpp); a scene with a cpic collider needs it (std::invalid_argument).
 //
 // Timings (grid phase of bench --variant=avx2-mls --cells=40 --threads=1, the benchmark
 // scene: gravity only; median of 9 repetitions, 5 interleaved runs per build, load ~2 on
@@ -432,9 +433,16 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t, RigidBod
 // boundary, a moving sphere): compiled 0.15 ms, lazy 0.47 ms.
 template <class T>
 [[gnu::noinline]] void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr,
-                                   RigidBodies* bodies = nullptr) {
-  bool free_bodies = false;
-  for (const Collider& c : p.effects.colliders) free_bodies = free_bodies || c.mass > 0.0;
+                                   RigidBodies* bodies = nullptr, bool cpic = false) {
+  bool free_bodies = false, cpic_colliders = false;
+  for (const Collider& c : p.effects.colliders) {
+    free_bodies = free_bodies || c.mass > 0.0;
+    cpic_colliders = cpic_colliders || c.cpic;
+  }
+  if (cpic_colliders && !cpic)
+    throw std::invalid_argument("the scene has a [[collider]] with cpic = true, whose transfers this variant does not "
+                                "implement (CPIC runs in the scalar dense variants, ref-* and scalar-*, and in the "
+                                "blocked ones, avx2-* on blocks)");
   if (free_bodies && !bodies)
     throw std::invalid_argument("the scene has a free rigid body ([[collider]] with a mass), which this variant's grid "
                                 "update does not couple");

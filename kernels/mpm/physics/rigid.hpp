@@ -46,13 +46,21 @@ struct RigidBodyState {
 struct RigidBodies {
   std::vector<int> of_collider;  // per collider in scene order: its body, or -1 (prescribed motion)
   std::vector<RigidBodyState> body;
+  bool fresh = false;  // reset, and not advanced since
 
   // The bodies of the scene's colliders at t = 0.
   void reset(const std::vector<Collider>& colliders);
-  // Starts a grid update at time t: resets at t = 0 (or for another scene), clears the sums.
+  // Makes the state that of the scene at time t: resets at t = 0 unless the state is the
+  // scene's at t = 0 already (a reset since the last advance), or for another scene.
+  void ensure(const std::vector<Collider>& colliders, double t);
+  // Starts a grid update at time t: ensure, then clears the sums.
   void begin(const std::vector<Collider>& colliders, double t);
   // Ends a grid update: every body moves by its impulses and gravity over dt.
   void advance(const SimParams& p);
+
+  // Applies impulse J and angular impulse H (about the body's centre) at once: the CPIC
+  // transfers' exchanges (cpic.hpp), at the end of P2G and of G2P.
+  void kick(std::size_t b, const std::array<double, 3>& J, const std::array<double, 3>& H);
 
   // R I_b R^T u, or with inverse = true R I_b^-1 R^T u.
   static std::array<double, 3> spin(const RigidBodyState& b, const std::array<double, 3>& u, bool inverse = false);

@@ -30,10 +30,25 @@ void RigidBodies::reset(const std::vector<Collider>& colliders) {
     of_collider[i] = int(body.size());
     body.push_back(b);
   }
+  fresh = true;
+}
+
+void RigidBodies::kick(std::size_t i, const std::array<double, 3>& J, const std::array<double, 3>& H) {
+  RigidBodyState& b = body[i];
+  std::array<double, 3> L = spin(b, b.w);
+  for (int a = 0; a < 3; ++a) {
+    b.v[a] += J[a] / b.mass;
+    L[a] += H[a];
+  }
+  b.w = spin(b, L, true);
+}
+
+void RigidBodies::ensure(const std::vector<Collider>& colliders, double t) {
+  if ((t == 0.0 && !fresh) || of_collider.size() != colliders.size()) reset(colliders);
 }
 
 void RigidBodies::begin(const std::vector<Collider>& colliders, double t) {
-  if (t == 0.0 || of_collider.size() != colliders.size()) reset(colliders);
+  ensure(colliders, t);
   for (RigidBodyState& b : body) b.impulse = b.angular_impulse = {0.0, 0.0, 0.0};
 }
 
@@ -73,6 +88,7 @@ void RigidBodies::advance(const SimParams& p) {
     b.R = R;
     b.t += p.dt;
   }
+  fresh = false;
 }
 
 }  // namespace mpm

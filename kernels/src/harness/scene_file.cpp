@@ -97,6 +97,13 @@ class Reader {
     return std::string(n->as_string()->get());
   }
 
+  std::optional<bool> boolean(const toml::table& t, const std::string& where, std::string_view key) const {
+    const toml::node* n = t.get(key);
+    if (!n) return std::nullopt;
+    if (!n->is_boolean()) fail(n, fmt::format("{} {}: expected true or false, got {}", where, key, type_name(*n)));
+    return n->as_boolean()->get();
+  }
+
   std::optional<std::int64_t> integer(const toml::table& t, const std::string& where, std::string_view key) const {
     const toml::node* n = t.get(key);
     if (!n) return std::nullopt;
@@ -260,7 +267,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
         if (key == "half") return "box";
         if (key == "mass") return "sphere and box";
         if (key == "center" || key == "parent" || key == "hip_axis" || key == "motor_speed" || key == "phase" ||
-            key == "offset")
+            key == "offset" || key == "cpic")
           return "sphere, box and arc";
         if (key == "thickness" || key == "width" || key == "arc") return "arc";
         return "";
@@ -275,7 +282,7 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
           r.fail(&v, fmt::format("unknown key '{}' in {}; valid keys: shape, point, normal (plane), center (sphere, box, "
                                  "arc), radius (sphere, arc), half (box), thickness, width, arc (arc), velocity, "
                                  "angular_velocity, surface, friction, mass (sphere, box: a free body), parent, "
-                                 "hip_axis, motor_speed, phase, offset (a child of a free body)",
+                                 "hip_axis, motor_speed, phase, offset (a child of a free body), cpic (sphere, box, arc)",
                                  key, where));
         if (users.find(to_string(c.shape)) == std::string_view::npos)
           r.fail(&v, fmt::format("{} {}: used by shape {} only, and this collider is a {}", where, key, users,
@@ -341,6 +348,14 @@ SceneFile read_scene_file(const std::filesystem::path& file) {
           r.fail(ct.get("mass"), fmt::format("{} mass: must be positive (kg; leave it out for a collider that moves as "
                                              "prescribed), got {}", where, *m));
         c.mass = *m;
+      }
+      if (auto cp = r.boolean(ct, where, "cpic")) {
+        c.cpic = *cp;
+        std::size_t n = 0;
+        for (const Collider& prev : p.effects.colliders) n += prev.cpic ? 1 : 0;
+        if (c.cpic && n >= std::size_t(kMaxCpicColliders))
+          r.fail(ct.get("cpic"), fmt::format("{} cpic: at most {} colliders of a scene take the CPIC rule", where,
+                                             kMaxCpicColliders));
       }
       // A kinematic child: its parent a free body earlier in the file.
       const bool child_key = ct.contains("hip_axis") || ct.contains("motor_speed") || ct.contains("phase") ||
