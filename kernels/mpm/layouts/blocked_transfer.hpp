@@ -250,6 +250,7 @@ class BlockedTransfer final : public Transfer {
         }
       }
       cpic_stats_ = CpicStats{"blocks", active.size(), cpic_blocks_.size(), 0};
+      cpic_press_.assign(st_.particles().size(), CpicPress<T>{});
     }
     if (!p2g) cpic_refresh_velocities(cpic_, prm, time_, &bodies_);
     cpic_imp_.assign(cpic_blocks_.size(), CpicImpulses{});
@@ -280,10 +281,11 @@ class BlockedTransfer final : public Transfer {
       const auto at = [i](const T* f) { return f[i]; };
       if constexpr (carried<Md>) {  // the stress G2P left, and no F or jp
         const ParticleState<T> p = load_state<T, false, false>(ps, at);
-        cpic_p2g_particle<S, 2>(p, p2g_terms_from<S>(p, k, load_carried_tau<T>(ps, at)), k, cpic_, cpic_mask_[b], imp, scatter);
+        cpic_press_[i] = cpic_p2g_particle<S, 2>(p, p2g_terms_from<S>(p, k, load_carried_tau<T>(ps, at)), k, cpic_, cpic_mask_[b],
+                                                 imp, scatter);
       } else {
         const ParticleState<T> p = load_particle<k.plastic>(ps, i);
-        cpic_p2g_particle<S, 2>(p, p2g_terms<S>(p, k), k, cpic_, cpic_mask_[b], imp, scatter);
+        cpic_press_[i] = cpic_p2g_particle<S, 2>(p, p2g_terms<S>(p, k), k, cpic_, cpic_mask_[b], imp, scatter);
       }
     }
   }
@@ -299,7 +301,7 @@ class BlockedTransfer final : public Transfer {
       ParticleState<T> p = load_particle<k.plastic>(ps, i);
       T v[3];
       Mat3<T> B, G;
-      cpic_g2p_sums<S, 2>(p, k, cpic_, cpic_mask_[b], imp, gather, v, B, G);
+      cpic_g2p_sums<S, 2>(p, k, cpic_, cpic_mask_[b], imp, gather, v, B, G, cpic_press_[i]);
       if constexpr (carried<Md>) {
         g2p_finish<S, false>(p, k, v, B, G);
         T q[kNumVq];
@@ -557,6 +559,7 @@ class BlockedTransfer final : public Transfer {
   std::vector<std::int32_t> cpic_slot_;   // per block id: its place in cpic_blocks_, or -1
   std::vector<std::uint32_t> cpic_blocks_;
   std::vector<CpicImpulses> cpic_imp_;    // per block of cpic_blocks_
+  std::vector<CpicPress<T>> cpic_press_;  // per slot, from P2G to G2P (the blocks' on the path)
 };
 
 MPM_TARGET_END

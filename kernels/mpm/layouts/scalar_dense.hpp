@@ -66,6 +66,7 @@ class SoaDenseBase : public Transfer {
   CpicSet<T> cpic_;
   bool cpic_ready_ = false;
   CpicStats cpic_stats_;
+  std::vector<CpicPress<T>> cpic_press_;  // per particle, from P2G to G2P
 };
 
 template <class T, Scheme S, int Order = 2>
@@ -76,6 +77,7 @@ class ScalarDense final : public SoaDenseBase<T> {
   using SoaDenseBase<T>::cpic_;
   using SoaDenseBase<T>::cpic_ready_;
   using SoaDenseBase<T>::cpic_stats_;
+  using SoaDenseBase<T>::cpic_press_;
   using Transfer::bodies_;
   using Transfer::time_;
 
@@ -117,12 +119,13 @@ class ScalarDense final : public SoaDenseBase<T> {
       cpic_ = cpic_at<T, Order>(params_, time_, &bodies_);
       cpic_ready_ = true;
       cpic_stats_ = CpicStats{"particles", n, 0, 0};
+      cpic_press_.assign(n, CpicPress<T>{});
       CpicImpulses imp;
       for (std::size_t i = 0; i < n; ++i) {
         const ParticleState<T> p = load_particle<k.plastic>(particles_, i);
         if (const std::uint32_t mask = cpic_mask_at(p.x)) {
           ++cpic_stats_.on_path;
-          cpic_p2g_particle<S, Order>(p, p2g_terms<S>(p, k), k, cpic_, mask, imp, scatter);
+          cpic_press_[i] = cpic_p2g_particle<S, Order>(p, p2g_terms<S>(p, k), k, cpic_, mask, imp, scatter);
         } else {
           p2g_particle<S, Order>(p, k, scatter);
         }
@@ -140,7 +143,10 @@ class ScalarDense final : public SoaDenseBase<T> {
     const std::size_t n = particles_.size();
     auto gather = [&](int gi, int gj, int gk) { return grid_.node(grid_.id(gi, gj, gk)); };
     if (scene_has_cpic(params_)) {
-      if (!cpic_ready_) cpic_ = cpic_at<T, Order>(params_, time_, &bodies_);  // a G2P without its P2G (tests)
+      if (!cpic_ready_) {  // a G2P without its P2G (tests)
+        cpic_ = cpic_at<T, Order>(params_, time_, &bodies_);
+        cpic_press_.assign(n, CpicPress<T>{});
+      }
       cpic_refresh_velocities(cpic_, params_, time_, &bodies_);
       CpicImpulses imp;
       for (std::size_t i = 0; i < n; ++i) {
@@ -148,7 +154,7 @@ class ScalarDense final : public SoaDenseBase<T> {
         if (const std::uint32_t mask = cpic_mask_at(p.x)) {
           T v[3];
           Mat3<T> B, G;
-          cpic_g2p_sums<S, Order>(p, k, cpic_, mask, imp, gather, v, B, G);
+          cpic_g2p_sums<S, Order>(p, k, cpic_, mask, imp, gather, v, B, G, cpic_press_[i]);
           g2p_finish<S>(p, k, v, B, G);
         } else {
           g2p_particle<S, Order>(p, k, gather);

@@ -24,11 +24,17 @@
 //        toward p's side (the first incompatible surface by scene order), and the body's
 //        velocity field after the grid update (the body has moved by then; the colours stay
 //        those of the step's start, as in P2G, so that the two phases agree on the pairs).
+//        (On a slip surface the ghosts' rule is frictionless: the friction comes once, below.)
 //   and then the particle's own contact: where the step's advection would carry it through
 //        the face of a surface it is near, its velocity relative to the body loses the normal
-//        part that would cross (it stops dx / 100 short of the face), and its tangential part
-//        mu times that change (all of it on a sticky surface). Our addition: the ghosts alone
-//        let an advancing plate overtake the particles ahead of it, whose other nodes are slower.
+//        part that would cross (it stops dx / 100 short of the face; on a sticky surface the
+//        tangential part too). Our addition: the ghosts alone let an advancing plate overtake
+//        the particles ahead of it, whose other nodes are slower.
+//   and last Coulomb friction, one cap per surface: the particle's sliding relative to the
+//        body loses up to mu J_n / m_p of speed, J_n the normal impulse it exchanged with the
+//        surface in the step (its P2G's press through the dropped pairs, the ghosts' and the
+//        contact's normal parts). Without the press the support that the material's stress
+//        gives goes without friction, and a box on a slope above the limit creeps.
 // The body's momentum. The material's momentum changes through these pairs by exactly
 //   P2G  -N A_p (x_i - x_p) per dropped pair (what it did not put on the grid beyond N m_p v_p,
 //        which p keeps: its ghost nodes give it back v_p up to the rule),
@@ -264,10 +270,13 @@ inline void cpic_ghost(const CpicSet<T>& s, int r, const T n[3], const T xi[3], 
   const RigidPose<T>* body = cpic_body_now(s, r);
   for (int a = 0; a < 3; ++a) out[a] = (vp[a] + s.g_dt[a]) * s.damp;
   if (!body) return;
-  if (body->surface == mpm::Surface::sticky)
+  if (body->surface == mpm::Surface::sticky) {
     collide<mpm::Surface::sticky>(out, xi, n, *body);
-  else
-    collide<mpm::Surface::slip>(out, xi, n, *body);
+  } else {  // frictionless here: the particle's friction is one Coulomb cap (cpic_g2p_sums)
+    RigidPose<T> frictionless = *body;
+    frictionless.mu = T(0);
+    collide<mpm::Surface::slip>(out, xi, n, frictionless);
+  }
 }
 
 // What the material gave away through the cpic pairs in one phase, per cpic surface, in
@@ -309,14 +318,25 @@ void cpic_kick(const CpicSet<T>& s, const CpicImpulses& imp, RigidBodies* bodies
   }
 }
 
+// How hard a particle pressed on a surface through its dropped P2G pairs: the normal part
+// P = max(0, -n . sum d) of what the body received from it (n toward the particle), on the
+// surface r it pressed hardest (-1: none). G2P's friction on the particle is bounded by mu P.
+template <class T>
+struct CpicPress {
+  T impulse = T(0);
+  int r = -1;
+};
+
 // P2G of one particle on the cpic path: p2g_particle's arithmetic, less the incompatible
 // nodes, whose would-be momentum beyond N m_p v_p goes to imp (with the opposite sign: the
-// body's). scatter as p2g_particle's.
+// body's). scatter as p2g_particle's. Returns how hard the particle pressed (CpicPress).
 template <Scheme S, int Order, class T, Model Md, class Scatter>
-inline void cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<T>& t, const StepConstants<T, Order, Md>& k,
-                              const CpicSet<T>& cs, std::uint32_t mask, CpicImpulses& imp, Scatter&& scatter) {
+inline CpicPress<T> cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<T>& t, const StepConstants<T, Order, Md>& k,
+                                      const CpicSet<T>& cs, std::uint32_t mask, CpicImpulses& imp, Scatter&& scatter) {
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
-  const CpicColour cp = cpic_colour(cs, mask, p.x);
+  T nrm[kMaxCpic][3];
+  const CpicColour cp = cpic_colour(cs, mask, p.x, nrm);
+  double pushed[kMaxCpic][3] = {};  // per surface: what the body received from this particle
   for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     T dmv[3];
     for (int r = 0; r < 3; ++r)
@@ -339,22 +359,37 @@ inline void cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<T>& t, c
           d[a] = double(dmv[a]) - double(n.N) * double(t.mv[a]);  // the body's: + what the material lost
         }
         imp.add(r, xd, d);
+        for (int a = 0; a < 3; ++a) pushed[r][a] += d[a];
         return;
       }
     }
     scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
   });
+  CpicPress<T> press;
+  for (std::uint32_t m = cp.near; m != 0; m &= m - 1) {
+    int r = 0;
+    while (!((m >> r) & 1u)) ++r;
+    const double P = -(pushed[r][0] * double(nrm[r][0]) + pushed[r][1] * double(nrm[r][1]) + pushed[r][2] * double(nrm[r][2]));
+    if (P > double(press.impulse)) {
+      press.impulse = T(P);
+      press.r = r;
+    }
+  }
+  return press;
 }
 
 // G2P sums of one particle on the cpic path, as g2p_particle forms them before g2p_finish:
 // v and B (and G), with ghost velocities at the incompatible nodes; the body's impulses
 // -m_p N (v^ - v_p) go to imp. gather as g2p_particle's.
+// press: what the particle's P2G returned (its friction, after the contact).
 template <Scheme S, int Order, class T, Model Md, class Gather>
 inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const CpicSet<T>& cs,
-                          std::uint32_t mask, CpicImpulses& imp, Gather&& gather, T v[3], Mat3<T>& B, Mat3<T>& G) {
+                          std::uint32_t mask, CpicImpulses& imp, Gather&& gather, T v[3], Mat3<T>& B, Mat3<T>& G,
+                          CpicPress<T> press = {}) {
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
   T nrm[kMaxCpic][3], gap[kMaxCpic];
   const CpicColour cp = cpic_colour(cs, mask, p.x, nrm, gap);
+  double normal[kMaxCpic] = {};  // per surface: the normal impulse the particle received (friction's bound)
   for (int r = 0; r < 3; ++r) v[r] = T(0);
   B = Mat3<T>::zero();
   G = Mat3<T>::zero();
@@ -373,6 +408,7 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
           xd[a] = double(xi[a]);
           d[a] = -double(p.mass) * double(n.N) * (double(vi[a]) - (double(p.v[a]) + double(cs.g_dt[a])) * double(cs.damp));
         }
+        normal[r] -= d[0] * double(nrm[r][0]) + d[1] * double(nrm[r][1]) + d[2] * double(nrm[r][2]);
         imp.add(r, xd, d);
         ghost = true;
       }
@@ -410,12 +446,8 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
     const T target = (cs.skin - gap[r]) / k.dt, dvn = target - vn;  // dvn > 0
     T vt[3];
     for (int a = 0; a < 3; ++a) vt[a] = rel[a] - vn * n[a];
-    T keep = T(0);
-    if (body->surface != mpm::Surface::sticky) {
-      const T len = std::sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
-      keep = len > T(0) ? T(1) - body->mu * dvn / len : T(0);
-      if (keep < T(0)) keep = T(0);
-    }
+    const T keep = body->surface == mpm::Surface::sticky ? T(0) : T(1);  // slip: friction below
+    normal[r] += double(p.mass) * double(dvn);
     double xd[3], d[3];
     for (int a = 0; a < 3; ++a) {
       const T after = vb[a] + target * n[a] + keep * vt[a];
@@ -424,6 +456,37 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
       v[a] = after;
     }
     imp.add(r, xd, d);
+  }
+  // Coulomb friction, once per surface, on the normal impulse the particle exchanged with it in
+  // this step: its P2G's press (the support its stress gave through the dropped pairs), the
+  // ghosts' and the contact's normal parts. Its sliding relative to the body at x_p loses up to
+  // mu (that impulse) / m_p of speed, never reversing; the body receives the opposite. Slip
+  // surfaces only (a sticky one's ghosts and contact hold the particle already).
+  if (press.r >= 0) normal[press.r] += double(press.impulse);
+  for (std::uint32_t m = cp.near; m != 0; m &= m - 1) {
+    int r = 0;
+    while (!((m >> r) & 1u)) ++r;
+    if (!(normal[r] > 0.0)) continue;
+    const RigidPose<T>* body = cpic_body_now(cs, r);
+    if (body && body->surface != mpm::Surface::sticky && body->mu > T(0)) {
+      const T* n = nrm[r];
+      T vb[3];
+      body_velocity(*body, p.x, vb);
+      const T rel[3] = {v[0] - vb[0], v[1] - vb[1], v[2] - vb[2]};
+      const T vn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
+      const T vt[3] = {rel[0] - vn * n[0], rel[1] - vn * n[1], rel[2] - vn * n[2]};
+      const T len = std::sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
+      if (len > T(0)) {
+        const T cut = std::min(body->mu * T(normal[r]) / p.mass, len) / len;
+        double xd[3], d[3];
+        for (int a = 0; a < 3; ++a) {
+          xd[a] = double(p.x[a]);
+          d[a] = double(p.mass) * double(cut * vt[a]);  // the particle loses m cut v_t; the body gets it
+          v[a] = v[a] - cut * vt[a];
+        }
+        imp.add(r, xd, d);
+      }
+    }
   }
 }
 
