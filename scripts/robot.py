@@ -2,7 +2,8 @@
 """The robot on sand (issue 23, docs/design.md section 13): runs scenes/robot_sand.toml
 (leg curvature +1/R) and scenes/robot_sand_negative.toml (-1/R) through simulate with
 --bodies, and writes the body's forward displacement against time and its mean speed per
-gait cycle (a cycle is one leg turn, 2 pi / |motor_speed|) to a CSV and a plot.
+gait cycle (a cycle is one leg turn, 2 pi / |motor_speed|) to a CSV and a plot; the CSV's up_y
+is the world y of the body's own up axis (1 upright, below 0 rolled over).
 
     scripts/robot.py [--steps 10000] [--variant avx2-mls] [--threads 1]
                      [--csv results/robot.csv] [--png results/robot.png]
@@ -32,11 +33,18 @@ def motor_speed(scene):
     sys.exit(f"robot.py: {scene}: no motor_speed (not a robot scene)")
 
 
+def up_y(r):
+    """The world y component of the body's own up axis (its local y), from its quaternion: 1
+    upright, 0 on its side, below 0 upside down."""
+    w, x, z = float(r["qw"]), float(r["qx"]), float(r["qz"])
+    return 1 - 2 * (x * x + z * z)
+
+
 def read_bodies(path):
     rows = [r for r in csv.DictReader(open(path)) if r["body"] == "1"]
     if not rows:
         sys.exit(f"robot.py: {path}: no rows for body 1")
-    return [(float(r["t"]), float(r["x"]), float(r["y"])) for r in rows]
+    return [(float(r["t"]), float(r["x"]), float(r["y"]), up_y(r)) for r in rows]
 
 
 def main():
@@ -70,27 +78,30 @@ def main():
                 sys.exit(f"robot.py: {f} does not exist")
             series[curv] = read_bodies(f)
     period = 2 * math.pi / abs(motor_speed(ROOT / "scenes/robot_sand.toml"))
-    lines = ["curvature,t,displacement_x,y,cycle,cycle_mean_speed"]
+    lines = ["curvature,t,displacement_x,y,up_y,cycle,cycle_mean_speed"]
     speeds = {}
     for curv, rows in series.items():
         x0 = rows[0][1]
         cycles = {}
-        for t, x, y in rows:
+        for t, x, y, _ in rows:
             k = int(t / period + 1e-9)
             cycles.setdefault(k, []).append((t, x))
         full = {k: v for k, v in cycles.items() if v[-1][0] - v[0][0] > 0.9 * period}
         speeds[curv] = {k: (v[-1][1] - v[0][1]) / (v[-1][0] - v[0][0]) for k, v in full.items()}
-        for t, x, y in rows:
+        for t, x, y, up in rows:
             k = int(t / period + 1e-9)
             s = speeds[curv].get(k)
-            lines.append(f"{curv},{t:.6g},{x - x0:.6g},{y:.6g},{k},{'' if s is None else f'{s:.6g}'}")
+            lines.append(f"{curv},{t:.6g},{x - x0:.6g},{y:.6g},{up:.4g},{k},{'' if s is None else f'{s:.6g}'}")
     for path, text in ((a.csv, "\n".join(lines) + "\n"),):
         tmp = path + ".tmp"
         Path(tmp).write_text(text)
         os.replace(tmp, path)
     print(f"wrote {a.csv}")
     for curv, s in speeds.items():
-        print(f"  1/r = {curv}: mean speed per gait cycle (m/s): " + ", ".join(f"{v:.4f}" for v in s.values()))
+        low = min(series[curv], key=lambda r: r[3])
+        state = (f"rolled over (up_y {low[3]:.2f} at t = {low[0]:.2f} s)" if low[3] < 0.5
+                 else f"upright (up_y >= {low[3]:.2f})")
+        print(f"  1/r = {curv}: mean speed per gait cycle (m/s): " + ", ".join(f"{v:.4f}" for v in s.values()) + f"; {state}")
     try:
         import matplotlib
         matplotlib.use("Agg")

@@ -27,41 +27,10 @@ namespace {
 // tests/test_rigid.cpp's scene with the sphere on the CPIC path: an 8^3-cell elastic body
 // (4,096 particles) and a free sphere of 0.1 kg driven into it at 2 m/s, spinning, gravity on.
 mpm_test::MovingBody cpic_sphere_into_body(mpm::Surface surface = mpm::Surface::slip) {
-  mpm_test::MovingBody p;
-  p.params = mpm_test::small_params();
-  p.params.domain.size = {2.0, 2.0, 2.0};
-  p.params.effects.gravity = true;
-  p.params.gravity = {0, -9.8, 0};
-  mpm::LatticeSpec s = mpm_test::small_lattice(mpm::Arrangement::jittered);
-  s.cell_lo = {10, 12, 10};
-  s.cell_hi = {18, 20, 18};
-  p.particles = mpm::make_lattice(s, p.params.dx);
-  mpm::Collider c;
-  c.shape = mpm::Shape::sphere;
-  c.radius = 0.15;
-  c.center = {18 * p.params.dx + 0.15 + 0.2 * p.params.dx, 16.3 * p.params.dx, 14.2 * p.params.dx};
-  c.velocity = {-2.0, 0.0, 0.0};
-  c.angular_velocity = {0.0, 0.0, 3.0};
-  c.surface = surface;
-  c.friction = surface == mpm::Surface::slip ? 0.3 : 0.0;
-  c.mass = 0.1;
-  c.cpic = true;
-  p.params.effects.colliders = {c};
-  return p;
+  return mpm_test::sphere_into_body(surface, true);
 }
-
-std::array<double, 3> material_momentum(const mpm::Particles<double>& ps) {
-  std::array<double, 3> m{};
-  for (std::size_t i = 0; i < ps.size(); ++i)
-    for (int a = 0; a < 3; ++a) m[a] += ps.mass()[i] * ps.v(a)[i];
-  return m;
-}
-
-double total_mass(const mpm::Particles<double>& ps) {
-  double m = 0;
-  for (std::size_t i = 0; i < ps.size(); ++i) m += ps.mass()[i];
-  return m;
-}
+using mpm_test::material_momentum;
+using mpm_test::total_mass;
 
 class CpicCoupling : public testing::TestWithParam<std::string> {};
 

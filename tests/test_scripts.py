@@ -2,7 +2,7 @@
 """The result scripts on a small real run: make_table.py, plot_results.py and claims.py
 produce their outputs from bench CSVs and fail clearly (exit 2, file and line) on
 malformed ones, and show a peer's rows (a small fake peer CSV: no Taichi needed);
-effects.py (the effect sweep) runs on a tiny setup."""
+effects.py (the effect sweep) runs on a tiny setup; plate.py (CPIC's thin plate) on a few steps."""
 import argparse
 import csv
 import os
@@ -216,6 +216,24 @@ class Scripts(unittest.TestCase):
             self.assertEqual(r.returncode, 1, msg)
             self.assertIn(msg, r.stderr)
             self.assertIn(scene, r.stderr)
+
+    def test_plate(self):
+        """plate.py runs the thin-plate scene with and without cpic and counts the particles that
+        went through the plate; a bad --steps is refused."""
+        simulate = os.path.join(os.path.dirname(BENCH), "simulate")
+        out = os.path.join(self.dir, "plate.csv")
+        r = run(PY, os.path.join(SCRIPTS, "plate.py"), "--variants=ref-mls", "--steps=20", f"--csv={out}",
+                f"--simulate={simulate}")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(out) as f:
+            rows = list(csv.DictReader(f))
+        self.assertEqual([row["cpic"] for row in rows], ["true", "false"])
+        self.assertEqual(rows[0]["behind"], "0")
+        self.assertEqual(rows[0]["particles"], "17472")
+        self.assertIn("| `ref-mls` | true | 0 | 17472 |", r.stdout)
+        r = run(PY, os.path.join(SCRIPTS, "plate.py"), "--steps=0", f"--csv={out}", f"--simulate={simulate}")
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn("--steps must be at least 1", r.stderr)
 
     def test_compare_runs(self):
         out = os.path.join(self.dir, "compare.md")

@@ -54,6 +54,7 @@
 #pragma once
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -75,11 +76,11 @@ struct CpicColour {
   std::uint32_t near = 0, side = 0;
 };
 inline bool incompatible(CpicColour a, CpicColour b) { return (a.near & b.near & (a.side ^ b.side)) != 0; }
-inline int first_incompatible(CpicColour a, CpicColour b) {
-  const std::uint32_t m = a.near & b.near & (a.side ^ b.side);
-  int r = 0;
-  while (!((m >> r) & 1u)) ++r;
-  return r;
+inline int first_incompatible(CpicColour a, CpicColour b) { return std::countr_zero(a.near & b.near & (a.side ^ b.side)); }
+// f(r) for every set bit r of m, lowest first (the surfaces in scene order).
+template <class F>
+inline void for_each_surface(std::uint32_t m, F&& f) {
+  for (; m != 0; m &= m - 1) f(std::countr_zero(m));
 }
 
 // The cpic colliders of a step: their poses at the step's start (colours, normals) and after
@@ -174,9 +175,7 @@ template <class T>
 CpicColour cpic_colour(const CpicSet<T>& s, std::uint32_t mask, const T x[3], T (*n)[3] = nullptr, T* gap = nullptr) {
   using std::sqrt;
   CpicColour col;
-  for (std::uint32_t m = mask; m != 0; m &= m - 1) {
-    int r = 0;
-    while (!((m >> r) & 1u)) ++r;
+  for_each_surface(mask, [&](int r) {
     const auto& sf = s.surfaces[std::size_t(r)];
     bool near = false, outside = false;
     T nl[3] = {T(0), T(1), T(0)};  // the outward normal (world), where near
@@ -246,7 +245,7 @@ CpicColour cpic_colour(const CpicSet<T>& s, std::uint32_t mask, const T x[3], T 
       for (int a = 0; a < 3; ++a) n[r][a] = nl[a] * sgn;
     }
     if (gap) gap[r] = g;
-  }
+  });
   return col;
 }
 
@@ -339,14 +338,7 @@ inline CpicPress<T> cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<
   double pushed[kMaxCpic][3] = {};  // per surface: what the body received from this particle
   for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     T dmv[3];
-    for (int r = 0; r < 3; ++r)
-      if constexpr (S == Scheme::pic)
-        dmv[r] = n.N * t.mv[r];
-      else
-        dmv[r] = n.N * (t.mv[r] + t.A(r, 0) * n.dpos[0] + t.A(r, 1) * n.dpos[1] + t.A(r, 2) * n.dpos[2]);
-    if constexpr (uses_grad_n(S))
-      for (int r = 0; r < 3; ++r)
-        dmv[r] = dmv[r] + t.Sf(r, 0) * n.gN[0] + t.Sf(r, 1) * n.gN[1] + t.Sf(r, 2) * n.gN[2];
+    node_momentum<S>(t, n, dmv);
     if (cp.near != 0) {
       T xi[3];
       node_position(n.i, n.j, n.k, k.dx, xi);
@@ -366,15 +358,13 @@ inline CpicPress<T> cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<
     scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
   });
   CpicPress<T> press;
-  for (std::uint32_t m = cp.near; m != 0; m &= m - 1) {
-    int r = 0;
-    while (!((m >> r) & 1u)) ++r;
+  for_each_surface(cp.near, [&](int r) {
     const double P = -(pushed[r][0] * double(nrm[r][0]) + pushed[r][1] * double(nrm[r][1]) + pushed[r][2] * double(nrm[r][2]));
     if (P > double(press.impulse)) {
       press.impulse = T(P);
       press.r = r;
     }
-  }
+  });
   return press;
 }
 
@@ -413,18 +403,10 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
         ghost = true;
       }
     }
-    if (!ghost) {
-      const auto* g = gather(n.i, n.j, n.k);
-      for (int a = 0; a < 3; ++a) vi[a] = T(g[a]);
-    }
-    for (int r = 0; r < 3; ++r) {
-      const T Nv = n.N * vi[r];
-      v[r] = v[r] + Nv;
-      if constexpr (S != Scheme::pic)
-        for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * n.dpos[c];
-      if constexpr (uses_grad_n(S))
-        for (int c = 0; c < 3; ++c) G(r, c) = G(r, c) + vi[r] * n.gN[c];
-    }
+    if (ghost)
+      add_node_velocity<S>(n, vi, v, B, G);
+    else
+      add_node_velocity<S>(n, gather(n.i, n.j, n.k), v, B, G);
   });
   // The particle's own contact: where this step's advection would carry it closer than the
   // skin to the face of a surface it is near (gap + dt vn < skin, vn its normal velocity
@@ -432,17 +414,15 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
   // the skin, (skin - gap) / dt, and its tangential one loses mu times that change (all of it
   // on a sticky surface); the body receives the opposite. The ghosts alone leave the nodes on the particle's side free to be
   // slower than an advancing plate, which then overtakes the particle.
-  for (std::uint32_t m = cp.near; m != 0; m &= m - 1) {
-    int r = 0;
-    while (!((m >> r) & 1u)) ++r;
+  for_each_surface(cp.near, [&](int r) {
     const RigidPose<T>* body = cpic_body_now(cs, r);
-    if (!body) continue;
+    if (!body) return;
     const T* n = nrm[r];
     T vb[3];
     body_velocity(*body, p.x, vb);
     T rel[3] = {v[0] - vb[0], v[1] - vb[1], v[2] - vb[2]};
     const T vn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
-    if (!(gap[r] + k.dt * vn < cs.skin)) continue;
+    if (!(gap[r] + k.dt * vn < cs.skin)) return;
     const T target = (cs.skin - gap[r]) / k.dt, dvn = target - vn;  // dvn > 0
     T vt[3];
     for (int a = 0; a < 3; ++a) vt[a] = rel[a] - vn * n[a];
@@ -456,17 +436,15 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
       v[a] = after;
     }
     imp.add(r, xd, d);
-  }
+  });
   // Coulomb friction, once per surface, on the normal impulse the particle exchanged with it in
   // this step: its P2G's press (the support its stress gave through the dropped pairs), the
   // ghosts' and the contact's normal parts. Its sliding relative to the body at x_p loses up to
   // mu (that impulse) / m_p of speed, never reversing; the body receives the opposite. Slip
   // surfaces only (a sticky one's ghosts and contact hold the particle already).
   if (press.r >= 0) normal[press.r] += double(press.impulse);
-  for (std::uint32_t m = cp.near; m != 0; m &= m - 1) {
-    int r = 0;
-    while (!((m >> r) & 1u)) ++r;
-    if (!(normal[r] > 0.0)) continue;
+  for_each_surface(cp.near, [&](int r) {
+    if (!(normal[r] > 0.0)) return;
     const RigidPose<T>* body = cpic_body_now(cs, r);
     if (body && body->surface != mpm::Surface::sticky && body->mu > T(0)) {
       const T* n = nrm[r];
@@ -487,7 +465,7 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
         imp.add(r, xd, d);
       }
     }
-  }
+  });
 }
 
 MPM_TARGET_END

@@ -232,6 +232,34 @@ inline void for_each_node(const Stencil<T, Order>& s, const StepConstants<T, Ord
   }
 }
 
+// The momentum one node of a particle's stencil receives in P2G: N_i (mv + A (x_i - x_p))
+// [+ Sf gradN_i].
+template <Scheme S, class T>
+[[gnu::always_inline]] inline void node_momentum(const P2GTerms<T>& t, const StencilNode<T>& n, T dmv[3]) {
+  for (int r = 0; r < 3; ++r)
+    if constexpr (S == Scheme::pic)
+      dmv[r] = n.N * t.mv[r];
+    else
+      dmv[r] = n.N * (t.mv[r] + t.A(r, 0) * n.dpos[0] + t.A(r, 1) * n.dpos[1] + t.A(r, 2) * n.dpos[2]);
+  if constexpr (uses_grad_n(S))
+    for (int r = 0; r < 3; ++r)
+      dmv[r] = dmv[r] + t.Sf(r, 0) * n.gN[0] + t.Sf(r, 1) * n.gN[1] + t.Sf(r, 2) * n.gN[2];
+}
+
+// What one node's velocity vi adds to G2P's sums v, B = sum N_i v_i (x_i - x_p)^T and
+// (APIC + gradN) G = sum v_i gradN_i^T.
+template <Scheme S, class T, class Vi>
+[[gnu::always_inline]] inline void add_node_velocity(const StencilNode<T>& n, const Vi* vi, T v[3], Mat3<T>& B, Mat3<T>& G) {
+  for (int r = 0; r < 3; ++r) {
+    const T Nv = n.N * T(vi[r]);
+    v[r] = v[r] + Nv;
+    if constexpr (S != Scheme::pic)
+      for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * n.dpos[c];
+    if constexpr (uses_grad_n(S))
+      for (int c = 0; c < 3; ++c) G(r, c) = G(r, c) + T(vi[r]) * n.gN[c];
+  }
+}
+
 // P2G of one particle. scatter(i, j, k, const T dmv[3], T dm) adds to node (i, j, k).
 template <Scheme S, int Order, class T, Model Md, class Scatter>
 inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k,
@@ -240,14 +268,7 @@ inline void p2g_particle(const ParticleState<T>& p, const StepConstants<T, Order
   const P2GTerms<T> t = p2g_terms<S>(p, k);
   for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     T dmv[3];
-    for (int r = 0; r < 3; ++r)
-      if constexpr (S == Scheme::pic)
-        dmv[r] = n.N * t.mv[r];
-      else
-        dmv[r] = n.N * (t.mv[r] + t.A(r, 0) * n.dpos[0] + t.A(r, 1) * n.dpos[1] + t.A(r, 2) * n.dpos[2]);
-    if constexpr (uses_grad_n(S))
-      for (int r = 0; r < 3; ++r)
-        dmv[r] = dmv[r] + t.Sf(r, 0) * n.gN[0] + t.Sf(r, 1) * n.gN[1] + t.Sf(r, 2) * n.gN[2];
+    node_momentum<S>(t, n, dmv);
     scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
   });
 }
@@ -259,17 +280,8 @@ inline void g2p_particle(ParticleState<T>& p, const StepConstants<T, Order, Md>&
   T v[3] = {T(0), T(0), T(0)};
   Mat3<T> B = Mat3<T>::zero();  // sum N_i v_i (x_i - x_p)^T
   Mat3<T> G = Mat3<T>::zero();  // sum v_i gradN_i^T (APIC + gradN only)
-  for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
-    const auto* vi = gather(n.i, n.j, n.k);
-    for (int r = 0; r < 3; ++r) {
-      const T Nv = n.N * T(vi[r]);
-      v[r] = v[r] + Nv;
-      if constexpr (S != Scheme::pic)
-        for (int c = 0; c < 3; ++c) B(r, c) = B(r, c) + Nv * n.dpos[c];
-      if constexpr (uses_grad_n(S))
-        for (int c = 0; c < 3; ++c) G(r, c) = G(r, c) + T(vi[r]) * n.gN[c];
-    }
-  });
+  for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k,
+                                                   [&](const StencilNode<T>& n) { add_node_velocity<S>(n, gather(n.i, n.j, n.k), v, B, G); });
   g2p_finish<S>(p, k, v, B, G);
 }
 
