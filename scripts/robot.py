@@ -8,6 +8,9 @@ is the world y of the body's own up axis (1 upright, below 0 rolled over).
     scripts/robot.py [--steps 10000] [--variant avx2-mls] [--threads 1]
                      [--csv results/robot.csv] [--png results/robot.png]
                      [--bodies-dir DIR]   # reuse DIR/<scene>-bodies.csv from an earlier run
+    scripts/robot.py --cost [--cost-threads 1,2] [--cost-csv results/robot-cost.csv]
+                     # what a step costs: bench --scene on both robots and on the same sand
+                     # bed without them, per phase, at each thread count
 
 The two scenes run at once, one process each (--threads each). Both files are written to a
 temporary name and renamed, so a failed run leaves the old ones.
@@ -47,6 +50,73 @@ def read_bodies(path):
     return [(float(r["t"]), float(r["x"]), float(r["y"]), up_y(r)) for r in rows]
 
 
+def bare_bed(scene_text):
+    """The robot scene without its colliders: the same sand bed, boundary and gravity."""
+    lines, skip = [], False
+    for line in scene_text.splitlines():
+        if line.startswith("[[collider]]"):
+            skip = True
+            continue
+        if line.startswith("[") and not line.startswith("[[collider]]"):
+            skip = False
+        if not skip:
+            lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def cost(a):
+    """bench --scene on each robot scene and on the bare bed, at each thread count, one bench run
+    each, the scenes alternating; writes the bench rows to --cost-csv and prints a table."""
+    if not os.access(a.bench, os.X_OK):
+        sys.exit(f"robot.py: {a.bench}: not found (build first)")
+    try:
+        threads = [int(t) for t in a.cost_threads.split(",")]
+    except ValueError:
+        sys.exit(f"robot.py: --cost-threads: expected comma-separated integers, got '{a.cost_threads}'")
+    rows, header = [], None
+    with tempfile.TemporaryDirectory() as tmp:
+        bed = Path(tmp) / "robot_bed.toml"
+        bed.write_text(bare_bed((ROOT / "scenes/robot_sand.toml").read_text()))
+        scenes = {"+1/R": ROOT / "scenes/robot_sand.toml", "-1/R": ROOT / "scenes/robot_sand_negative.toml", "bed": bed}
+        for n in threads:
+            for label, scene in scenes.items():
+                out = Path(tmp) / f"{label.replace('/', '')}-{n}.csv"
+                cmd = [a.bench, f"--scene={scene}", f"--variant={a.variant}", f"--threads={n}", f"--csv={out}"]
+                print("+", " ".join(cmd), file=sys.stderr)
+                r = subprocess.run(cmd, capture_output=True, text=True)
+                if r.returncode != 0:
+                    sys.exit(f"robot.py: bench failed on {scene}:\n{r.stderr}")
+                with open(out) as f:
+                    rd = csv.DictReader(f)
+                    header = ["robot"] + rd.fieldnames
+                    for row in rd:
+                        rows.append({"robot": label, **row})
+    tmpfile = a.cost_csv + ".tmp"
+    with open(tmpfile, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=header)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmpfile, a.cost_csv)
+    print(f"wrote {a.cost_csv}")
+    ns = {(r["robot"], int(r["threads"]), r["phase"]): float(r["ns_per_particle_median"]) for r in rows}
+    ci = {(r["robot"], int(r["threads"]), r["phase"]): (r["ci_low"], r["ci_high"]) for r in rows}
+    parts = {r["robot"]: int(r["particles"]) for r in rows}
+    dt = next(float(l.split("=")[1]) for l in open(ROOT / "scenes/robot_sand.toml") if l.strip().startswith("dt"))
+    steps = int(round(2 * math.pi / abs(motor_speed(ROOT / "scenes/robot_sand.toml")) / dt))
+    print("| scene | threads | sort | P2G | grid | G2P | step [95 % CI] | step / bed | a gait cycle |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for n in threads:
+        for label in scenes:
+            st = ns.get((label, n, "step"))
+            if st is None:
+                continue
+            lo, hi = ci[(label, n, "step")]
+            ph = [ns.get((label, n, p)) for p in ("sort", "p2g", "grid", "g2p")]
+            cyc = st * 1e-9 * parts[label] * steps
+            print(f"| {label} | {n} | " + " | ".join("-" if v is None else f"{v:.1f}" for v in ph) +
+                  f" | {st:.1f} [{float(lo):.1f}, {float(hi):.1f}] | {st / ns[('bed', n, 'step')]:.2f} | {cyc / 60:.1f} min |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=10000)
@@ -56,7 +126,13 @@ def main():
     ap.add_argument("--png", default=str(ROOT / "results/robot.png"))
     ap.add_argument("--simulate", default=str(ROOT / "build/release/bench/simulate"))
     ap.add_argument("--bodies-dir", help="read DIR/<scene>-bodies.csv instead of running simulate")
+    ap.add_argument("--cost", action="store_true", help="time the step instead (bench --scene), robots against the bare bed")
+    ap.add_argument("--cost-threads", default="1,2")
+    ap.add_argument("--cost-csv", default=str(ROOT / "results/robot-cost.csv"))
+    ap.add_argument("--bench", default=str(ROOT / "build/release/bench/bench"))
     a = ap.parse_args()
+    if a.cost:
+        return cost(a)
     if a.steps <= 0:
         sys.exit("robot.py: --steps must be positive")
     with tempfile.TemporaryDirectory() as tmp:

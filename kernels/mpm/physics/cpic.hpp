@@ -28,8 +28,9 @@
 //   and then the particle's own contact: where the step's advection would carry it through
 //        the face of a surface it is near, its velocity relative to the body loses the normal
 //        part that would cross (it stops dx / 100 short of the face; on a sticky surface the
-//        tangential part too). Our addition: the ghosts alone let an advancing plate overtake
-//        the particles ahead of it, whose other nodes are slower.
+//        tangential part too). Our addition: with ghosts alone an advancing plate would
+//        overtake the particles ahead of it, whose other nodes are slower (an argument, not
+//        measured).
 //   and last Coulomb friction, one cap per surface: the particle's sliding relative to the
 //        body loses up to mu J_n / m_p of speed, J_n the normal impulse it exchanged with the
 //        surface in the step (its P2G's press through the dropped pairs, the ghosts' and the
