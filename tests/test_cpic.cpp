@@ -80,45 +80,14 @@ TEST_P(CpicCoupling, AgreesWithReference) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   const mpm_test::MovingBody p = cpic_sphere_into_body();
   if (!takes_cpic(*t, p)) return;
-  const mpm::VariantInfo& ref = mpm::reference_for(*t_info);
-  auto r = mpm::make_variant(ref);
-  t->set_up(p.params, p.particles);
-  r->set_up(p.params, p.particles);
-  const int steps = 30;
-  for (int s = 0; s < steps; ++s) {
-    t->step();
-    r->step();
-  }
-  mpm::Particles<double> a, b;
-  t->read_particles(a);
-  r->read_particles(b);
-  const double tol = mpm::tolerance_for(*t_info);
-  EXPECT_LE(mpm::compare_particles(a, b).max(), 20 * tol);
-  const mpm::RigidBodyState &x = t->bodies().body[0], &y = r->bodies().body[0];
-  for (int k = 0; k < 3; ++k) {
-    EXPECT_NEAR(x.c[k], y.c[k], 20 * tol) << "centre " << k;
-    EXPECT_NEAR(x.v[k], y.v[k], 20 * tol * 2.0) << "velocity " << k;
-    EXPECT_NEAR(x.w[k], y.w[k], 20 * tol * 3.0) << "angular velocity " << k;
-  }
+  mpm_test::expect_body_scene_agrees(*t, *t_info, p);
 }
 
 TEST_P(CpicCoupling, ThreadCountInvariant) {
   MPM_MAKE_OR_SKIP(t, GetParam());
   const mpm_test::MovingBody p = cpic_sphere_into_body();
   if (!takes_cpic(*t, p)) return;
-  mpm::RigidBodyState one, two;
-  for (int threads : {1, 2}) {
-    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
-    auto v = mpm::make_variant(*t_info);
-    v->set_up(p.params, p.particles);
-    for (int s = 0; s < 10; ++s) v->step();
-    (threads == 1 ? one : two) = v->bodies().body[0];
-  }
-  for (int k = 0; k < 3; ++k) {
-    EXPECT_EQ(one.c[k], two.c[k]);
-    EXPECT_EQ(one.v[k], two.v[k]);
-    EXPECT_EQ(one.w[k], two.w[k]);
-  }
+  mpm_test::expect_body_thread_invariant(*t_info, p);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllVariants, CpicCoupling, testing::ValuesIn(mpm_test::all_variant_names()),

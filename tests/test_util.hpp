@@ -3,6 +3,7 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <array>
@@ -11,6 +12,8 @@
 #include <vector>
 
 #include "mpm/grid.hpp"
+#include "mpm/harness/compare.hpp"
+#include "mpm/harness/verify.hpp"
 #include "mpm/harness/scene.hpp"
 #include "mpm/particles.hpp"
 #include "mpm/physics/compact_kernel.hpp"
@@ -214,6 +217,47 @@ inline double total_mass(const mpm::Particles<double>& ps) {
   double m = 0;
   for (std::size_t i = 0; i < ps.size(); ++i) m += ps.mass()[i];
   return m;
+}
+
+// Runs variant t and the reference of its scheme on scene p for `steps` steps and expects the
+// particles and the first free body to agree within 20 times the variant's tolerance.
+inline void expect_body_scene_agrees(mpm::Transfer& t, const mpm::VariantInfo& info, const MovingBody& p, int steps = 30) {
+  auto r = mpm::make_variant(mpm::reference_for(info));
+  t.set_up(p.params, p.particles);
+  r->set_up(p.params, p.particles);
+  for (int s = 0; s < steps; ++s) {
+    t.step();
+    r->step();
+  }
+  mpm::Particles<double> a, b;
+  t.read_particles(a);
+  r->read_particles(b);
+  const double tol = mpm::tolerance_for(info);
+  EXPECT_LE(mpm::compare_particles(a, b).max(), 20 * tol);
+  const mpm::RigidBodyState &x = t.bodies().body[0], &y = r->bodies().body[0];
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(x.c[k], y.c[k], 20 * tol) << "centre " << k;
+    EXPECT_NEAR(x.v[k], y.v[k], 20 * tol * 2.0) << "velocity " << k;
+    EXPECT_NEAR(x.w[k], y.w[k], 20 * tol * 3.0) << "angular velocity " << k;
+  }
+}
+
+// Expects the first free body's state after 10 steps of scene p to be the same bits at 1 and
+// 2 threads.
+inline void expect_body_thread_invariant(const mpm::VariantInfo& info, const MovingBody& p) {
+  mpm::RigidBodyState one, two;
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, std::size_t(threads));
+    auto v = mpm::make_variant(info);
+    v->set_up(p.params, p.particles);
+    for (int s = 0; s < 10; ++s) v->step();
+    (threads == 1 ? one : two) = v->bodies().body[0];
+  }
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(one.c[k], two.c[k]);
+    EXPECT_EQ(one.v[k], two.v[k]);
+    EXPECT_EQ(one.w[k], two.w[k]);
+  }
 }
 
 inline MovingBody moving_body(double speed_cells) {

@@ -318,6 +318,17 @@ void cpic_kick(const CpicSet<T>& s, const CpicImpulses& imp, RigidBodies* bodies
   }
 }
 
+// The first surface that makes a particle of colour cp and stencil node n incompatible, or -1;
+// xi gets the node's position when the particle is near a surface.
+template <class T>
+inline int incompatible_surface(const CpicSet<T>& cs, std::uint32_t mask, CpicColour cp, const StencilNode<T>& n, T dx,
+                                T xi[3]) {
+  if (cp.near == 0) return -1;
+  node_position(n.i, n.j, n.k, dx, xi);
+  const CpicColour ci = cpic_colour(cs, mask & cp.near, xi);
+  return incompatible(cp, ci) ? first_incompatible(cp, ci) : -1;
+}
+
 // How hard a particle pressed on a surface through its dropped P2G pairs: the normal part
 // P = max(0, -n . sum d) of what the body received from it (n toward the particle), on the
 // surface r it pressed hardest (-1: none). G2P's friction on the particle is bounded by mu P.
@@ -340,21 +351,16 @@ inline CpicPress<T> cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<
   for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     T dmv[3];
     node_momentum<S>(t, n, dmv);
-    if (cp.near != 0) {
-      T xi[3];
-      node_position(n.i, n.j, n.k, k.dx, xi);
-      const CpicColour ci = cpic_colour(cs, mask & cp.near, xi);
-      if (incompatible(cp, ci)) {
-        const int r = first_incompatible(cp, ci);
-        double xd[3], d[3];
-        for (int a = 0; a < 3; ++a) {
-          xd[a] = double(xi[a]);
-          d[a] = double(dmv[a]) - double(n.N) * double(t.mv[a]);  // the body's: + what the material lost
-        }
-        imp.add(r, xd, d);
-        for (int a = 0; a < 3; ++a) pushed[r][a] += d[a];
-        return;
+    T xi[3];
+    if (const int r = incompatible_surface(cs, mask, cp, n, k.dx, xi); r >= 0) {
+      double xd[3], d[3];
+      for (int a = 0; a < 3; ++a) {
+        xd[a] = double(xi[a]);
+        d[a] = double(dmv[a]) - double(n.N) * double(t.mv[a]);  // the body's: + what the material lost
       }
+      imp.add(r, xd, d);
+      for (int a = 0; a < 3; ++a) pushed[r][a] += d[a];
+      return;
     }
     scatter(n.i, n.j, n.k, dmv, n.N * p.mass);
   });
@@ -387,22 +393,17 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
   for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
     T vi[3];
     bool ghost = false;
-    if (cp.near != 0) {
-      T xi[3];
-      node_position(n.i, n.j, n.k, k.dx, xi);
-      const CpicColour ci = cpic_colour(cs, mask & cp.near, xi);
-      if (incompatible(cp, ci)) {
-        const int r = first_incompatible(cp, ci);
-        cpic_ghost(cs, r, nrm[r], xi, p.v, vi);
-        double xd[3], d[3];
-        for (int a = 0; a < 3; ++a) {  // what the rule changed of the free flight's velocity
-          xd[a] = double(xi[a]);
-          d[a] = -double(p.mass) * double(n.N) * (double(vi[a]) - (double(p.v[a]) + double(cs.g_dt[a])) * double(cs.damp));
-        }
-        normal[r] -= d[0] * double(nrm[r][0]) + d[1] * double(nrm[r][1]) + d[2] * double(nrm[r][2]);
-        imp.add(r, xd, d);
-        ghost = true;
+    T xi[3];
+    if (const int r = incompatible_surface(cs, mask, cp, n, k.dx, xi); r >= 0) {
+      cpic_ghost(cs, r, nrm[r], xi, p.v, vi);
+      double xd[3], d[3];
+      for (int a = 0; a < 3; ++a) {  // what the rule changed of the free flight's velocity
+        xd[a] = double(xi[a]);
+        d[a] = -double(p.mass) * double(n.N) * (double(vi[a]) - (double(p.v[a]) + double(cs.g_dt[a])) * double(cs.damp));
       }
+      normal[r] -= d[0] * double(nrm[r][0]) + d[1] * double(nrm[r][1]) + d[2] * double(nrm[r][2]);
+      imp.add(r, xd, d);
+      ghost = true;
     }
     if (ghost)
       add_node_velocity<S>(n, vi, v, B, G);
