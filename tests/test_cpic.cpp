@@ -29,8 +29,6 @@ namespace {
 mpm_test::MovingBody cpic_sphere_into_body(mpm::Surface surface = mpm::Surface::slip) {
   return mpm_test::sphere_into_body(surface, true);
 }
-using mpm_test::material_momentum;
-using mpm_test::total_mass;
 
 class CpicCoupling : public testing::TestWithParam<std::string> {};
 
@@ -50,20 +48,12 @@ TEST_P(CpicCoupling, MomentumBalance) {
     t->set_up(p.params, p.particles);
     const int steps = 40;
     for (int s = 0; s < steps; ++s) t->step();
-    mpm::Particles<double> out;
-    t->read_particles(out);
     ASSERT_EQ(t->bodies().body.size(), 1u);
     const mpm::RigidBodyState& b = t->bodies().body[0];
     const mpm::Collider& c = p.params.effects.colliders[0];
-    const double T = steps * p.params.dt, M = c.mass, m = total_mass(p.particles);
-    const std::array<double, 3> p0 = material_momentum(p.particles), p1 = material_momentum(out);
-    double worst = 0, scale = M * 2.0 + (M + m) * 9.8 * T;
-    for (int a = 0; a < 3; ++a) {
-      const double before = p0[a] + M * c.velocity[a], after = p1[a] + M * b.v[a];
-      worst = std::max(worst, std::fabs(after - before - (M + m) * p.params.gravity[a] * T));
-    }
-    const double tol = (t_info->precision == mpm::Precision::f64 ? 1e-12 : 5e-6) * scale;
-    EXPECT_LE(worst, tol) << "momentum not balanced, surface " << mpm::to_string(surface);
+    const mpm_test::MomentumCheck mc = mpm_test::body_momentum_balance(p, *t, steps);
+    const double tol = (t_info->precision == mpm::Precision::f64 ? 1e-12 : 5e-6) * mc.scale;
+    EXPECT_LE(mc.worst, tol) << "momentum not balanced, surface " << mpm::to_string(surface);
     // The test tests something: the material pushed the sphere back and turned it, and the
     // pairs went through the rule.
     EXPECT_GT(b.v[0] - c.velocity[0], 0.4) << "the sphere felt nothing";
@@ -71,8 +61,9 @@ TEST_P(CpicCoupling, MomentumBalance) {
     const mpm::CpicStats& st = *t->cpic_stats();
     EXPECT_GT(st.pairs, 0u) << "no incompatible pair in the last step";
     EXPECT_GT(st.on_path, 0u);
-    if (t_info->order == 2)  // (the cubic kernel's band, 4 dx, reaches every particle of this small body)
+    if (t_info->order == 2) {  // (the cubic kernel's band, 4 dx, reaches every particle of this small body)
       EXPECT_LT(st.on_path, st.units) << "every " << st.unit << " on the CPIC path: the choice chose nothing";
+    }
   }
 }
 

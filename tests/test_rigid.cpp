@@ -48,20 +48,13 @@ TEST_P(RigidCoupling, MomentumBalance) {
     }
     const int steps = 40;
     for (int s = 0; s < steps; ++s) t->step();
-    mpm::Particles<double> out;
-    t->read_particles(out);
     ASSERT_EQ(t->bodies().body.size(), 1u);
     const mpm::RigidBodyState& b = t->bodies().body[0];
     const mpm::Collider& c = p.params.effects.colliders[0];
-    const double T = steps * p.params.dt, M = c.mass, m = total_mass(p.particles);
-    const std::array<double, 3> p0 = material_momentum(p.particles), p1 = material_momentum(out);
-    double worst = 0, scale = M * 2.0 + (M + m) * 9.8 * T;
-    for (int a = 0; a < 3; ++a) {
-      const double before = p0[a] + M * c.velocity[a], after = p1[a] + M * b.v[a];
-      worst = std::max(worst, std::fabs(after - before - (M + m) * p.params.gravity[a] * T));
-    }
-    const double tol = (t_info->precision == mpm::Precision::f64 ? 1e-12 : 2e-6) * scale;
-    EXPECT_LE(worst, tol) << "momentum not balanced, surface " << mpm::to_string(surface);
+    const double T = steps * p.params.dt;
+    const mpm_test::MomentumCheck mc = mpm_test::body_momentum_balance(p, *t, steps);
+    const double tol = (t_info->precision == mpm::Precision::f64 ? 1e-12 : 2e-6) * mc.scale;
+    EXPECT_LE(mc.worst, tol) << "momentum not balanced, surface " << mpm::to_string(surface);
     // The test tests something: the material pushed the sphere back (it left the prescribed
     // free flight by more than 20 % of its speed) and turned it.
     EXPECT_GT(b.v[0] - (c.velocity[0]), 0.4) << "the sphere felt nothing";

@@ -219,6 +219,28 @@ inline double total_mass(const mpm::Particles<double>& ps) {
   return m;
 }
 
+// Momentum after `steps` steps of t on scene p (its first collider a free body): the largest
+// component of (material + body momentum now) - (at the start) - gravity's impulse on both,
+// and the scale it is judged by (the body's momentum and gravity's impulse).
+struct MomentumCheck {
+  double worst = 0.0, scale = 0.0;
+};
+inline MomentumCheck body_momentum_balance(const MovingBody& p, const mpm::Transfer& t, int steps) {
+  mpm::Particles<double> out;
+  t.read_particles(out);
+  const mpm::RigidBodyState& b = t.bodies().body[0];
+  const mpm::Collider& c = p.params.effects.colliders[0];
+  const double T = steps * p.params.dt, M = c.mass, m = total_mass(p.particles);
+  const std::array<double, 3> p0 = material_momentum(p.particles), p1 = material_momentum(out);
+  MomentumCheck r;
+  r.scale = M * 2.0 + (M + m) * 9.8 * T;
+  for (int a = 0; a < 3; ++a) {
+    const double before = p0[a] + M * c.velocity[a], after = p1[a] + M * b.v[a];
+    r.worst = std::max(r.worst, std::fabs(after - before - (M + m) * p.params.gravity[a] * T));
+  }
+  return r;
+}
+
 // Runs variant t and the reference of its scheme on scene p for `steps` steps and expects the
 // particles and the first free body to agree within 20 times the variant's tolerance.
 inline void expect_body_scene_agrees(mpm::Transfer& t, const mpm::VariantInfo& info, const MovingBody& p, int steps = 30) {

@@ -250,7 +250,12 @@ class BlockedTransfer final : public Transfer {
         }
       }
       cpic_stats_ = CpicStats{"blocks", active.size(), cpic_blocks_.size(), 0};
-      cpic_press_.assign(st_.particles().size(), CpicPress<T>{});
+      // P2G writes it for every particle of a CPIC block, which G2P alone reads; a G2P
+      // without its P2G (tests) presses nothing.
+      if (p2g)
+        cpic_press_.resize(st_.particles().size());
+      else
+        cpic_press_.assign(st_.particles().size(), CpicPress<T>{});
     }
     if (!p2g) cpic_refresh_velocities(cpic_, prm, time_, &bodies_);
     cpic_imp_.assign(cpic_blocks_.size(), CpicImpulses{});

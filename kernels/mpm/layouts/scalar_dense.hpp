@@ -119,7 +119,7 @@ class ScalarDense final : public SoaDenseBase<T> {
       cpic_ = cpic_at<T, Order>(params_, time_, &bodies_);
       cpic_ready_ = true;
       cpic_stats_ = CpicStats{"particles", n, 0, 0};
-      cpic_press_.assign(n, CpicPress<T>{});
+      cpic_press_.resize(n);  // written below for every particle on the path, which G2P alone reads
       CpicImpulses imp;
       for (std::size_t i = 0; i < n; ++i) {
         const ParticleState<T> p = load_particle<k.plastic>(particles_, i);

@@ -272,6 +272,23 @@ inline bool may_touch(const ColliderBound& b, const double lo_in[3], const doubl
   return true;
 }
 
+// x in the frame of a pose with axes R (columns) about c: d = R^T (x - c).
+template <class T>
+inline void to_local(const T R[3][3], const T c[3], const T x[3], T d[3]) {
+  const T r[3] = {x[0] - c[0], x[1] - c[1], x[2] - c[2]};
+  for (int k = 0; k < 3; ++k) d[k] = R[0][k] * r[0] + R[1][k] * r[1] + R[2][k] * r[2];
+}
+
+// The arc's angle of a point d in its frame, atan2(d_1, d_0) taken into [a0, a0 + 2 pi).
+template <class T>
+inline T arc_angle(const ArcPose<T>& p, const T d[3]) {
+  const T two_pi = T(6.283185307179586);
+  T phi = T(std::atan2(d[1], d[0]));
+  while (phi < p.a0) phi = phi + two_pi;
+  while (phi >= p.a0 + two_pi) phi = phi - two_pi;
+  return phi;
+}
+
 // The collider's velocity at x: v + w x (x - c).
 template <class T>
 inline void body_velocity(const RigidPose<T>& b, const T x[3], T vc[3]) {
@@ -329,10 +346,9 @@ inline void apply_sphere(const SpherePose<T>& p, const T x[3], T v[3]) {
 
 template <Surface S, class T>
 inline void apply_box(const BoxPose<T>& p, const T x[3], T v[3]) {
-  const T r[3] = {x[0] - p.body.c[0], x[1] - p.body.c[1], x[2] - p.body.c[2]};
-  T d[3], gap[3];  // d = R^T r; gap_k = half_k - |d_k| (>= 0 inside)
+  T d[3], gap[3];  // d = R^T (x - c); gap_k = half_k - |d_k| (>= 0 inside)
+  to_local(p.R, p.body.c, x, d);
   for (int k = 0; k < 3; ++k) {
-    d[k] = p.R[0][k] * r[0] + p.R[1][k] * r[1] + p.R[2][k] * r[2];
     gap[k] = p.half[k] - (d[k] < T(0) ? -d[k] : d[k]);
     if (gap[k] < T(0)) return;
   }
@@ -361,20 +377,15 @@ inline void add_reaction(RigidBodyState& b, T m, const double x[3], const T v0[3
 
 template <Surface S, class T>
 inline void apply_arc(const ArcPose<T>& p, const T x[3], T v[3]) {
-  using std::atan2;
   using std::sqrt;
-  const T r[3] = {x[0] - p.body.c[0], x[1] - p.body.c[1], x[2] - p.body.c[2]};
   T d[3];
-  for (int k = 0; k < 3; ++k) d[k] = p.R[0][k] * r[0] + p.R[1][k] * r[1] + p.R[2][k] * r[2];
+  to_local(p.R, p.body.c, x, d);
   const T rho = sqrt(d[0] * d[0] + d[1] * d[1]);
   const T radial = rho - p.radius;
   const T g_radial = p.half_thickness - (radial < T(0) ? -radial : radial);
   const T g_axial = p.half_width - (d[2] < T(0) ? -d[2] : d[2]);
   if (g_radial < T(0) || g_axial < T(0)) return;
-  const T two_pi = T(6.283185307179586);
-  T phi = atan2(d[1], d[0]);
-  while (phi < p.a0) phi = phi + two_pi;
-  while (phi >= p.a0 + two_pi) phi = phi - two_pi;
+  const T phi = arc_angle(p, d);
   if (phi > p.a1) return;
   const T g0 = rho * (phi - p.a0), g1 = rho * (p.a1 - phi);
   T nl[3];  // the normal in the arc's frame

@@ -1,4 +1,4 @@
-// CPIC, the compatibility rule near thin rigid surfaces (docs/design.md §14; MLS-MPM paper,
+// CPIC, the compatibility rule near thin rigid surfaces (docs/design.md §13; MLS-MPM paper,
 // section 5): a particle and a grid node on opposite sides of a rigid surface do not
 // exchange momentum, so that a leg thinner than a cell neither lets the material through nor
 // drags the material behind it along.
@@ -108,13 +108,6 @@ struct CpicSet {
   bool empty() const { return surfaces.empty(); }
 };
 
-// The scene's cpic colliders (none: an empty set).
-inline bool scene_has_cpic(const SimParams& p) {
-  for (const Collider& c : p.effects.colliders)
-    if (c.cpic) return true;
-  return false;
-}
-
 // Order: the kernel's order (its width W = Order + 1 sets the band).
 template <class T, int Order = 2>
 CpicSet<T> cpic_at(const SimParams& p, double t, const RigidBodies* bodies) {
@@ -152,22 +145,6 @@ std::uint32_t cpic_mask_near_box(const CpicSet<T>& s, const double lo[3], const 
   return m;
 }
 
-namespace cpic_detail {
-// x in the frame of a pose with axes R (columns): R^T (x - c).
-template <class T>
-inline void local(const T R[3][3], const T c[3], const T x[3], T d[3]) {
-  const T r[3] = {x[0] - c[0], x[1] - c[1], x[2] - c[2]};
-  for (int k = 0; k < 3; ++k) d[k] = R[0][k] * r[0] + R[1][k] * r[1] + R[2][k] * r[2];
-}
-template <class T>
-inline T wrap_angle(T phi, T a0) {
-  const T two_pi = T(2.0 * 3.14159265358979323846);
-  while (phi < a0) phi = phi + two_pi;
-  while (phi >= a0 + two_pi) phi = phi - two_pi;
-  return phi;
-}
-}  // namespace cpic_detail
-
 // The colour of x for the surfaces in `mask`; with n, also each surface's unit normal at x
 // turned toward x's side (n[r], for the surfaces x is near), and with gap, x's distance to
 // the surface on its side (the sphere's or box's, inside or out; the arc's face, negative
@@ -197,7 +174,7 @@ CpicColour cpic_colour(const CpicSet<T>& s, std::uint32_t mask, const T x[3], T 
       case Shape::box: {
         const auto& bx = s.start.boxes[sf.index];
         T d[3], q[3];
-        cpic_detail::local(bx.R, bx.body.c, x, d);
+        to_local(bx.R, bx.body.c, x, d);
         T out2 = T(0);
         int kmax = 0;
         for (int k = 0; k < 3; ++k) {
@@ -208,31 +185,30 @@ CpicColour cpic_colour(const CpicSet<T>& s, std::uint32_t mask, const T x[3], T 
         outside = out2 > T(0);
         near = !outside || out2 < s.band * s.band;
         g = outside ? sqrt(out2) : -q[kmax];
-        T g[3] = {T(0), T(0), T(0)};  // the outward normal in the box's frame
+        T nb[3] = {T(0), T(0), T(0)};  // the outward normal in the box's frame
         if (outside) {
           const T inv = T(1) / sqrt(out2);
-          for (int k = 0; k < 3; ++k) g[k] = q[k] > T(0) ? (d[k] < T(0) ? -q[k] : q[k]) * inv : T(0);
+          for (int k = 0; k < 3; ++k) nb[k] = q[k] > T(0) ? (d[k] < T(0) ? -q[k] : q[k]) * inv : T(0);
         } else {
-          g[kmax] = d[kmax] < T(0) ? T(-1) : T(1);
+          nb[kmax] = d[kmax] < T(0) ? T(-1) : T(1);
         }
-        for (int a = 0; a < 3; ++a) nl[a] = bx.R[a][0] * g[0] + bx.R[a][1] * g[1] + bx.R[a][2] * g[2];
+        for (int a = 0; a < 3; ++a) nl[a] = bx.R[a][0] * nb[0] + bx.R[a][1] * nb[1] + bx.R[a][2] * nb[2];
         break;
       }
       case Shape::arc: {
         const auto& ar = s.start.arcs[sf.index];
         T d[3];
-        cpic_detail::local(ar.R, ar.body.c, x, d);
+        to_local(ar.R, ar.body.c, x, d);
         const T rho = sqrt(d[0] * d[0] + d[1] * d[1]);
         const T radial = rho - ar.radius;
         if ((radial < T(0) ? -radial : radial) < s.band && (d[2] < T(0) ? -d[2] : d[2]) <= ar.half_width && rho > T(0)) {
-          const T phi = cpic_detail::wrap_angle(T(std::atan2(d[1], d[0])), ar.a0);
-          near = phi <= ar.a1;
+          near = arc_angle(ar, d) <= ar.a1;
         }
         outside = radial > T(0);
         g = (radial < T(0) ? -radial : radial) - ar.half_thickness;
         if (rho > T(0)) {
-          const T g[2] = {d[0] / rho, d[1] / rho};
-          for (int a = 0; a < 3; ++a) nl[a] = ar.R[a][0] * g[0] + ar.R[a][1] * g[1];
+          const T na[2] = {d[0] / rho, d[1] / rho};  // the radial direction in the arc's frame
+          for (int a = 0; a < 3; ++a) nl[a] = ar.R[a][0] * na[0] + ar.R[a][1] * na[1];
         }
         break;
       }
@@ -250,8 +226,6 @@ CpicColour cpic_colour(const CpicSet<T>& s, std::uint32_t mask, const T x[3], T 
   return col;
 }
 
-// The ghost velocity of node x_i for particle velocity vp against surface r with normal n
-// (toward the particle's side): vp under the surface's rule, with the body's velocity now.
 // Surface r's rigid motion after the grid update (null for a plane, which the parser refuses).
 template <class T>
 inline const RigidPose<T>* cpic_body_now(const CpicSet<T>& s, int r) {
@@ -265,6 +239,9 @@ inline const RigidPose<T>* cpic_body_now(const CpicSet<T>& s, int r) {
   return nullptr;
 }
 
+// The ghost velocity of node x_i for particle velocity vp against surface r with normal n
+// (toward the particle's side): vp in free flight under the surface's rule, with the body's
+// velocity now.
 template <class T>
 inline void cpic_ghost(const CpicSet<T>& s, int r, const T n[3], const T xi[3], const T vp[3], T out[3]) {
   const RigidPose<T>* body = cpic_body_now(s, r);
@@ -329,6 +306,17 @@ inline int incompatible_surface(const CpicSet<T>& cs, std::uint32_t mask, CpicCo
   return incompatible(cp, ci) ? first_incompatible(cp, ci) : -1;
 }
 
+// A velocity v at x relative to a body, split along the unit normal n: vn = (v - v_b) . n and
+// the tangential part vt; vb gets the body's velocity at x.
+template <class T>
+inline T relative_to_body(const RigidPose<T>& body, const T x[3], const T v[3], const T n[3], T vb[3], T vt[3]) {
+  body_velocity(body, x, vb);
+  const T rel[3] = {v[0] - vb[0], v[1] - vb[1], v[2] - vb[2]};
+  const T vn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
+  for (int a = 0; a < 3; ++a) vt[a] = rel[a] - vn * n[a];
+  return vn;
+}
+
 // How hard a particle pressed on a surface through its dropped P2G pairs: the normal part
 // P = max(0, -n . sum d) of what the body received from it (n toward the particle), on the
 // surface r it pressed hardest (-1: none). G2P's friction on the particle is bounded by mu P.
@@ -376,13 +364,13 @@ inline CpicPress<T> cpic_p2g_particle(const ParticleState<T>& p, const P2GTerms<
 }
 
 // G2P sums of one particle on the cpic path, as g2p_particle forms them before g2p_finish:
-// v and B (and G), with ghost velocities at the incompatible nodes; the body's impulses
-// -m_p N (v^ - v_p) go to imp. gather as g2p_particle's.
-// press: what the particle's P2G returned (its friction, after the contact).
+// v and B (and G), with ghost velocities at the incompatible nodes, then the particle's
+// contact and friction on v; the body's impulses (the opposite of each change) go to imp.
+// gather as g2p_particle's; press: what the particle's P2G returned.
 template <Scheme S, int Order, class T, Model Md, class Gather>
 inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Order, Md>& k, const CpicSet<T>& cs,
                           std::uint32_t mask, CpicImpulses& imp, Gather&& gather, T v[3], Mat3<T>& B, Mat3<T>& G,
-                          CpicPress<T> press = {}) {
+                          CpicPress<T> press) {
   const Stencil<T, Order> s = stencil_at<Order>(p.x, k.inv_dx);
   T nrm[kMaxCpic][3], gap[kMaxCpic];
   const CpicColour cp = cpic_colour(cs, mask, p.x, nrm, gap);
@@ -391,10 +379,9 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
   B = Mat3<T>::zero();
   G = Mat3<T>::zero();
   for_each_node<uses_grad_n(S), S != Scheme::pic>(s, k, [&](const StencilNode<T>& n) {
-    T vi[3];
-    bool ghost = false;
     T xi[3];
     if (const int r = incompatible_surface(cs, mask, cp, n, k.dx, xi); r >= 0) {
+      T vi[3];
       cpic_ghost(cs, r, nrm[r], xi, p.v, vi);
       double xd[3], d[3];
       for (int a = 0; a < 3; ++a) {  // what the rule changed of the free flight's velocity
@@ -403,31 +390,24 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
       }
       normal[r] -= d[0] * double(nrm[r][0]) + d[1] * double(nrm[r][1]) + d[2] * double(nrm[r][2]);
       imp.add(r, xd, d);
-      ghost = true;
-    }
-    if (ghost)
       add_node_velocity<S>(n, vi, v, B, G);
-    else
-      add_node_velocity<S>(n, gather(n.i, n.j, n.k), v, B, G);
+      return;
+    }
+    add_node_velocity<S>(n, gather(n.i, n.j, n.k), v, B, G);
   });
   // The particle's own contact: where this step's advection would carry it closer than the
   // skin to the face of a surface it is near (gap + dt vn < skin, vn its normal velocity
   // relative to the body at x_p), its normal velocity becomes the one that ends the step at
-  // the skin, (skin - gap) / dt, and its tangential one loses mu times that change (all of it
-  // on a sticky surface); the body receives the opposite. The ghosts alone leave the nodes on the particle's side free to be
-  // slower than an advancing plate, which then overtakes the particle.
+  // the skin, (skin - gap) / dt (on a sticky surface its tangential one too: the friction on
+  // a slip one comes below); the body receives the opposite.
   for_each_surface(cp.near, [&](int r) {
     const RigidPose<T>* body = cpic_body_now(cs, r);
     if (!body) return;
     const T* n = nrm[r];
-    T vb[3];
-    body_velocity(*body, p.x, vb);
-    T rel[3] = {v[0] - vb[0], v[1] - vb[1], v[2] - vb[2]};
-    const T vn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
+    T vb[3], vt[3];
+    const T vn = relative_to_body(*body, p.x, v, n, vb, vt);
     if (!(gap[r] + k.dt * vn < cs.skin)) return;
     const T target = (cs.skin - gap[r]) / k.dt, dvn = target - vn;  // dvn > 0
-    T vt[3];
-    for (int a = 0; a < 3; ++a) vt[a] = rel[a] - vn * n[a];
     const T keep = body->surface == mpm::Surface::sticky ? T(0) : T(1);  // slip: friction below
     normal[r] += double(p.mass) * double(dvn);
     double xd[3], d[3];
@@ -449,12 +429,8 @@ inline void cpic_g2p_sums(const ParticleState<T>& p, const StepConstants<T, Orde
     if (!(normal[r] > 0.0)) return;
     const RigidPose<T>* body = cpic_body_now(cs, r);
     if (body && body->surface != mpm::Surface::sticky && body->mu > T(0)) {
-      const T* n = nrm[r];
-      T vb[3];
-      body_velocity(*body, p.x, vb);
-      const T rel[3] = {v[0] - vb[0], v[1] - vb[1], v[2] - vb[2]};
-      const T vn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2];
-      const T vt[3] = {rel[0] - vn * n[0], rel[1] - vn * n[1], rel[2] - vn * n[2]};
+      T vb[3], vt[3];
+      relative_to_body(*body, p.x, v, nrm[r], vb, vt);
       const T len = std::sqrt(vt[0] * vt[0] + vt[1] * vt[1] + vt[2] * vt[2]);
       if (len > T(0)) {
         const T cut = std::min(body->mu * T(normal[r]) / p.mass, len) / len;

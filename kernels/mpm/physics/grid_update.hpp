@@ -431,18 +431,22 @@ void grid_update_lazy(DenseGrid<T>& grid, const SimParams& p, double t, RigidBod
 // this 2-core machine): the flat loop before the tiles 0.688 ms (runs 0.68-0.76), tiled
 // 0.555 ms (0.54-0.72), lazy 0.860 ms (0.81-1.31). scenes/sphere_through_sand.toml (sticky
 // boundary, a moving sphere): compiled 0.15 ms, lazy 0.47 ms.
+// Whether a collider of the scene takes CPIC's rule (physics/cpic.hpp).
+inline bool scene_has_cpic(const SimParams& p) {
+  for (const Collider& c : p.effects.colliders)
+    if (c.cpic) return true;
+  return false;
+}
+
 template <class T>
 [[gnu::noinline]] void update_grid(DenseGrid<T>& grid, const SimParams& p, double t, GridPathCounts* counts = nullptr,
                                    RigidBodies* bodies = nullptr, bool cpic = false) {
-  bool free_bodies = false, cpic_colliders = false;
-  for (const Collider& c : p.effects.colliders) {
-    free_bodies = free_bodies || c.mass > 0.0;
-    cpic_colliders = cpic_colliders || c.cpic;
-  }
-  if (cpic_colliders && !cpic)
+  bool free_bodies = false;
+  for (const Collider& c : p.effects.colliders) free_bodies = free_bodies || c.mass > 0.0;
+  if (scene_has_cpic(p) && !cpic)
     throw std::invalid_argument("the scene has a [[collider]] with cpic = true, whose transfers this variant does not "
-                                "implement (CPIC runs in the scalar dense variants, ref-* and scalar-*, and in the "
-                                "blocked ones, avx2-* on blocks)");
+                                "implement (CPIC runs in ref-mls, ref-apic, ref-pic, the cubic references, scalar-mls, "
+                                "scalar-apic, and the blocked variants but avx512-mls and avx2-mls-fused)");
   if (free_bodies && !bodies)
     throw std::invalid_argument("the scene has a free rigid body ([[collider]] with a mass), which this variant's grid "
                                 "update does not couple");

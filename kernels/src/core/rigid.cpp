@@ -33,14 +33,22 @@ void RigidBodies::reset(const std::vector<Collider>& colliders) {
   fresh = true;
 }
 
-void RigidBodies::kick(std::size_t i, const std::array<double, 3>& J, const std::array<double, 3>& H) {
-  RigidBodyState& b = body[i];
-  std::array<double, 3> L = spin(b, b.w);
+namespace {
+// v <- v + J / M + dv, L = R I_b R^T w + H, w <- R I_b^-1 R^T L: the velocity part of a step
+// (dv: gravity's) or of a kick (dv = 0).
+void take_impulse(RigidBodyState& b, const std::array<double, 3>& J, const std::array<double, 3>& H,
+                  const std::array<double, 3>& dv) {
+  std::array<double, 3> L = RigidBodies::spin(b, b.w);
   for (int a = 0; a < 3; ++a) {
-    b.v[a] += J[a] / b.mass;
+    b.v[a] += J[a] / b.mass + dv[a];
     L[a] += H[a];
   }
-  b.w = spin(b, L, true);
+  b.w = RigidBodies::spin(b, L, true);
+}
+}  // namespace
+
+void RigidBodies::kick(std::size_t i, const std::array<double, 3>& J, const std::array<double, 3>& H) {
+  take_impulse(body[i], J, H, {0.0, 0.0, 0.0});
 }
 
 void RigidBodies::ensure(const std::vector<Collider>& colliders, double t) {
@@ -65,12 +73,10 @@ std::array<double, 3> RigidBodies::spin(const RigidBodyState& b, const std::arra
 
 void RigidBodies::advance(const SimParams& p) {
   for (RigidBodyState& b : body) {
-    std::array<double, 3> L = spin(b, b.w);
-    for (int a = 0; a < 3; ++a) {
-      b.v[a] += b.impulse[a] / b.mass + (p.effects.gravity ? p.dt * p.gravity[a] : 0.0);
-      L[a] += b.angular_impulse[a];
-    }
-    b.w = spin(b, L, true);
+    std::array<double, 3> g_dt{};
+    if (p.effects.gravity)
+      for (int a = 0; a < 3; ++a) g_dt[a] = p.dt * p.gravity[a];
+    take_impulse(b, b.impulse, b.angular_impulse, g_dt);
     for (int a = 0; a < 3; ++a) b.c[a] += p.dt * b.v[a];
     const Mat3d dR = rotation_at(b.w, p.dt);
     Mat3d R{};
